@@ -28,9 +28,10 @@ def make_uniform_class():
     import drjit as dr
     import mitsuba as mi
     from mi_quadspot import profiles
-    from mi_quadspot.emitter import make_emitter_class
+    from mi_quadspot.emitters import plugin_class
+    from mi_quadspot.emitters.quadspot import QuadSpot
 
-    class QuadSpotUniform(make_emitter_class()):
+    class QuadSpotUniform(QuadSpot):
         """quadspot with uniform cone sampling of emitted rays (Mitsuba spot's strategy)."""
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
@@ -50,7 +51,7 @@ def make_uniform_class():
             ray = mi.Ray3f(si.p, self.m_to_world @ local_dir, time, wavelengths)
             return ray, dr.select(active, weight, 0.0)
 
-    return QuadSpotUniform
+    return plugin_class(QuadSpotUniform)
 
 
 def register_uniform():

@@ -19,14 +19,14 @@ OUT = ROOT / 'docs' / 'images'
 
 def render(scene_file, scale, spp_scale, **parameters):
     """A linear RGB render of a project scene at ``scale`` times its default size."""
-    from mi_quadspot import cli
-    scene = cli.load_scene(scene_file, cli.DEFAULT_VARIANT, parameters)
+    from mi_quadspot.scene import DEFAULT_VARIANT, load_scene, render_passes
+    scene = load_scene(scene_file, DEFAULT_VARIANT, parameters)
     film = scene.sensors()[0].film()
     if scale != 1:
         width, height = (max(8, int(round(s * scale))) for s in film.size())
-        scene = cli.load_scene(scene_file, cli.DEFAULT_VARIANT, parameters, (width, height))
+        scene = load_scene(scene_file, DEFAULT_VARIANT, parameters, (width, height))
     spp = max(1, int(round(scene.sensors()[0].sampler().sample_count() * spp_scale)))
-    image, _, _ = cli.render_passes(scene, spp, passes=min(spp, 8))
+    image, _, _ = render_passes(scene, spp, passes=min(spp, 8))
     return image
 
 
@@ -40,13 +40,14 @@ def main(argv=None):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from mi_quadspot import cli, exr
+    from mi_quadspot import exr
+    from mi_quadspot.plots import figure7
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
 
     # Figure 7: the three profiles with a 15 degree field angle.
-    ax = cli.figure7(15.0)
+    ax = figure7(15.0)
     ax.figure.tight_layout()
     ax.figure.savefig(out / 'figure7.png', dpi=120)
     plt.close(ax.figure)

@@ -3,67 +3,63 @@
 ``import mi_quadspot`` registers the emitter type ``quadspot`` for the active
 Mitsuba variant and again for every later ``mi.set_variant``.  The profile
 mathematics alone is in :mod:`mi_quadspot.profiles` and needs no scene.
+
+Importing stays cheap: ``import mi_quadspot.profiles`` (or ``photometry``,
+``measured``, ``fixtures``) loads neither Mitsuba nor Dr.Jit.  Python runs
+this file for every submodule import, so the registration cannot simply
+import Mitsuba here: it runs at once when Mitsuba is already imported, and
+otherwise right after Mitsuba's own import finishes (a one-shot import hook).
+The names below that need Mitsuba (``register``, ``fit_scene``, ...) are
+loaded on first use.
 """
 
-import mitsuba as mi
+import importlib
+import importlib.abc
+import importlib.util
+import sys
 
 from . import profiles
 from .profiles import PROFILES, ProfileError, make_profile
-from .fit import FitResult, fit_scene, fit_table
 
 __version__ = '0.1.0'
 __all__ = ['profiles', 'PROFILES', 'ProfileError', 'make_profile', 'register', 'LLVMVersionError',
-           'fit_scene', 'fit_table', 'FitResult']
+           'check_llvm', 'fit_scene', 'fit_table', 'fit_profiles', 'FitResult']
 
-MIN_LLVM = (16, 0, 0)
-
-
-class LLVMVersionError(RuntimeError):
-    """The libLLVM that Dr.Jit loaded is too old for Mitsuba's llvm_* variants."""
+#: Names loaded on first use: name -> submodule that defines it.
+_LAZY = {'register': 'emitters', 'check_llvm': 'emitters', 'LLVMVersionError': 'emitters',
+         'fit_scene': 'fit', 'fit_table': 'fit', 'fit_profiles': 'fit', 'FitResult': 'fit'}
 
 
-def check_llvm(variant):
-    """Raise LLVMVersionError, with the fix, before an old libLLVM aborts the process.
-
-    With libLLVM 15 Dr.Jit 1.5 aborts (no Python exception) on the first
-    kernel that uses ``dr.minimum``/``dr.maximum``; Debian 12 installs 14 and
-    15 by default.
-    """
-    if not variant or not variant.startswith('llvm_'):
-        return
-    import drjit as dr
-    version = tuple(dr.detail.llvm_version())
-    if version < MIN_LLVM:
-        raise LLVMVersionError(
-            f"Mitsuba variant {variant!r} runs on libLLVM {'.'.join(map(str, version))}, but Dr.Jit "
-            f"1.5 needs libLLVM 16 or newer (older ones abort the process). Fix: install a newer "
-            f"one (Debian 12: 'apt-get install libllvm19'), or point DRJIT_LIBLLVM_PATH at it, "
-            f"e.g. DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f'{__name__}.{_LAZY[name]}'), name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
-def register(variant=None):
-    """Register ``quadspot`` for ``variant`` (default: the active one); returns the class."""
-    from .emitter import make_emitter_class
-    variant = variant or mi.variant()
-    if variant is None:
-        return None
-    if variant != mi.variant():
-        raise ValueError(f'register({variant!r}) needs that variant to be active (mi.set_variant)')
-    check_llvm(variant)
-    cls = make_emitter_class()
-    mi.register_emitter('quadspot', lambda props: cls(props))
-    _registered[variant] = cls
-    return cls
+def _on_mitsuba_imported():
+    from . import emitters
+    emitters.install(sys.modules['mitsuba'])
 
 
-_registered = {}
+class _AfterMitsubaImport(importlib.abc.MetaPathFinder):
+    """Finds ``mitsuba`` through the other finders and runs the registration after its import."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != 'mitsuba':
+            return None
+        sys.meta_path.remove(self)  # one shot; also keeps find_spec below from finding us
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.loader is not None:
+            exec_module = spec.loader.exec_module
+
+            def exec_then_register(module):
+                exec_module(module)
+                _on_mitsuba_imported()
+            spec.loader.exec_module = exec_then_register  # this spec's loader instance only
+        return spec
 
 
-def _on_variant_change(old, new):
-    if new is not None and new not in _registered:
-        register(new)
-
-
-mi.detail.add_variant_callback(_on_variant_change)
-if mi.variant() is not None:
-    register()
+if 'mitsuba' in sys.modules:
+    _on_mitsuba_imported()
+elif not any(isinstance(f, _AfterMitsubaImport) for f in sys.meta_path):
+    sys.meta_path.insert(0, _AfterMitsubaImport())

@@ -1,10 +1,10 @@
-"""Image output of the CLI: float EXR with string metadata (OpenEXR package) and an sRGB PNG preview."""
+"""Image files: float EXR with string metadata (OpenEXR package), sRGB PNG previews and side-by-side strips."""
 
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ['write_exr', 'read_exr', 'write_png_preview', 'srgb_encode', 'quadspot_metadata']
+__all__ = ['write_exr', 'read_exr', 'write_png_preview', 'write_side_by_side', 'srgb_encode']
 
 #: Prefix of the header attributes this package writes.
 PREFIX = 'quadspot:'
@@ -74,20 +74,10 @@ def write_png_preview(path, image):
     return path
 
 
-def quadspot_metadata(scene):
-    """``{'emitter.<id>': 'profile=..., beam_angle=..., ...'}`` for every ``quadspot`` in ``scene``."""
-    entries = {}
-    for index, emitter in enumerate(scene.emitters()):
-        if not hasattr(emitter, 'profile') or not hasattr(emitter, 'm_profile'):
-            continue  # not a quadspot
-        info = emitter.profile().describe()
-        name = emitter.id() or f'emitter{index}'
-        text = [f"profile={info['profile']}"]
-        fixture = getattr(emitter, 'm_fixture', None)
-        if fixture:
-            text.append(f'fixture={fixture}')
-        text += [f"{k}={info[k]:.6g}" for k in ('beam_angle', 'field_angle', 'cutoff_angle')]
-        text += [f"{k}={v:.8g}" for k, v in info.items()
-                 if k not in ('profile', 'beam_angle', 'field_angle', 'cutoff_angle')]
-        entries[f'emitter.{name}'] = ', '.join(text)
-    return entries
+def write_side_by_side(path, images):
+    """Write images side by side as an 8-bit sRGB PNG, all at one exposure (the last one's 99.5th percentile = 1)."""
+    arrays = [_as_image(im)[..., :3] for im in images]
+    scale = float(np.percentile(arrays[-1], 99.5)) or 1.0
+    gap = np.zeros((arrays[0].shape[0], 2, 3), dtype=np.float32)
+    row = np.concatenate([piece for a in arrays for piece in (a / scale, gap)][:-1], axis=1)
+    return write_png_preview(path, row)

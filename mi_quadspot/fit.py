@@ -13,7 +13,11 @@ or give a NaN, is shortened until it does not).
   ``direct_projective``).
 - :func:`fit_table` fits a profile's angle(s) to a measured table of relative
   intensities against the angle from the axis, without rendering.
-- :func:`add_cli` adds ``quadspot fit SCENE.xml TARGET.exr --param ...``.
+- :func:`fit_profiles` fits every fast profile to a photometric file's
+  relative distribution (``quadspot ies``), and :func:`emitter_xml` writes a
+  fit as an ``<emitter>`` snippet.
+
+The command ``quadspot fit`` is :mod:`mi_quadspot.cli.fit`.
 
 Variables, by parameter (names as :func:`mitsuba.traverse` shows them):
 
@@ -39,22 +43,24 @@ a detached position): fit a translation with ``path``.  Rotations (aim),
 angles, intensity and power are exact with all three.
 """
 
-import json
 import math
-import sys
 import time
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import profiles
+from . import measured, photometry, profiles
 
-__all__ = ['FitResult', 'fit_scene', 'fit_table', 'minimize', 'read_target', 'LOSSES', 'add_cli']
+__all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'minimize',
+           'read_target', 'LOSSES', 'FAST_PROFILES']
 
 ANGLE_UNIT = 10.0     # degrees per unit of an angle variable
 ROTATION_UNIT = 10.0  # degrees per unit of a rotation variable
-ANGLE_NAMES = ('beam_angle', 'field_angle', 'cutoff_angle')
+#: The parameters fitted as angles (in units of ANGLE_UNIT); ``exponent`` is fitted as a logarithm.
+ANGLE_NAMES = tuple(name for name in profiles.ANGLE_PARAMETERS if name.endswith('_angle'))
+#: The profiles that ``fit_profiles`` fits: every analytic profile of :mod:`profiles`.
+FAST_PROFILES = tuple(profiles.PROFILES)
 #: Share of the learning rate left at the last iteration (cosine decay).
 FINAL_LR_SHARE = 0.02
 
@@ -493,11 +499,9 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
     if not intensity[0] > 0:
         raise ValueError(f'intensity on the axis (theta = {theta_deg[0]:g}) is {intensity[0]:g}; '
                          f'it normalises the table and must be positive')
-    if profile not in profiles.PROFILES:
-        raise profiles.ProfileError(f"unknown profile {profile!r}; choose one of {', '.join(profiles.PROFILES)}")
-    cls = profiles.PROFILES[profile]
+    cls = profiles.profile_class(profile)
     if angles is None:
-        angles = cls.takes if cls.takes_how == 'all' else ('field_angle',)
+        angles = cls.defining_angles()
     angles = tuple(angles)
     relative = intensity / intensity[0]
     weights = _table_weights(theta_deg)
@@ -572,107 +576,57 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
 
 
 # ---------------------------------------------------------------------------
-# Command line: quadspot fit.
+# Fitting the fast profiles to a photometric file.
 # ---------------------------------------------------------------------------
 
-FIT_EPILOG = """\
-examples:
-  quadspot fit scenes/stage.xml photo.exr --param key.field_angle
-  quadspot fit scene.xml target.exr --param light.field_angle --param light.intensity.value \\
-      --iterations 150 --spp 8 -o out/fit.json
+def fit_profiles(table, names=FAST_PROFILES):
+    """Every fast profile fitted to a table's relative, azimuth-averaged distribution.
 
-Writes the fitted parameters as JSON (-o, default fit.json) and a side-by-side
-PNG next to it (start | fitted | target, sRGB, one exposure for all three).
-"""
+    The engine is :func:`fit_table`: it minimises the solid-angle-weighted RMS
+    of ``D(rho) - I(theta)/I(0)`` over the file's vertical angles, ``I`` being
+    the average over the C-planes (:func:`measured.relative_profile`); each
+    profile is fitted by its :meth:`~profiles.Profile.defining_angles`.
 
+    Parameter ``table`` (:class:`photometry.Photometry` or a path).
+    Parameter ``names``: the profiles to fit (default: all of :data:`FAST_PROFILES`).
 
-class _Progress:
-    """A plain text progress bar on stderr: iteration, loss and the current values."""
-
-    def __init__(self, total, stream=None, width=24):
-        self.total, self.stream, self.width = total, stream or sys.stderr, width
-
-    def __call__(self, iteration, loss, values):
-        done = iteration + 1
-        filled = int(self.width * done / self.total)
-        shown = ' '.join(f'{k}={_short(v)}' for k, v in values.items())
-        self.stream.write(f'\r[{"#" * filled}{"." * (self.width - filled)}] {done}/{self.total} '
-                          f'loss {loss:.4e} {shown}')
-        if done == self.total:
-            self.stream.write('\n')
-        self.stream.flush()
-
-
-def _short(value):
-    if isinstance(value, float):
-        return f'{value:.4g}'
-    if isinstance(value, dict):
-        return 'dir(' + ','.join(f'{v:.3f}' for v in value['direction']) + ')'
-    if len(set(value)) == 1:  # a grey colour
-        return f'{value[0]:.4g}'
-    return '(' + ','.join(f'{v:.4g}' for v in value) + ')'
+    Returns → ``{"measured": {"beam_angle", "field_angle"}, "fits": {name:
+    {"beam_angle", "field_angle", "tau", "rms"}}, "best": name}``: the
+    ``quadspot ies --json`` document.  Full angles in degrees; ``tau`` is the
+    cosine of half the outer cone, where ``D`` reaches 0 (the paper's ``tau``
+    for ``soft``, ``hard`` and ``dual``; 0 for ``warn``); ``rms`` is the
+    fitted figure; ``best`` has the lowest.
+    """
+    if not isinstance(table, photometry.Photometry):
+        table = photometry.read(table)
+    theta, relative = measured.relative_profile(table)
+    angles = measured.measured_angles(table)
+    fits = {}
+    for name in names:
+        result = fit_table(theta, relative, name)
+        fitted = profiles.make_profile(name, **result.values)
+        fits[name] = {'beam_angle': float(fitted.beam_angle()),
+                      'field_angle': float(fitted.field_angle()),
+                      'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
+    best = min(fits, key=lambda name: fits[name]['rms'])
+    return {'measured': {'beam_angle': angles['beam_angle'], 'field_angle': angles['field_angle']},
+            'fits': fits, 'best': best}
 
 
-def write_side_by_side(path, images):
-    """Write images side by side as an 8-bit sRGB PNG, all at one exposure (the last one's 99.5th percentile = 1)."""
-    from .exr import write_png_preview
-    arrays = [np.asarray(im, dtype=np.float32)[..., :3] for im in images]
-    scale = float(np.percentile(arrays[-1], 99.5)) or 1.0
-    gap = np.zeros((arrays[0].shape[0], 2, 3), dtype=np.float32)
-    row = np.concatenate([piece for a in arrays for piece in (a / scale, gap)][:-1], axis=1)
-    return write_png_preview(path, row)
+def emitter_xml(profile, fit, intensity=None, emitter_id=None):
+    """A ready ``<emitter type="quadspot">`` snippet for a fit of :func:`fit_profiles`.
 
+    Parameter ``profile`` (str): the fitted profile's name.
+    Parameter ``fit`` (dict): its entry of ``fit_profiles(...)["fits"]``.
+    Parameter ``intensity`` (float): optional radiant intensity on the axis (W/sr).
 
-def cmd_fit(args):
-    """``quadspot fit``: fit parameters, write JSON and the side-by-side PNG."""
-    from pathlib import Path
-
-    from .cli import CLIError, load_scene
-    scene = load_scene(args.scene, args.variant)
-    import mitsuba as mi
-    try:
-        target = read_target(args.target)
-    except Exception as error:
-        raise CLIError(f"target '{args.target}': {error}")
-    with_start = mi.render(scene, seed=0, spp=args.spp)
-    try:
-        result = fit_scene(scene, target, args.param, iterations=args.iterations, spp=args.spp,
-                           loss=args.loss, lr=args.lr, callback=_Progress(args.iterations))
-    except (KeyError, ValueError) as error:
-        raise CLIError(str(error.args[0]) if error.args else str(error))
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    document = result.to_json()
-    document.update({'scene': str(args.scene), 'target': str(args.target), 'spp': args.spp})
-    out.write_text(json.dumps(document, indent=2) + '\n')
-    png = out.with_suffix('.png')
-    write_side_by_side(png, [np.array(with_start), result.image, target])
-    for name, value in result.values.items():
-        print(f'{name} = {json.dumps(value)}')
-    print(f'loss {result.loss_history[0]:.4e} -> {result.loss:.4e} in {result.iterations} iterations '
-          f'({result.seconds:.1f} s); wrote {out} and {png}')
-    return 0
-
-
-def add_cli(subparsers):
-    """Add the ``fit`` subcommand to the ``quadspot`` command line's subparsers."""
-    import argparse
-    p = subparsers.add_parser(
-        'fit', help='fit emitter parameters to a target image (differentiable rendering)',
-        description='Fit emitter parameters of a scene to a target image with Adam (mi.ad.Adam), '
-                    'rendering with the scene\'s (differentiable) integrator.',
-        epilog=FIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('scene', help='scene file (.xml)')
-    p.add_argument('target', help='target image (.exr) of the film\'s size')
-    p.add_argument('--param', action='append', required=True,
-                   help='parameter to fit, as mi.traverse names it (e.g. light.field_angle, '
-                        'light.intensity.value, light.to_world.rotation); repeat for several')
-    p.add_argument('--iterations', type=int, default=100, help='Adam steps (default 100)')
-    p.add_argument('--spp', type=int, default=8, help='samples per pixel per render (default 8)')
-    p.add_argument('--lr', type=float, default=0.1, help='learning rate on scaled variables (default 0.1)')
-    p.add_argument('--loss', choices=sorted(LOSSES), default='relative_l2')
-    p.add_argument('--variant', default='llvm_ad_rgb', help='Mitsuba variant (default llvm_ad_rgb)')
-    p.add_argument('-o', '--output', default='fit.json', help='JSON output (default fit.json); '
-                   'the PNG goes next to it')
-    p.set_defaults(func=cmd_fit)
-    return p
+    The profile is written by its defining angles (the fitted values, full degrees).
+    """
+    names = profiles.profile_class(profile).defining_angles()
+    attributes = f' id="{emitter_id}"' if emitter_id else ''
+    lines = [f'<emitter type="quadspot"{attributes}>', f'    <string name="profile" value="{profile}"/>']
+    lines += [f'    <float name="{n}" value="{fit[n]:.6g}"/>' for n in names]
+    if intensity is not None:
+        lines.append(f'    <rgb name="intensity" value="{float(intensity):.6g}"/>')
+    lines.append('</emitter>')
+    return '\n'.join(lines)

@@ -75,8 +75,6 @@ FIXTURES = {
                "product's datasheet)"),
 }
 
-_ANGLES = ('beam_angle', 'field_angle', 'exponent')
-
 
 def resolve(fixture, profile=None, angles=None):
     """Merge the preset ``fixture`` with explicit parameters; returns ``(profile, angles)``.
@@ -97,15 +95,15 @@ def resolve(fixture, profile=None, angles=None):
     angles = dict(angles or {})
     preset = FIXTURES[fixture]
     profile = profile if profile is not None else preset['profile']
-    if profile not in profiles.PROFILES:
-        raise profiles.ProfileError(f"unknown profile {profile!r}; choose one of "
-                                    f"{', '.join(profiles.PROFILES)}")
-    if not any(name in angles for name in _ANGLES):
-        preset_angles = {name: preset[name] for name in _ANGLES if name in preset}
-        cls = profiles.PROFILES[profile]
-        preset_angles = {k: v for k, v in preset_angles.items() if k in cls.takes}
+    if profile == 'measured':
+        raise profiles.ProfileError(
+            f"fixture {fixture!r} is a preset of an analytic profile and angles; profile 'measured' "
+            f"takes its distribution from a photometric file (filename): remove fixture or profile")
+    cls = profiles.profile_class(profile)
+    if not any(name in angles for name in profiles.SHAPE_PARAMETERS):
+        preset_angles = {name: preset[name] for name in cls.takes if name in preset}
         if cls.takes_how == 'one' and len(preset_angles) > 1:
-            preset_angles = {'field_angle': preset_angles['field_angle']}
+            preset_angles = {name: preset_angles[name] for name in cls.defining_angles()}
         angles.update(preset_angles)
     return profile, angles
 

@@ -12,10 +12,9 @@ Three pieces, all on :class:`mi_quadspot.photometry.Photometry` tables:
 - :func:`measured_angles`: beam and field angles from data (50% and 10% of the
   axis intensity of the azimuth-averaged profile, the paper's Terminology),
   and the IES-style ones relative to the maximum.
-- :func:`fit_profiles`: every fast profile fitted to the relative, azimuth-
-  averaged distribution by :func:`mi_quadspot.fit.fit_table` (the
-  solid-angle-weighted RMS of ``D - I/I(0)``); :func:`emitter_xml` writes a
-  fit as an ``<emitter>`` snippet.
+
+The fits of the fast profiles to a table are in :mod:`mi_quadspot.fit`
+(:func:`~mi_quadspot.fit.fit_profiles`).
 
 Frame: the emitter's local +z is the file's vertical angle 0 (the nadir of a
 type C photometry, the beam axis of a downlight); the C-plane angle is the
@@ -28,57 +27,19 @@ import numpy as np
 
 from . import photometry as _photometry
 from . import profiles
+from .xp import dr, is_drjit, namespace, newton_bisect, sin_minus_x_cos, x_sin_minus_vers
 
-try:
-    import drjit as dr
-except ImportError:  # the NumPy path needs no Dr.Jit
-    dr = None
-
-__all__ = [
-    'Measured', 'MeasuredError', 'DEFAULT_EFFICACY', 'FAST_PROFILES',
-    'measured_angles', 'relative_profile', 'fit_profiles', 'emitter_xml',
-]
+__all__ = ['Measured', 'MeasuredError', 'DEFAULT_EFFICACY', 'measured_angles', 'relative_profile']
 
 #: Luminous efficacy (lm/W) that turns candela into W/sr by default: 683 lm/W is the
 #: definition of the candela (monochromatic 540 THz, about 555 nm).  White light has less
 #: (about 250-350 lm/W of radiation for white LEDs); set ``efficacy`` for that.
 DEFAULT_EFFICACY = 683.0
 
-#: The profiles that ``fit_profiles`` fits: every analytic profile of :mod:`profiles`.
-FAST_PROFILES = tuple(profiles.PROFILES)
-
-# C-plane images of a measured plane under each symmetry of Photometry.symmetry.
-_IMAGES = {
-    'rotational': lambda h: np.zeros(0),
-    'quadrant': lambda h: np.concatenate([h, 180 - h, 180 + h, 360 - h]),
-    'bilateral': lambda h: np.concatenate([h, 360 - h]),
-    'bilateral_90_270': lambda h: np.concatenate([h, 180 - h, 540 - h]),
-    'full': lambda h: h,
-}
 
 
 class MeasuredError(ValueError):
     """A measured table that cannot be used as asked: the message says which file and why."""
-
-
-# ---------------------------------------------------------------------------
-# Array back ends: NumPy (float64 tables) and Dr.Jit (tables converted once per type).
-# ---------------------------------------------------------------------------
-
-def _sin_minus_x_cos(x):
-    """``sin(x) - x cos(x)`` (``= int_0^x t sin t dt``), by its series below 0.5."""
-    xp = profiles._ops(x)
-    x2 = x * x
-    series = x * x2 / 3 * (1 - x2 / 10 * (1 - x2 / 28 * (1 - x2 / 54 * (1 - x2 / 88))))
-    return xp.select(x < 0.5, series, xp.sin(x) - x * xp.cos(x))
-
-
-def _x_sin_minus_vers(x):
-    """``x sin(x) - (1 - cos x)`` (``= int_0^x t cos t dt``), by its series below 0.5."""
-    xp = profiles._ops(x)
-    x2 = x * x
-    series = x2 / 2 * (1 - x2 / 4 * (1 - x2 / 15 * (1 - x2 / 28 * (1 - x2 / 45))))
-    return xp.select(x < 0.5, series, x * xp.sin(x) - profiles.theta_to_u(x))
 
 
 def _cell_integral(a, b, sin0, cos0, x):
@@ -87,24 +48,30 @@ def _cell_integral(a, b, sin0, cos0, x):
     ``a + b t`` is the azimuth integral of the intensity, linear across the cell
     (bilinear interpolation); ``sin0, cos0`` are of the cell's first angle.
     """
-    return (a * (sin0 * profiles._ops(x).sin(x) + cos0 * profiles.theta_to_u(x))
-            + b * (sin0 * _x_sin_minus_vers(x) + cos0 * _sin_minus_x_cos(x)))
+    return (a * (sin0 * namespace(x).sin(x) + cos0 * profiles.theta_to_u(x))
+            + b * (sin0 * x_sin_minus_vers(x) + cos0 * sin_minus_x_cos(x)))
 
 
 class Measured:
-    """The intensity table of a photometric file as an emitter profile, in W/sr.
+    """The intensity table of a photometric file as an intensity distribution, with the interface of :class:`profiles.Profile`.
 
-    ``value = scale * I(theta, phi) / efficacy`` with ``I`` the file's candela
-    bilinearly interpolated in (theta, C angle), the same interpolant as
-    :meth:`Photometry.intensity`: zero outside the measured vertical range,
-    the azimuth unfolded by the file's symmetry.  ``efficacy`` (lm/W) turns
-    candela into W/sr (default :data:`DEFAULT_EFFICACY`); ``scale`` multiplies
-    further (1 by default; the emitter's ``intensity`` plays that role).
+    The radiant intensity toward a local direction is
+    ``intensity_scale * value_direction(x, y, z)`` (W/sr): ``value_direction``
+    is the file's candela ``I`` bilinearly interpolated in (theta, C angle),
+    the same interpolant as :meth:`Photometry.intensity` (zero outside the
+    measured vertical range, the azimuth unfolded by the file's symmetry),
+    divided by the table's largest value, so it peaks at 1 like ``D``;
+    ``intensity_scale = I_max * scale / efficacy``.  ``efficacy`` (lm/W)
+    turns candela into W/sr (default :data:`DEFAULT_EFFICACY`); ``scale``
+    multiplies further (1 by default; the emitter's ``intensity`` plays that
+    role).
 
-    Siblings: :meth:`value` (W/sr toward a local direction), :meth:`flux`
-    (its exact integral over the sphere, W), :meth:`sample` (directions with
-    density ``value / flux`` per steradian), :meth:`invert` (its inverse) and
-    :meth:`pdf`.
+    Siblings, as for the analytic profiles: :meth:`value_direction`,
+    :meth:`flux` (its exact integral over the sphere, sr; times
+    ``intensity_scale`` the radiant flux in W, :meth:`radiant_flux`),
+    :meth:`sample_direction` (directions with density ``value / flux`` per
+    steradian), :meth:`invert_direction` (its inverse) and
+    :meth:`pdf_direction`.
 
     Parameter ``photometry`` (:class:`Photometry` or a path): the table.
     """
@@ -128,13 +95,17 @@ class Measured:
         if v.size < 2:
             raise MeasuredError(f"{photometry.path}: one vertical angle ({v[0]:g} degrees) spans "
                                 f"no solid angle; a measured profile needs at least two")
-        h, table = _unfolded_planes(photometry)                         # (n_phi, n_theta) cd
+        h, table = photometry.unfolded_planes()                         # (n_phi, n_theta) cd
         if not np.all(np.isfinite(table)) or np.any(table < 0):
             raise MeasuredError(f"{photometry.path}: the candela table has negative or "
                                 f"non-finite values")
         self.theta = np.radians(v)                                      # (n_theta,)
         self.phi = np.radians(h)                                        # (n_phi,), 0 .. 2 pi
-        self.table = table * (self.scale / self.efficacy)               # W/sr
+        peak = float(table.max())
+        if not peak > 0:
+            raise MeasuredError(f"{photometry.path}: the table emits nothing (all zero)")
+        self.intensity_scale = peak * self.scale / self.efficacy        # W/sr at value 1
+        self.table = table / peak                                       # relative, max 1
         dphi = np.diff(self.phi)
         segments = 0.5 * (self.table[1:] + self.table[:-1]) * dphi[:, None]   # trapezoid: exact
         # Cumulative azimuth integral per theta node, (n_theta, n_phi), and the row totals.
@@ -153,7 +124,7 @@ class Measured:
     # -- tables per back end --------------------------------------------------
     def _tables(self, like):
         """The tables as arrays of ``like``'s type (Dr.Jit) or as NumPy arrays."""
-        if not profiles.is_drjit(like):
+        if not is_drjit(like):
             return {'theta': self.theta, 'phi': self.phi, 'table': self.table.ravel(),
                     'phi_cdf': self.phi_cdf.ravel(), 'theta_cdf': self.theta_cdf,
                     'ring': self.ring, 'mass': self.cell_mass}
@@ -183,13 +154,17 @@ class Measured:
 
     # -- evaluation -------------------------------------------------------------
     def flux(self):
-        """Total flux in W: the exact integral of the interpolated table over the sphere."""
+        """The exact integral of :meth:`value_direction` over the sphere (sr)."""
         return float(self.theta_cdf[-1])
 
+    def radiant_flux(self):
+        """Total radiant flux in W (lumens with ``efficacy=1``): ``intensity_scale * flux()``."""
+        return self.intensity_scale * self.flux()
+
     def value_angles(self, theta, phi):
-        """W/sr at vertical angle ``theta`` and C angle ``phi`` in [0, 2 pi] (radians)."""
+        """Relative intensity at vertical angle ``theta`` and C angle ``phi`` in [0, 2 pi] (radians)."""
         tables = self._tables(theta)
-        xp = profiles._ops(theta, phi)
+        xp = namespace(theta, phi)
         n_theta = self.theta.size
         i = self._interval(tables, 'theta', theta, theta)
         j = self._interval(tables, 'phi', phi, theta)
@@ -203,34 +178,30 @@ class Measured:
         inside = (theta >= self.theta[0]) & (theta <= self.theta[-1])
         return xp.select(inside, (1 - wp) * low + wp * high, 0.0)
 
-    def value(self, x, y, z):
-        """W/sr toward the local direction ``(x, y, z)`` (need not be normalised)."""
+    def value_direction(self, x, y, z):
+        """Relative intensity (at most 1) toward the local direction ``(x, y, z)`` (need not be normalised)."""
         theta, phi = _angles(x, y, z)
         return self.value_angles(theta, phi)
 
-    def pdf(self, x, y, z):
-        """Density per steradian of :meth:`sample`'s directions: ``value / flux``."""
-        return self.value(x, y, z) / self.flux()
+    def pdf_direction(self, x, y, z):
+        """Density per steradian of :meth:`sample_direction`'s directions: ``value / flux``."""
+        return self.value_direction(x, y, z) / self.flux()
 
     # -- sampling ---------------------------------------------------------------
     _iterations = 24  # Newton-bisection on a theta cell: converged well before (float64 too)
 
-    def sample(self, xi_theta, xi_phi):
+    def sample_direction(self, xi_theta, xi_phi):
         """Local unit direction ``(x, y, z)`` with density ``value / flux`` from two uniform variates."""
         theta, phi = self.sample_angles(xi_theta, xi_phi)
-        xp = profiles._ops(theta, phi)
+        xp = namespace(theta, phi)
         s = xp.sin(theta)
         return s * xp.cos(phi), s * xp.sin(phi), xp.cos(theta)
-
-    # The direction interface of profiles.Profile, which the emitter calls.
-    value_direction = value
-    sample_direction = sample
 
     def sample_angles(self, xi_theta, xi_phi):
         """``(theta, phi)`` in radians: the marginal in theta, then the conditional in phi."""
         like = xi_theta
         tables = self._tables(like)
-        xp = profiles._ops(xi_theta, xi_phi)
+        xp = namespace(xi_theta, xi_phi)
         n_theta = self.theta.size
         # Marginal: the theta cell by the cumulative cell masses, then within it the inverse of
         # the closed-form integral by Newton-bisection (the integrand (a + b t) sin is >= 0).
@@ -243,8 +214,8 @@ class Measured:
         sin0, cos0 = xp.sin(t0), xp.cos(t0)
         rest = xp.maximum(target - self._gather(tables, 'theta_cdf', i, like), 0.0)
         rest = xp.minimum(rest, self._gather(tables, 'mass', i, like))
-        x = profiles._newton_bisect(
-            xp, lambda x: _cell_integral(a0, b, sin0, cos0, x),
+        x = newton_bisect(
+            lambda x: _cell_integral(a0, b, sin0, cos0, x),
             lambda x: (a0 + b * x) * xp.sin(t0 + x), rest, 0 * xi_theta, width, self._iterations)
         theta = t0 + x
         # Conditional: the azimuth integral is linear in theta across the cell (bilinear), so the
@@ -274,11 +245,11 @@ class Measured:
         phi = p0 + xp.minimum(xp.maximum(y, 0.0), span)
         return theta, phi
 
-    def invert(self, x, y, z):
-        """Inverse of :meth:`sample`: the two uniform variates that give the direction ``(x, y, z)``."""
+    def invert_direction(self, x, y, z):
+        """Inverse of :meth:`sample_direction`: the two uniform variates that give the direction ``(x, y, z)``."""
         theta, phi = _angles(x, y, z)
         tables = self._tables(theta)
-        xp = profiles._ops(theta, phi)
+        xp = namespace(theta, phi)
         n_theta, n_phi = self.theta.size, self.phi.size
         i = self._interval(tables, 'theta', theta, theta)
         t0, t1 = self._gather(tables, 'theta', i, theta), self._gather(tables, 'theta', i + 1, theta)
@@ -309,13 +280,16 @@ class Measured:
         return float(2 * np.degrees(self.theta[last]))
 
     def describe(self):
-        """Python-float summary: measured beam and field angles (degrees) and flux (W)."""
+        """Python-float summary, as :meth:`profiles.Profile.describe`: measured beam and field angles
+        (degrees, NaN where the table has none), flux (sr), and the file, efficacy, intensity scale
+        (W/sr) and radiant flux (W)."""
         angles = measured_angles(self.photometry, strict=False)
         nan_if_none = lambda x: math.nan if x is None else x
         return {'profile': self.name, 'beam_angle': nan_if_none(angles['beam_angle']),
                 'field_angle': nan_if_none(angles['field_angle']),
-                'cutoff_angle': self.cutoff_angle(), 'efficacy': self.efficacy,
-                'flux': self.flux()}
+                'cutoff_angle': self.cutoff_angle(), 'filename': str(self.photometry.path),
+                'efficacy': self.efficacy, 'intensity_scale': self.intensity_scale,
+                'flux': self.flux(), 'radiant_flux_W': self.radiant_flux()}
 
     def __repr__(self):
         return f'Measured({self.describe()})'
@@ -323,7 +297,7 @@ class Measured:
 
 def _angles(x, y, z):
     """Vertical angle in [0, pi] and azimuth in [0, 2 pi) of a local direction (radians)."""
-    if profiles.is_drjit(x, y, z):
+    if is_drjit(x, y, z):
         # Guarded on the axis, where sqrt and atan2 have no derivative (AD would give NaN).
         r2 = x * x + y * y
         theta = dr.atan2(dr.sqrt(dr.maximum(r2, 1e-30)), z)
@@ -374,20 +348,6 @@ def _crossing(theta, relative, level, start=0):
     return float(2 * (theta[j - 1] + (r0 - level) / (r0 - r1) * (theta[j] - theta[j - 1])))
 
 
-def _unfolded_planes(photometry):
-    """C angles (degrees) over 0..360 and the table in them, unfolded by the file's symmetry.
-
-    The nodes are every image of a measured plane under the symmetry plus 0
-    and 360, so the reader's interpolant (linear in the folded angle) is
-    linear between consecutive nodes.  Returns → (angles, candela (n_phi, n_theta)).
-    """
-    h = _IMAGES[photometry.symmetry](photometry.horizontal_angles)
-    h = np.concatenate([h[(h >= 0) & (h <= 360)], [0.0, 360.0]])
-    h = np.unique(np.round(h, 9))
-    v = photometry.vertical_angles
-    return h, photometry.intensity(v[None, :], h[:, None])
-
-
 def measured_angles(photometry, strict=True):
     """Beam and field angles of a table, full angles in degrees.
 
@@ -416,11 +376,8 @@ def measured_angles(photometry, strict=True):
     plane, peak = np.unravel_index(np.argmax(photometry.candela), photometry.candela.shape)
     result['peak_angle'] = float(2 * theta[peak])
     result['peak_plane'] = float(photometry.horizontal_angles[plane])
-    h, table = _unfolded_planes(photometry)
-    weights = np.zeros(h.size)  # trapezoid in the azimuth: the exact mean of the interpolant
-    weights[:-1] += 0.5 * np.diff(h)
-    weights[1:] += 0.5 * np.diff(h)
-    weights /= weights.sum()
+    h, table = photometry.unfolded_planes()
+    weights = _photometry.azimuth_weights(h)  # the exact azimuthal mean of the interpolant
     for name, level in (('ies_beam_angle', profiles.BEAM_LEVEL),
                         ('ies_field_angle', profiles.FIELD_LEVEL)):
         angles = []
@@ -431,62 +388,3 @@ def measured_angles(photometry, strict=True):
     return result
 
 
-# ---------------------------------------------------------------------------
-# Fitting the fast profiles to a measured relative distribution.
-# ---------------------------------------------------------------------------
-
-def fit_profiles(photometry, names=FAST_PROFILES):
-    """Every fast profile fitted to a table's relative, azimuth-averaged distribution.
-
-    The engine is :func:`mi_quadspot.fit.fit_table` (the one that fits
-    profiles to tables): it minimises the solid-angle-weighted RMS of
-    ``D(rho) - I(theta)/I(0)`` over the file's vertical angles, ``I`` being
-    the average over the C-planes (:func:`relative_profile`); one-angle
-    profiles are fitted by their field angle, two-angle ones by both.
-
-    Parameter ``photometry`` (:class:`Photometry` or a path).
-    Parameter ``names``: the profiles to fit (default: all of :data:`FAST_PROFILES`).
-
-    Returns → ``{"measured": {"beam_angle", "field_angle"}, "fits": {name:
-    {"beam_angle", "field_angle", "tau", "rms"}}, "best": name}``: the
-    ``quadspot ies --json`` document.  Full angles in degrees; ``tau`` is the
-    cosine of half the outer cone, where ``D`` reaches 0 (the paper's ``tau``
-    for ``soft``, ``hard`` and ``dual``; 0 for ``warn``); ``rms`` is the
-    fitted figure; ``best`` has the lowest.
-    """
-    from . import fit
-    if not isinstance(photometry, _photometry.Photometry):
-        photometry = _photometry.read(photometry)
-    theta, relative = relative_profile(photometry)
-    angles = measured_angles(photometry)
-    fits = {}
-    for name in names:
-        result = fit.fit_table(theta, relative, name)
-        fitted = profiles.make_profile(name, **result.values)
-        fits[name] = {'beam_angle': float(fitted.beam_angle()),
-                      'field_angle': float(fitted.field_angle()),
-                      'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
-    best = min(fits, key=lambda name: fits[name]['rms'])
-    return {'measured': {'beam_angle': angles['beam_angle'], 'field_angle': angles['field_angle']},
-            'fits': fits, 'best': best}
-
-
-def emitter_xml(profile, fit, intensity=None, emitter_id=None):
-    """A ready ``<emitter type="quadspot">`` snippet for a fit of ``fit_profiles``.
-
-    Parameter ``profile`` (str): the fitted profile's name.
-    Parameter ``fit`` (dict): its entry of ``fit_profiles(...)["fits"]``.
-    Parameter ``intensity`` (float): optional radiant intensity on the axis (W/sr).
-
-    The one-angle profiles are written with their field angle, the two-angle
-    ones with both angles (the fitted values, full degrees).
-    """
-    cls = profiles.PROFILES[profile]
-    names = ('beam_angle', 'field_angle') if cls.takes_how == 'all' else ('field_angle',)
-    attributes = f' id="{emitter_id}"' if emitter_id else ''
-    lines = [f'<emitter type="quadspot"{attributes}>', f'    <string name="profile" value="{profile}"/>']
-    lines += [f'    <float name="{n}" value="{fit[n]:.6g}"/>' for n in names]
-    if intensity is not None:
-        lines.append(f'    <rgb name="intensity" value="{float(intensity):.6g}"/>')
-    lines.append('</emitter>')
-    return '\n'.join(lines)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Photometry", "PhotometryError", "read", "read_ies", "read_ldt"]
+__all__ = ["fold_azimuth", "azimuth_images", "azimuth_weights", "Photometry", "PhotometryError", "read", "read_ies", "read_ldt"]
 
 # Angles in files are written with a few decimals; a smaller tolerance would
 # reject '33.333' style C-planes, a larger one could merge distinct planes.
@@ -146,19 +146,19 @@ class Photometry:
             c = np.vstack([c, c[:1]])
         return h, c
 
-    def _fold(self, phi):
-        """Map any azimuth into the measured range, using the symmetry."""
-        p = np.mod(phi, 360.0)
-        mode = self._symmetry
-        if mode == "quadrant":
-            p = np.where(p > 180.0, 360.0 - p, p)
-            p = np.where(p > 90.0, 180.0 - p, p)
-        elif mode == "bilateral":
-            p = np.where(p > 180.0, 360.0 - p, p)
-        elif mode == "bilateral_90_270":
-            p = np.where(p < 90.0, 180.0 - p, p)
-            p = np.where(p > 270.0, 540.0 - p, p)
-        return p
+    def unfolded_planes(self):
+        """C angles (degrees) over 0..360 and the table in them, unfolded by the symmetry.
+
+        The nodes are every image of a measured plane under the symmetry
+        (:func:`azimuth_images`) plus 0 and 360, so the interpolant of
+        :meth:`intensity` (linear in the folded angle) is linear between
+        consecutive nodes.  Returns → (angles, candela (n_phi, n_theta)).
+        """
+        h = azimuth_images(self._symmetry, self.horizontal_angles)
+        h = np.concatenate([h[(h >= 0) & (h <= 360)], [0.0, 360.0]])
+        h = np.unique(np.round(h, 9))
+        v = self.vertical_angles
+        return h, self.intensity(v[None, :], h[:, None])
 
     def intensity(self, theta_deg, phi_deg=None) -> np.ndarray:
         """Bilinearly interpolated intensity in candela.
@@ -182,7 +182,7 @@ class Photometry:
             value = (1.0 - wv) * row[i0] + wv * row[i1]
         else:
             h, c = self._azimuth_grid()
-            p = np.where(nan, h[0], self._fold(np.where(nan, 0.0, phi)))
+            p = np.where(nan, h[0], fold_azimuth(self._symmetry, np.where(nan, 0.0, phi)))
             j0, j1, wh = _bracket(h, p)
             low = (1.0 - wv) * c[j0, i0] + wv * c[j0, i1]
             high = (1.0 - wv) * c[j1, i0] + wv * c[j1, i1]
@@ -203,11 +203,51 @@ class Photometry:
         if self._symmetry == "rotational":
             return theta, self.candela[0].copy()
         h, c = self._azimuth_grid()
-        dh = np.diff(h)
-        weights = np.zeros(h.size)
-        weights[:-1] += dh / 2.0
-        weights[1:] += dh / 2.0
-        return theta, weights @ c / (h[-1] - h[0])
+        return theta, azimuth_weights(h) @ c
+
+
+def fold_azimuth(symmetry, phi):
+    """Map any C angle (degrees) into the measured range of a table of the given symmetry.
+
+    The inverse is :func:`azimuth_images`; ``Photometry.symmetry`` names the symmetries.
+    """
+    p = np.mod(phi, 360.0)
+    if symmetry == "quadrant":
+        p = np.where(p > 180.0, 360.0 - p, p)
+        p = np.where(p > 90.0, 180.0 - p, p)
+    elif symmetry == "bilateral":
+        p = np.where(p > 180.0, 360.0 - p, p)
+    elif symmetry == "bilateral_90_270":
+        p = np.where(p < 90.0, 180.0 - p, p)
+        p = np.where(p > 270.0, 540.0 - p, p)
+    return p
+
+
+#: C-plane images over 0..360 of measured planes ``h`` under each symmetry (:func:`fold_azimuth`
+#: maps every image back onto its plane).
+_IMAGES = {
+    "rotational": lambda h: np.zeros(0),
+    "quadrant": lambda h: np.concatenate([h, 180 - h, 180 + h, 360 - h]),
+    "bilateral": lambda h: np.concatenate([h, 360 - h]),
+    "bilateral_90_270": lambda h: np.concatenate([h, 180 - h, 540 - h]),
+    "full": lambda h: h,
+}
+
+
+def azimuth_images(symmetry, h):
+    """Every C angle (degrees) whose fold (:func:`fold_azimuth`) is one of the measured planes ``h``."""
+    return _IMAGES[symmetry](np.asarray(h, dtype=float))
+
+
+def azimuth_weights(h):
+    """Trapezoid weights over increasing C angles ``h``, summing to 1: the exact azimuthal mean
+    of a function linear between the planes."""
+    h = np.asarray(h, dtype=float)
+    dh = np.diff(h)
+    weights = np.zeros(h.size)
+    weights[:-1] += dh / 2.0
+    weights[1:] += dh / 2.0
+    return weights / (h[-1] - h[0])
 
 
 def _frozen_array(a):
@@ -765,19 +805,17 @@ def _ldt_check_stored_range(path, isym, c, lines, first, last):
         raise PhotometryError(path, lines[0], "the first C angle to be 0", f"{c[0]:g}")
 
 
+#: EULUMDAT's symmetry indicator Isym -> the symmetry of ``Photometry.symmetry``.
+_LDT_SYMMETRY_NAMES = {0: "full", 1: "rotational", 2: "bilateral", 3: "bilateral_90_270", 4: "quadrant"}
+
+
 def _ldt_fold(isym, c, stored_angles):
+    """The stored C-plane that holds plane ``c``: itself (all stored), the one plane, or its fold."""
     if isym == 0:
         return c
     if isym == 1:
         return stored_angles[0]
-    if isym == 2:
-        return c if c <= 180.0 else 360.0 - c
-    if isym == 3:
-        if c < 90.0:
-            return 180.0 - c
-        return c if c <= 270.0 else 540.0 - c
-    half = c if c <= 180.0 else 360.0 - c
-    return half if half <= 90.0 else 180.0 - half
+    return float(fold_azimuth(_LDT_SYMMETRY_NAMES[isym], c))
 
 
 # --------------------------------------------------------------------------

@@ -34,92 +34,26 @@ Conventions
 
 import math
 
-import numpy as np
-
-try:
-    import drjit as dr
-except ImportError:  # the profile mathematics does not need Dr.Jit
-    dr = None
+from .xp import is_drjit, namespace, newton_bisect, to_float, x_minus_log1p_over_x2, x_minus_sin
 
 __all__ = [
     'PROFILES', 'Profile', 'Soft', 'Hard', 'Warn', 'Linear', 'SmoothStep', 'Dual',
-    'ProfileError', 'make_profile', 'check_parameters', 'to_float',
+    'ProfileError', 'make_profile', 'profile_class', 'check_parameters', 'to_float',
     'angle_to_u', 'theta_to_u', 'u_to_angle', 'versine', 'is_drjit', 'direction_from_u',
-    'BEAM_LEVEL', 'FIELD_LEVEL',
+    'BEAM_LEVEL', 'FIELD_LEVEL', 'SHAPE_PARAMETERS', 'ANGLE_PARAMETERS',
 ]
 
 BEAM_LEVEL = 0.5   # beam angle: intensity at 50% of the axis value (paper, Terminology)
 FIELD_LEVEL = 0.1  # field angle: 10%
 
+#: The user parameters that shape a profile; each family takes some of them (``Profile.takes``).
+SHAPE_PARAMETERS = ('beam_angle', 'field_angle', 'exponent')
+#: Every scalar profile parameter: the shape ones and the optional outer cone.
+ANGLE_PARAMETERS = SHAPE_PARAMETERS + ('cutoff_angle',)
+
 
 class ProfileError(ValueError):
     """An invalid profile parameter: the message names it, its value and what is allowed."""
-
-
-# ---------------------------------------------------------------------------
-# Array back ends: the same formulas on NumPy/Python floats and on Dr.Jit.
-# ---------------------------------------------------------------------------
-
-def _python_scalar(fn):
-    """``fn`` returning a Python float where NumPy would return a NumPy scalar.
-
-    A NumPy scalar kept in a profile would take over a later product with a
-    Dr.Jit array (``np.float64 * Float`` is NumPy's multiplication).
-    """
-    def wrapped(*args):
-        result = fn(*args)
-        return result.item() if isinstance(result, np.generic) else result
-    return staticmethod(wrapped)
-
-
-def _log1p(x):
-    with np.errstate(divide='ignore'):  # log1p(-1) = -inf is meant: rho^C = 0 at rho = 0
-        return np.log1p(x)
-
-
-class _NumpyOps:
-    sqrt, cbrt, sin, cos, asin = map(_python_scalar, (np.sqrt, np.cbrt, np.sin, np.cos, np.arcsin))
-    exp, log, expm1, log1p = map(_python_scalar, (np.exp, np.log, np.expm1, _log1p))
-    minimum, maximum = map(_python_scalar, (np.minimum, np.maximum))
-    select = _python_scalar(lambda cond, a, b: np.where(cond, a, b)[()])  # [()]: 0-d to scalar
-
-
-class _DrjitOps:
-    if dr is not None:
-        sqrt, cbrt, sin, cos, asin = dr.sqrt, dr.cbrt, dr.sin, dr.cos, dr.asin
-        exp, log, minimum, maximum, select = dr.exp, dr.log, dr.minimum, dr.maximum, dr.select
-
-    @staticmethod
-    def log1p(x):
-        # Dr.Jit has no log1p: Goldberg's correction keeps full precision for small x.
-        w = 1 + x
-        return dr.select(w == 1, x, dr.log(w) * x / dr.select(w == 1, 1, w - 1))
-
-    @staticmethod
-    def expm1(x):
-        # Kahan's correction, for the same reason.
-        e = dr.exp(x)
-        ratio = (e - 1) * x / dr.log(dr.select((e == 1) | (e == 0), 2, e))
-        return dr.select(e == 1, x, dr.select(e == 0, -1, ratio))
-
-
-def to_float(value):
-    """A Python float from a float, a 0-d NumPy value or a Dr.Jit array of width 1."""
-    if dr is not None and dr.is_array_v(value):
-        if dr.width(value) != 1:
-            raise ValueError(f'expected a single value, got an array of width {dr.width(value)}')
-        return float(dr.detach(value)[0])
-    return float(value)
-
-
-def is_drjit(*values):
-    """Whether any of the values is a Dr.Jit array (then Dr.Jit does the arithmetic)."""
-    return dr is not None and any(dr.is_array_v(v) for v in values)
-
-
-def _ops(*values):
-    """The operations that fit the given values: Dr.Jit if any of them is a Dr.Jit array."""
-    return _DrjitOps if is_drjit(*values) else _NumpyOps
 
 
 # ---------------------------------------------------------------------------
@@ -131,7 +65,7 @@ def theta_to_u(theta):
 
     Accurate to float precision for small angles, unlike ``1 - cos``.
     """
-    s = _ops(theta).sin(0.5 * theta)
+    s = namespace(theta).sin(0.5 * theta)
     return 2 * s * s
 
 
@@ -142,7 +76,7 @@ def angle_to_u(full_angle_deg):
 
 def u_to_angle(u):
     """Full angle in degrees whose half angle has versine ``u`` (inverse of :func:`angle_to_u`)."""
-    xp = _ops(u)
+    xp = namespace(u)
     half_sin = xp.sqrt(xp.minimum(xp.maximum(u * 0.5, 0.0), 1.0))
     return xp.asin(half_sin) * (720.0 / math.pi)
 
@@ -154,53 +88,21 @@ def versine(x, y, z):
     part, which float32 holds to full relative precision; ``1 - z`` is used
     only where it is itself accurate (``z <= 0``).
     """
-    xp = _ops(x, y, z)
+    xp = namespace(x, y, z)
     sin2 = x * x + y * y
     return xp.select(z > 0, sin2 / xp.maximum(1 + z, 1.0), 1 - z)
 
 
 def direction_from_u(u, phi):
     """Unit direction ``(x, y, z)`` at versine ``u`` and azimuth ``phi`` (radians) around +z."""
-    xp = _ops(u, phi)
+    xp = namespace(u, phi)
     sin_theta = xp.sqrt(xp.maximum(u * (2 - u), 0.0))
     return sin_theta * xp.cos(phi), sin_theta * xp.sin(phi), 1 - u
 
 
-def _newton_bisect(xp, f, df, target, lo, hi, iterations):
-    """Solve ``f(x) = target`` for an increasing ``f`` on ``[lo, hi]``.
-
-    Newton steps that leave the bracket fall back to bisection (pbrt-v4's
-    ``NewtonBisection``); a fixed number of iterations keeps it one straight
-    Dr.Jit kernel.
-    """
-    x = 0.5 * (lo + hi)
-    for _ in range(iterations):
-        fx = f(x) - target
-        lo = xp.select(fx <= 0, x, lo)
-        hi = xp.select(fx > 0, x, hi)
-        slope = df(x)
-        x_newton = x - fx / xp.select(slope > 0, slope, 1.0)
-        inside = (slope > 0) & (x_newton >= lo) & (x_newton <= hi)
-        x = xp.select(inside, x_newton, 0.5 * (lo + hi))
-    return x
-
-
-def _x_minus_sin(x):
-    """``x - sin(x)`` without cancellation for small ``x`` (Taylor series below 1.5).
-
-    Up to 1.5 rad the series' first omitted term is below 1e-9 relative; above
-    it the difference loses less than a factor 3 to cancellation.
-    """
-    xp = _ops(x)
-    x2 = x * x
-    series = x * x2 / 6 * (1 - x2 / 20 * (1 - x2 / 42 * (1 - x2 / 72 * (1 - x2 / 110 * (
-        1 - x2 / 156 * (1 - x2 / 210))))))
-    return xp.select(x < 1.5, series, x - xp.sin(x))
-
-
 def _half_angle(u):
     """Half angle in radians at versine ``u``."""
-    xp = _ops(u)
+    xp = namespace(u)
     return 2 * xp.asin(xp.sqrt(xp.minimum(xp.maximum(u * 0.5, 0.0), 1.0)))
 
 
@@ -216,24 +118,43 @@ class Profile:
     ``_solve_integral(y)`` (its inverse) and ``_u_at_level(level)`` (where
     ``D = level``).  From them this class derives value, flux, sampling, its
     inverse and the pdf, with the optional cutoff cone applied once here.
+
+    The direction interface (``value_direction``, ``sample_direction``,
+    ``invert_direction``, ``pdf_direction``, ``flux``, ``intensity_scale``,
+    ``cutoff_angle``, ``describe``) is the one every intensity distribution
+    of this package has, :class:`mi_quadspot.measured.Measured` included: it
+    is all the emitters use.
     """
 
     name = None
-    takes = ()  # angle parameters that set the profile; see check_parameters
+    #: The shape parameters (of :data:`SHAPE_PARAMETERS`) that set the family.
+    takes = ()
     #: ``'one'``: exactly one of ``takes``; ``'all'``: every one of them.
     takes_how = 'one'
+    #: W/sr of radiant intensity per unit of the emitter's ``intensity`` at ``D = 1``: the
+    #: analytic profiles are 1 on the axis and ``intensity`` is the axis intensity in W/sr.
+    intensity_scale = 1.0
+
+    @classmethod
+    def defining_angles(cls):
+        """The angles that set this family when it is written from known angles (fits, presets, XML).
+
+        Two-angle families need both; a one-angle family is written by its
+        field angle (the figure fixtures are named by).
+        """
+        return cls.takes if cls.takes_how == 'all' else ('field_angle',)
 
     def __init__(self, u_support, u_cutoff=None):
         self.u_support = u_support
         if u_cutoff is None:
             self.u_end = u_support
         else:
-            self.u_end = _ops(u_support, u_cutoff).minimum(u_support, u_cutoff)
+            self.u_end = namespace(u_support, u_cutoff).minimum(u_support, u_cutoff)
 
     # -- evaluation ---------------------------------------------------------
     def value(self, u):
         """``D`` at versine ``u`` (0 outside the profile's support and the cutoff cone)."""
-        xp = _ops(u, self.u_end)
+        xp = namespace(u, self.u_end)
         inside = (u >= 0) & (u <= self.u_end)
         return xp.select(inside, self._value(xp.minimum(xp.maximum(u, 0.0), self.u_end)), 0.0)
 
@@ -248,7 +169,7 @@ class Profile:
 
     def cdf(self, u):
         """Inverse of :meth:`sample`: the probability that a sample falls within versine ``u``."""
-        xp = _ops(u, self.u_end)
+        xp = namespace(u, self.u_end)
         return self._integral(xp.minimum(xp.maximum(u, 0.0), self.u_end)) / self._integral(self.u_end)
 
     def pdf(self, u):
@@ -261,8 +182,18 @@ class Profile:
         return self.value(versine(x, y, z))
 
     def sample_direction(self, xi_1, xi_2):
-        """Unit local direction ``(x, y, z)``, density ``pdf``, from two uniform variates."""
+        """Unit local direction ``(x, y, z)``, density :meth:`pdf_direction`, from two uniform variates."""
         return direction_from_u(self.sample(xi_1), (2 * math.pi) * xi_2)
+
+    def invert_direction(self, x, y, z):
+        """Inverse of :meth:`sample_direction`: the two uniform variates that give the unit direction ``(x, y, z)``."""
+        xp = namespace(x, y, z)
+        phi = xp.atan2(y, x)
+        return self.cdf(versine(x, y, z)), xp.select(phi < 0, phi + 2 * math.pi, phi) / (2 * math.pi)
+
+    def pdf_direction(self, x, y, z):
+        """Density per steradian of :meth:`sample_direction` toward the unit direction ``(x, y, z)``."""
+        return self.pdf(versine(x, y, z))
 
     # -- the stage-lighting angles --------------------------------------------
     def beam_angle(self):
@@ -365,7 +296,7 @@ class Soft(_Quadratic):
     def _solve_integral(self, y):
         # 1 - (1 - t)^3 = 3 y / u_tau: a cube root.  1 - c = q / (1 + c + c^2)
         # with c = (1 - q)^(1/3) avoids the cancellation of 1 - c for small q.
-        xp = _ops(y, self.u_tau)
+        xp = namespace(y, self.u_tau)
         q = xp.minimum(3 * y / self.u_tau, 1.0)
         c = xp.cbrt(1 - q)
         return self.u_tau * q / (1 + c + c * c)
@@ -393,7 +324,7 @@ class Hard(_Quadratic):
         # t (3 - t^2) / 2 = 3 y / (2 u_tau) is a depressed cubic with three real
         # roots; with t = 2 sin(phi) it reads sin(3 phi) = q, so the root in
         # [0, 1] is t = 2 sin(asin(q) / 3).
-        xp = _ops(y, self.u_tau)
+        xp = namespace(y, self.u_tau)
         q = xp.minimum(1.5 * y / self.u_tau, 1.0)
         return self.u_tau * 2 * xp.sin(xp.asin(q) * (1.0 / 3.0))
 
@@ -413,30 +344,30 @@ class Warn(Profile):
         if exponent is None:
             level, angle = (FIELD_LEVEL, field_angle) if field_angle is not None else (BEAM_LEVEL, beam_angle)
             u = angle_to_u(angle)
-            exponent = math.log(level) / _ops(u).log1p(-u)  # rho^C = level
+            exponent = math.log(level) / namespace(u).log1p(-u)  # rho^C = level
         return cls(exponent, None if cutoff_angle is None else angle_to_u(cutoff_angle))
 
     def shape(self):
         return {'exponent': self.exponent}
 
     def _value(self, u):
-        xp = _ops(u, self.exponent)
+        xp = namespace(u, self.exponent)
         return xp.exp(self.exponent * xp.log1p(-xp.minimum(u, 1.0)))
 
     def _integral(self, u):
         # (1 - rho^(C+1)) / (C+1), through expm1/log1p: C reaches 10^5 for narrow beams.
-        xp = _ops(u, self.exponent)
+        xp = namespace(u, self.exponent)
         c1 = self.exponent + 1
         return -xp.expm1(c1 * xp.log1p(-xp.minimum(u, 1.0))) / c1
 
     def _solve_integral(self, y):
         # rho^(C+1) = 1 - (C+1) y: a power.
-        xp = _ops(y, self.exponent)
+        xp = namespace(y, self.exponent)
         c1 = self.exponent + 1
         return -xp.expm1(xp.log1p(-xp.minimum(c1 * y, 1.0)) / c1)
 
     def _u_at_level(self, level):
-        return -_ops(self.exponent).expm1(math.log(level) / self.exponent)
+        return -namespace(self.exponent).expm1(math.log(level) / self.exponent)
 
     @classmethod
     def limits(cls, given):
@@ -532,7 +463,7 @@ class Linear(_Ramp):
                 'outer_angle': self.theta_outer * (360.0 / math.pi)}
 
     def _value(self, u):
-        xp = _ops(u, self.theta_outer)
+        xp = namespace(u, self.theta_outer)
         ramp = (self.theta_outer - _half_angle(u)) * (1 / (self.theta_outer - self.theta_inner))  # see Soft._value
         return xp.minimum(xp.maximum(ramp, 0.0), 1.0)
 
@@ -540,21 +471,21 @@ class Linear(_Ramp):
         # int_{theta_i}^{theta} (theta_o - x) sin x dx, written as sums of
         # O(theta^3) terms that float32 holds even for narrow beams.
         ti, to = self.theta_inner, self.theta_outer
-        return ((_x_minus_sin(theta) - _x_minus_sin(ti)) + (to - theta) * theta_to_u(theta)
+        return ((x_minus_sin(theta) - x_minus_sin(ti)) + (to - theta) * theta_to_u(theta)
                 - (to - ti) * self.u_inner)
 
     def _integral(self, u):
-        xp = _ops(u, self.theta_outer)
+        xp = namespace(u, self.theta_outer)
         theta = xp.maximum(_half_angle(u), self.theta_inner)
         ramp = self._ramp_integral(theta) / (self.theta_outer - self.theta_inner)
         return xp.minimum(u, self.u_inner) + xp.select(u > self.u_inner, ramp, 0.0)
 
     def _solve_integral(self, y):
-        xp = _ops(y, self.theta_outer)
+        xp = namespace(y, self.theta_outer)
         ti, to = self.theta_inner, self.theta_outer
         width = to - ti
         target = (y - self.u_inner) * width
-        theta = _newton_bisect(xp, self._ramp_integral, lambda x: (to - x) * xp.sin(x),
+        theta = newton_bisect(self._ramp_integral, lambda x: (to - x) * xp.sin(x),
                                target, ti + 0 * y, to + 0 * y, self._iterations)
         return xp.select(y <= self.u_inner, y, theta_to_u(theta))
 
@@ -593,7 +524,7 @@ class SmoothStep(_Ramp):
         return {'cos_falloff_start': 1 - self.u_start, 'cos_falloff_end': 1 - self.u_stop}
 
     def _s(self, u):
-        xp = _ops(u, self.u_stop)
+        xp = namespace(u, self.u_stop)
         return xp.minimum(xp.maximum((u - self.u_start) * (1 / (self.u_stop - self.u_start)), 0.0), 1.0)  # see Soft._value
 
     def _value(self, u):
@@ -605,28 +536,20 @@ class SmoothStep(_Ramp):
         return s * (1 - s * s * (1 - 0.5 * s))  # int_0^s 1 - 3x^2 + 2x^3 dx
 
     def _integral(self, u):
-        xp = _ops(u, self.u_stop)
+        xp = namespace(u, self.u_stop)
         return xp.minimum(u, self.u_start) + (self.u_stop - self.u_start) * self._ramp_integral(self._s(u))
 
     def _solve_integral(self, y):
         # A quartic in s: Newton-bisection, as pbrt-v4's SampleSmoothStep.
-        xp = _ops(y, self.u_stop)
+        xp = namespace(y, self.u_stop)
         width = self.u_stop - self.u_start
-        s = _newton_bisect(xp, self._ramp_integral, lambda x: 1 - x * x * (3 - 2 * x),
+        s = newton_bisect(self._ramp_integral, lambda x: 1 - x * x * (3 - 2 * x),
                            (y - self.u_start) / width, 0 * y, 1 + 0 * y, self._iterations)
         return xp.select(y <= self.u_start, y, self.u_start + width * s)
 
     def _u_at_level(self, level):
         return self.u_start + (self.u_stop - self.u_start) * self._s_at_level(level)
 
-
-
-def _x_minus_log1p_over_x2(x):
-    """``(x - log(1 + x)) / x^2`` for ``x > -1``, without cancellation near 0 (series below 0.1)."""
-    xp = _ops(x)
-    series = 0.5 - x * (1 / 3 - x * (1 / 4 - x * (1 / 5 - x * (1 / 6 - x * (1 / 7 - x / 8)))))
-    safe = xp.select(xp.maximum(x, -x) < 0.1, 1.0, x)
-    return xp.select(xp.maximum(x, -x) < 0.1, series, (safe - xp.log1p(safe)) / (safe * safe))
 
 
 class Dual(Profile):
@@ -686,14 +609,14 @@ class Dual(Profile):
     def _integral(self, u):
         # int_0^t (1 - s) / (1 + k s) ds = t - (1 + k) t^2 (k t - log(1 + k t)) / (k t)^2
         t = u / self.u_tau
-        return self.u_tau * (t - (1 + self.k) * t * t * _x_minus_log1p_over_x2(self.k * t))
+        return self.u_tau * (t - (1 + self.k) * t * t * x_minus_log1p_over_x2(self.k * t))
 
     def _solve_integral(self, y):
         # The inverse needs Lambert's W: Newton-bisection on the closed-form integral.
         # At y = 0 the root is the bracket's end, which Newton steps leave: only bisection would
         # run (u = u_tau 2^-21, cdf 2e-6 for the Fresnel), so it is returned exactly.
-        xp = _ops(y, self.u_tau)
-        u = _newton_bisect(xp, self._integral, self._value, y, 0 * y, self.u_tau + 0 * y,
+        xp = namespace(y, self.u_tau)
+        u = newton_bisect(self._integral, self._value, y, 0 * y, self.u_tau + 0 * y,
                            self._iterations)
         return xp.select(y > 0, u, 0.0)
 
@@ -742,20 +665,18 @@ def check_parameters(profile, beam_angle=None, field_angle=None, exponent=None, 
 
     Returns the profile class.
     """
-    if profile not in PROFILES:
-        raise ProfileError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)}")
-    cls = PROFILES[profile]
+    cls = profile_class(profile)
     values = {'beam_angle': beam_angle, 'field_angle': field_angle,
               'exponent': exponent, 'cutoff_angle': cutoff_angle}
     for name, value in values.items():
         if value is not None and not math.isfinite(value):
             raise ProfileError(f"{name} = {value} is not a finite number")
-    for name in ('beam_angle', 'field_angle', 'cutoff_angle'):
+    for name in ANGLE_PARAMETERS:
         value = values[name]
-        if value is not None and not 0 < value <= 180:
+        if name != 'exponent' and value is not None and not 0 < value <= 180:
             raise ProfileError(f"{name} = {value:g} degrees is outside (0, 180]: it is a full "
                                f"angle, twice the angle from the beam axis")
-    for name in ('beam_angle', 'field_angle', 'exponent'):
+    for name in SHAPE_PARAMETERS:
         if values[name] is not None and name not in cls.takes:
             raise ProfileError(f"profile '{profile}' does not take {name}; it is set by "
                                f"{_takes_text(cls)}")
@@ -781,6 +702,14 @@ def check_parameters(profile, beam_angle=None, field_angle=None, exponent=None, 
     return cls
 
 
+def profile_class(name):
+    """The profile family called ``name`` in scenes; ProfileError listing the known ones otherwise."""
+    if name not in PROFILES:
+        raise ProfileError(f"unknown profile {name!r}; choose one of {', '.join(PROFILES)}, or "
+                           f"'measured' with a filename (an emitter's photometric file)")
+    return PROFILES[name]
+
+
 def _takes_text(cls):
     return (' and '.join(cls.takes) if cls.takes_how == 'all' else 'one of ' + ', '.join(cls.takes))
 
@@ -796,7 +725,7 @@ def make_profile(profile, beam_angle=None, field_angle=None, exponent=None, cuto
     if check:
         cls = check_parameters(profile, beam_angle, field_angle, exponent, cutoff_angle)
     else:
-        cls = PROFILES[profile]
+        cls = profile_class(profile)
     kwargs = {'beam_angle': beam_angle, 'field_angle': field_angle, 'exponent': exponent}
     kwargs = {k: v for k, v in kwargs.items() if v is not None and k in cls.takes}
     return cls.from_angles(cutoff_angle=cutoff_angle, **kwargs)

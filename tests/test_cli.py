@@ -22,7 +22,9 @@ import numpy as np
 import pytest
 
 from mi_quadspot import cli
-from test_profiles import half_cos, paper_soft_D, paper_soft_tau_from_field
+from mi_quadspot.plots import figure7
+from mi_quadspot.scene import render_passes
+from references import half_cos, paper_soft_D, paper_soft_tau_from_field
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / 'scenes'
@@ -53,7 +55,7 @@ def srgb8(linear):
 # info
 # ---------------------------------------------------------------------------
 
-def test01_info_json_worked_example():
+def test_info_json_worked_example():
     """``info --json`` for the paper's worked example: beam 9.8 degrees, tau from eq. 8.
 
     Reference: the paper's Discussion (15 degree field angle -> 9.8 degree
@@ -69,7 +71,7 @@ def test01_info_json_worked_example():
     assert abs(info['tau'] - tau) < 1e-12, (info['tau'], tau)
 
 
-def test02_info_text_and_warn_exponent(capsys):
+def test_info_text_and_warn_exponent(capsys):
     """Text ``info`` lists tau, the angles, the flux, and the Warn exponent with the same field angle.
 
     Reference: eq. 1 solved by hand: cos(7.5 deg)^C = 0.1, C = ln 0.1 / ln cos 7.5 deg;
@@ -89,7 +91,7 @@ def test02_info_text_and_warn_exponent(capsys):
     assert abs(info['beam_angle'] - 20) < 1e-9 and info['tau'] is not None, info
 
 
-def test03_help_starts_with_worked_example():
+def test_help_starts_with_worked_example():
     """The first example of ``info --help`` is the paper's worked example (soft, 15 degree field).
 
     Reference: the issue's wording of the help text.
@@ -101,7 +103,7 @@ def test03_help_starts_with_worked_example():
     assert '9.8' in examples[1] + examples[2], examples[:3]
 
 
-def test04_info_fixture_and_two_angle_profile(capsys):
+def test_info_fixture_and_two_angle_profile(capsys):
     """``info`` accepts a fixture and both angles for a two-angle ramp.
 
     Reference: the fixture table (source4_26: hard, 26 degree field); the angles given.
@@ -130,7 +132,7 @@ def assert_one_line_error(code, err, *words):
         assert word in lines[0], (word, err)
 
 
-def test05_errors_are_one_line(variant_llvm, tmp_path, capsys):
+def test_errors_are_one_line(variant_llvm, tmp_path, capsys):
     """Missing file, bad XML (with its line), unknown -D parameter, typo'd property, bad profile: one line, exit 2.
 
     Reference: the scene files written here, whose faults are at known lines.
@@ -170,7 +172,7 @@ def test05_errors_are_one_line(variant_llvm, tmp_path, capsys):
     assert not out.exists()
 
 
-def test06_errors_in_a_real_process_and_debug(tmp_path):
+def test_errors_in_a_real_process_and_debug(tmp_path):
     """The exit code of the real process is 2; ``--debug`` shows the traceback instead.
 
     Reference: a missing scene file.
@@ -181,11 +183,27 @@ def test06_errors_in_a_real_process_and_debug(tmp_path):
     assert code != 0 and 'Traceback' in err, (code, err)
 
 
+def test_info_text_shows_every_shape_value_of_dual(capsys):
+    """``info`` in text mode prints dual's ``k`` and ``tau``, as the JSON has them.
+
+    Reference: the dual profile solved from both angles by hand (``references.Reference``:
+    tau and k from a 2x2 linear system), for the paper's Fresnel (beam 7, field 15).
+    """
+    from references import Reference
+    ref = Reference('dual', beam_angle=7.0, field_angle=15.0)
+    assert cli.main(['info', '--profile', 'dual', '--beam-angle', '7', '--field-angle', '15']) == 0
+    text = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    k = float(text['k'].split(')')[-1].split()[0])
+    tau = float(text['tau'].split()[-1])
+    assert abs(k - ref.k) < 1e-4 * abs(ref.k), (text['k'], ref.k)
+    assert abs(tau - ref.tau) < 1e-8, (text['tau'], ref.tau)
+
+
 # ---------------------------------------------------------------------------
 # render
 # ---------------------------------------------------------------------------
 
-def test07_render_writes_exr_metadata_and_png(variant_llvm, tmp_path, capsys):
+def test_render_writes_exr_metadata_and_png(variant_llvm, tmp_path, capsys):
     """``render`` writes the image Mitsuba renders, with its metadata, and an sRGB PNG of it.
 
     Reference: ``mi.render`` of the same scene with the same seed and spp
@@ -218,21 +236,21 @@ def test07_render_writes_exr_metadata_and_png(variant_llvm, tmp_path, capsys):
     assert np.max(np.abs(image.astype(float) - srgb8(pixels))) <= 1, 'PNG is not the sRGB of the EXR'
 
 
-def test08_passes_average_to_the_single_renders(variant_llvm, tmp_path):
+def test_passes_average_to_the_single_renders(variant_llvm, tmp_path):
     """Three passes give the spp-weighted mean of three renders with seeds 0, 1, 2.
 
     Reference: ``mi.render`` per pass (box filter: a pass is the mean of its samples).
     """
     import mitsuba as mi
     scene = mi.load_file(str(SCENES / 'plane.xml'), resx='16', resy='16')
-    image, done, interrupted = cli.render_passes(scene, spp=7, passes=3)
+    image, done, interrupted = render_passes(scene, spp=7, passes=3)
     parts = [(3, 0), (2, 1), (2, 2)]
     expected = sum(np.array(mi.render(scene, spp=n, seed=s), dtype=np.float64) * n for n, s in parts) / 7
     assert done == 7 and not interrupted, (done, interrupted)
     assert np.max(np.abs(image - expected)) <= 1e-6 * expected.max(), np.max(np.abs(image - expected))
 
 
-def test09_ctrl_c_writes_what_was_rendered(tmp_path):
+def test_ctrl_c_writes_what_was_rendered(tmp_path):
     """SIGINT during a long render stops it, exit 130, and the EXR holds the completed passes.
 
     Reference: the spp requested; the metadata of the written file; a
@@ -270,7 +288,7 @@ def test09_ctrl_c_writes_what_was_rendered(tmp_path):
     assert out.with_suffix('.png').is_file()
 
 
-def test10_output_must_be_exr(variant_llvm, tmp_path, capsys):
+def test_output_must_be_exr(variant_llvm, tmp_path, capsys):
     """``-o x.png`` is refused with one line (the PNG preview is written next to the EXR).
 
     Reference: the CLI's documented output rule.
@@ -283,17 +301,17 @@ def test10_output_must_be_exr(variant_llvm, tmp_path, capsys):
 # plot and optional subcommands
 # ---------------------------------------------------------------------------
 
-def test11_plot_figure7(tmp_path):
+def test_plot_figure7(tmp_path):
     """``plot`` writes Figure 7; its soft curve is eq. 3 with tau from eq. 8, its markers at the beam angles.
 
-    Reference: eq. 3 and eq. 8 written in test_profiles.py; eq. 9 for the soft beam angle.
+    Reference: eq. 3 and eq. 8 written in references.py; eq. 9 for the soft beam angle.
     """
     out = tmp_path / 'fig7.png'
     assert cli.main(['plot', '--field-angle', '15', '-o', str(out)]) == 0
     import matplotlib.image
     image = matplotlib.image.imread(str(out))
     assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 300, image.shape
-    ax = cli.figure7(15.0)
+    ax = figure7(15.0)
     soft = next(line for line in ax.get_lines() if line.get_label().startswith('soft'))
     half = np.asarray(soft.get_xdata())
     tau = paper_soft_tau_from_field(half_cos(15.0))
@@ -306,27 +324,17 @@ def test11_plot_figure7(tmp_path):
     assert any(line.get_label().startswith('field angle 15') for line in ax.get_lines())
 
 
-def test12_optional_subcommands_register():
-    """The ``fit`` and photometry subcommands appear when their modules provide ``add_cli``.
+def test_every_command_is_registered():
+    """Every command module is wired in directly: a broken one fails the import, it is never dropped.
 
-    Reference: the modules present in this checkout.
+    Reference: the five commands the README documents.
     """
-    import importlib
     parser = cli.build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert {'info', 'render', 'plot'} <= set(commands), set(commands)
-    present = 0
-    for module_name, function in cli.PLUGIN_COMMANDS:
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError:
-            continue
-        if hasattr(module, function):
-            present += 1
-    assert len(commands) == 3 + present, (set(commands), present)
+    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies'}, set(commands)
 
 
-def test13_resolution_without_scene_parameters(variant_llvm, tmp_path):
+def test_resolution_without_scene_parameters(variant_llvm, tmp_path):
     """``--resolution`` resizes the film of a scene that has no ``$resx``/``$resy``.
 
     Reference: the size asked for; the OpenEXR package against ``mi_quadspot.exr.read_exr``.

@@ -3,7 +3,7 @@
 References: the paper's definitions of beam and field angle (Terminology: 50%
 and 10% of the axis intensity) and its Fresnel example (Discussion: field 15,
 beam 7 degrees; the soft profile gives 9.8); the independent ``Reference``
-D(rho) and Gauss-Legendre ``integrate`` of ``test_profiles.py`` (tau and k
+D(rho) and Gauss-Legendre ``integrate`` of ``references.py`` (tau and k
 solved there from both angles as a 2x2 linear system); ``mitsuba.chi2`` on
 the emitter's ``sample_ray``.
 """
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mi_quadspot import profiles
-from test_profiles import Reference, integrate
+from references import Reference, integrate, run_chi2
 
 FRESNEL = {'beam_angle': 7.0, 'field_angle': 15.0}
 
@@ -22,60 +22,6 @@ FRESNEL = {'beam_angle': 7.0, 'field_angle': 15.0}
 def D_at(profile, full_angle):
     """D at the half angle of a full angle in degrees (float64)."""
     return float(profile.value(profiles.angle_to_u(full_angle)))
-
-
-# ---------------------------------------------------------------------------
-# Chi-square on a cap around the axis: (phi, theta) cells resolve narrow beams.
-# ---------------------------------------------------------------------------
-
-class CapDomain:
-    """``mitsuba.chi2`` domain (phi, theta) on the cap ``theta <= theta_max`` around +z.
-
-    Cells are uniform in the angle, so a beam a few degrees wide spans many of
-    them (``SphericalDomain`` is uniform in cos theta). The pdf passed to the
-    test must then be per unit (phi, theta): per steradian times sin(theta).
-    """
-
-    def __init__(self, theta_max):
-        self.theta_max = float(theta_max)
-
-    def bounds(self):
-        import mitsuba as mi
-        return mi.ScalarBoundingBox2f([-math.pi, 0.0], [math.pi, self.theta_max])
-
-    def aspect(self):
-        return 2 * math.pi / self.theta_max
-
-    def map_forward(self, p):
-        import drjit as dr
-        import mitsuba as mi
-        s, c = dr.sincos(p.y)
-        sp, cp = dr.sincos(p.x)
-        return mi.Vector3f(cp * s, sp * s, c)
-
-    def map_backward(self, d):
-        import drjit as dr
-        import mitsuba as mi
-        return mi.Vector2f(dr.atan2(d.y, d.x), dr.atan2(dr.sqrt(d.x * d.x + d.y * d.y), d.z))
-
-
-def run_chi2(sample_dir, pdf_sr, theta_max, sample_count=400_000, res=61):
-    """p-value and messages of mitsuba.chi2 for directions from ``sample_dir(Vector2f)``.
-
-    ``pdf_sr(x, y, z)`` (NumPy float64 arrays) is the reference density per steradian.
-    """
-    import drjit as dr
-    import mitsuba as mi
-    from mitsuba.chi2 import ChiSquareTest
-
-    def pdf_func(d):
-        x, y, z = (np.asarray(c, dtype=np.float64) for c in (d.x, d.y, d.z))
-        return mi.Float(pdf_sr(x, y, z) * np.hypot(x, y))  # per (phi, theta): times sin(theta)
-
-    test = ChiSquareTest(CapDomain(theta_max), sample_dir, pdf_func, sample_dim=2,
-                         sample_count=sample_count, res=res, ires=6)
-    ok = test.run(0.01)
-    return ok, test.p_value, test.messages, float(test.pdf_sum[0])
 
 
 def fresnel_emitter(variant):
@@ -91,7 +37,7 @@ def fresnel_emitter(variant):
 # 1. The Fresnel example.
 # ---------------------------------------------------------------------------
 
-def test01_fresnel_meets_both_angles():
+def test_fresnel_meets_both_angles():
     """Paper, Terminology and Discussion: D = 0.5 at the 7 degree beam and 0.1 at the 15 degree field.
 
     The soft profile with the same field angle has a 9.8 degree beam (the
@@ -110,7 +56,7 @@ def test01_fresnel_meets_both_angles():
     assert np.max(np.abs(got - ref.D_theta(theta))) < 1e-12
 
 
-def test02_fresnel_shape():
+def test_fresnel_shape():
     """Monotone, maximal (1) on the axis, zero at the outer cone tau and beyond (the issue's requirements)."""
     dual = profiles.make_profile('dual', **FRESNEL)
     u_tau = float(dual.u_tau)
@@ -126,14 +72,14 @@ def test02_fresnel_shape():
     assert abs(float(dual.tau()) - ref.tau) < 1e-12, (float(dual.tau()), ref.tau)
 
 
-def test03_fresnel_flux_against_quadrature():
+def test_fresnel_flux_against_quadrature():
     """Closed-form flux against 2 pi int D sin(theta) dtheta (Gauss-Legendre on the reference D)."""
     dual = profiles.make_profile('dual', **FRESNEL)
     ref = Reference('dual', **FRESNEL)
     assert abs(float(dual.flux()) / ref.flux() - 1) < 1e-10, (float(dual.flux()), ref.flux())
 
 
-def test04_fresnel_sampling_round_trip(variant_llvm):
+def test_fresnel_sampling_round_trip(variant_llvm):
     """cdf(sample(xi)) = xi in float64 and float32, and the samples' histogram in u follows D (reference D)."""
     import mitsuba as mi
     dual = profiles.make_profile('dual', **FRESNEL)
@@ -149,7 +95,7 @@ def test04_fresnel_sampling_round_trip(variant_llvm):
         assert abs(float(dual.cdf(2 * math.sin(theta / 2) ** 2)) - expect) < 1e-10, theta
 
 
-def test05_fresnel_emitter_chi2_and_weights(variant_llvm):
+def test_fresnel_emitter_chi2_and_weights(variant_llvm):
     """mitsuba.chi2: sample_ray's directions follow D / flux (reference D and flux); every weight is the flux."""
     import drjit as dr
     import mitsuba as mi
@@ -177,7 +123,7 @@ def test05_fresnel_emitter_chi2_and_weights(variant_llvm):
 # ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize('field', [2.0, 5.0, 15.0, 30.0, 60.0, 90.0, 120.0])
-def test06_covers_ratios_04_to_095(field):
+def test_covers_ratios_04_to_095(field):
     """Every beam/field ratio from 0.4 to 0.95 is constructible and met exactly (the definitions)."""
     for ratio in np.linspace(0.4, 0.95, 12):
         beam = ratio * field
@@ -209,7 +155,7 @@ def reference_narrowest(field):
 
 
 @pytest.mark.parametrize('field', [5.0, 15.0, 60.0, 120.0, 175.0])
-def test07_coverage_boundary(field):
+def test_coverage_boundary(field):
     """The narrowest beam per field, against a bisection on the reference's 2x2 solve (k > -1, tau >= -1).
 
     The stated coverage: above 1/3 of the field for narrow fields, rising to

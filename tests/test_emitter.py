@@ -2,7 +2,7 @@
 
 References: the irradiance of a point light on a plane, E = I D(rho)
 cos(theta_i) / r^2, integrated over each pixel's footprint in float64 with D
-from the paper (``Reference`` in test_profiles.py, written from eqs. 1, 3, 12,
+from the paper (``Reference`` in references.py, written from eqs. 1, 3, 12,
 Mitsuba's spot and pbrt); Mitsuba's built-in ``spot``; ``mitsuba.chi2``;
 other Mitsuba integrators and variants; the independent quadrature of the flux.
 """
@@ -14,8 +14,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest
+from references import Reference, half_cos, paper_hard_sigma, paper_hard_tau_from_beam, to_numpy
 
-from test_profiles import Reference, to_numpy
 
 PLANE_HALF = 1.0   # the rectangle spans [-1, 1]^2 at z = 0, normal +z
 
@@ -90,7 +90,7 @@ IRRADIANCE_CASES = [
 
 
 @pytest.mark.parametrize('case', IRRADIANCE_CASES, ids=lambda c: f'{c[0]}-{"-".join(c[1])}-{c[2]}')
-def test01_irradiance_on_a_plane(variant_llvm, case):
+def test_irradiance_on_a_plane(variant_llvm, case):
     """Reference: E = I D(rho) cos(theta_i) / r^2 with the paper's D, averaged over each pixel's footprint.
 
     ``direct`` with a box filter and a 32 x 32 stratified sampler: a delta light
@@ -121,7 +121,7 @@ def test01_irradiance_on_a_plane(variant_llvm, case):
 # ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize('cutoff,beam_width', [(25.0, 15.0), (40.0, 10.0)])
-def test02_linear_is_builtin_spot(variant_llvm, cutoff, beam_width):
+def test_linear_is_builtin_spot(variant_llvm, cutoff, beam_width):
     """Reference: Mitsuba's ``spot`` (half angles c, b) = quadspot linear, beam c + b, field 1.8 c + 0.2 b."""
     origin, target = (0.25, -0.15, 1.0), (-0.1, 0.05, 0.0)
     quad = light('linear', origin, target, intensity=3.0,
@@ -149,7 +149,7 @@ CHI2_TO_WORLD = dict(origin=(1.0, 2.0, 3.0), target=(0.2, -0.5, 0.4))
 
 
 @pytest.mark.parametrize('case', CHI2_CASES, ids=lambda c: f'{c[0]}-{"-".join(c[1])}')
-def test03_sample_ray_chi2_and_constant_weight(variant_llvm, case):
+def test_sample_ray_chi2_and_constant_weight(variant_llvm, case):
     """Reference: mitsuba.chi2 against Reference D / its quadrature flux; weight = I * flux for every ray.
 
     sample_ray's directions are mapped back to the light's frame with the
@@ -183,7 +183,7 @@ def test03_sample_ray_chi2_and_constant_weight(variant_llvm, case):
     assert np.isfinite(spread) and spread < 1e-6, (case, np.min(w), np.max(w))
 
 
-def test04_ptracer_agrees_with_path(variant_llvm):
+def test_ptracer_agrees_with_path(variant_llvm):
     """Reference: ``path`` (depth 2: direct light only), against ``ptracer``'s noise measured from two seeds.
 
     For unbiased images the L1 distance from ptracer to the noise-free path
@@ -221,13 +221,12 @@ XML_LIGHT = """<scene version="3.0.0">
 </scene>"""
 
 
-def test05_loads_from_xml_and_dict(variant_llvm):
+def test_loads_from_xml_and_dict(variant_llvm):
     """Reference: the paper's eqs. 17/18 (hard, beam 40 degrees) and the quadrature flux, in to_string.
 
     The cutoff (47 degrees) lies inside the profile's own outer cone (47.67): a
     wider one would not cut, and to_string then shows the outer cone.
     """
-    from test_profiles import paper_hard_sigma, paper_hard_tau_from_beam, half_cos
     from_xml = mi.load_string(XML_LIGHT).emitters()
     from_dict = mi.load_dict({'type': 'scene', 'key': light('hard', intensity={'type': 'rgb', 'value': 2.0},
                                                             beam_angle=40.0, cutoff_angle=47.0)}).emitters()
@@ -244,7 +243,7 @@ def test05_loads_from_xml_and_dict(variant_llvm):
     assert str(from_dict[0]).split('to_world')[0] == text.split('to_world')[0]
 
 
-def test06_every_integrator_renders_it(variant_llvm):
+def test_every_integrator_renders_it(variant_llvm):
     """Reference: the integrators agree: direct, path, volpath and prb to 1e-4, ptracer within its noise."""
     spot = light('soft', (0.1, 0.0, 1.0), (0.0, 0.0, 0.0), intensity=2.0, field_angle=50.0)
     means = {}
@@ -260,7 +259,7 @@ def test06_every_integrator_renders_it(variant_llvm):
     assert abs(means['ptracer'] / means['direct'] - 1) < 4 / math.sqrt(32 * 32 * 64), means
 
 
-def test07_power_sets_intensity_through_flux(variant_llvm):
+def test_power_sets_intensity_through_flux(variant_llvm):
     """Reference: intensity = power / flux with the quadrature flux: the twin given that intensity renders the same."""
     angles = {'field_angle': 40.0, 'cutoff_angle': 45.0}
     power = 5.0
@@ -288,7 +287,7 @@ def _direction_values(points):
 POINTS = [(0.0, 0.0, 0.0), (0.3, 0.2, 0.0), (-0.25, -0.3, 0.0), (0.5, -0.4, 0.0)]
 
 
-def test08_scalar_variant_and_back(variant_llvm):
+def test_scalar_variant_and_back(variant_llvm):
     """Reference: the same values in scalar_rgb as in llvm_ad_rgb, and I D(rho) / r^2 with the paper's D (eq. 3)."""
     if 'scalar_rgb' not in mi.variants():
         pytest.skip('scalar_rgb is not in this build')
@@ -313,7 +312,7 @@ def test08_scalar_variant_and_back(variant_llvm):
 
 
 @pytest.mark.parametrize('variant', ['llvm_ad_spectral', 'llvm_ad_mono'])
-def test09_spectral_and_mono_variants(variant_llvm, variant):
+def test_spectral_and_mono_variants(variant_llvm, variant):
     """Reference: none beyond sanity: a tiny render in other llvm variants is finite and positive."""
     if variant not in mi.variants():
         pytest.skip(f'{variant} is not in this build')
@@ -356,7 +355,7 @@ BAD_XML = [
 
 
 @pytest.mark.parametrize('body,words', BAD_XML, ids=[str(i) for i in range(len(BAD_XML))])
-def test10_bad_xml_names_the_parameter(variant_llvm, body, words):
+def test_bad_xml_names_the_parameter(variant_llvm, body, words):
     """Reference: the issue's rule. Mitsuba turns a Python plugin's exception into a RuntimeError with its text."""
     with pytest.raises(RuntimeError) as info:
         mi.load_string(_xml(body))
@@ -369,7 +368,7 @@ def test10_bad_xml_names_the_parameter(variant_llvm, body, words):
 # 11. libLLVM check.
 # ---------------------------------------------------------------------------
 
-def test11_check_llvm(variant_llvm, monkeypatch):
+def test_check_llvm(variant_llvm, monkeypatch):
     """Reference: MITSUBA_NOTES: Dr.Jit 1.5 aborts on libLLVM 15; the check must stop it first, with the fix."""
     import mi_quadspot
     assert tuple(dr.detail.llvm_version()) >= (16, 0, 0)

@@ -16,6 +16,7 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
+
 RES = 48
 TRUE = dict(field_angle=30.0, intensity=5.0, origin=[0.3, 0.2, 2.5], target=[-0.2, 0.1, 0.0])
 
@@ -45,7 +46,7 @@ def angle_between(a, b):
 
 
 @pytest.mark.parametrize('profile', ['soft', 'hard'])
-def test01_recovery(variant_llvm, profile):
+def test_recovery(variant_llvm, profile):
     """From 15 degrees off, the fit recovers field angle (0.1 deg), intensity (1%) and aim (0.2 deg).
 
     Reference: the target's known parameters (rendered at 256 spp, another seed).
@@ -72,7 +73,7 @@ def test01_recovery(variant_llvm, profile):
     assert result.image.shape == target.shape
 
 
-def test10_fit_compiles_the_render_once(variant_llvm):
+def test_fit_compiles_the_render_once(variant_llvm):
     """During a fit, every iteration reruns the first one's render kernels (Dr.Jit kernel history).
 
     Reference: Dr.Jit's own record of each kernel launch (hash, ``cache_hit``):
@@ -102,7 +103,7 @@ def test10_fit_compiles_the_render_once(variant_llvm):
             f'iteration {i} ran render-sized kernels {kernels}, not the first iteration\'s {first}')
 
 
-def test11_to_world_variables(variant_llvm):
+def test_to_world_variables(variant_llvm):
     """``to_world`` as a rotation vector and translation matches Mitsuba's own rotate/translate.
 
     Reference: ``mi.ScalarTransform4f().rotate(axis, angle)`` about the light's position.
@@ -162,7 +163,7 @@ def smoothstep_reference(theta_deg, cos_start, cos_end):
 THETA = np.linspace(0.0, 60.0, 121)  # a 0.5 degree table, as photometric files have
 
 
-def test02_fit_table_quadratic(variant_llvm):
+def test_fit_table_quadratic(variant_llvm):
     """soft and hard: the field angle of tables from eqs. 3/8 and 12/14 comes back to 0.01 deg, with tau."""
     from mi_quadspot import fit_table
     for profile, reference in (('soft', soft_reference), ('hard', hard_reference)):
@@ -174,7 +175,7 @@ def test02_fit_table_quadratic(variant_llvm):
                 and result.info['rms'] < 1e-4, (profile, field, got, result.info)
 
 
-def test03_fit_table_warn(variant_llvm):
+def test_fit_table_warn(variant_llvm):
     """warn: exponent C of rho^C (eq. 1) comes back to 0.1%, fitted as field_angle or as exponent."""
     from mi_quadspot import fit_table
     for exponent in (5.0, 60.0):
@@ -186,7 +187,7 @@ def test03_fit_table_warn(variant_llvm):
                 exponent, result.values, result.info)
 
 
-def test04_fit_table_two_angles(variant_llvm):
+def test_fit_table_two_angles(variant_llvm):
     """linear (Mitsuba spot) and smoothstep (pbrt-v4): both ramp ends come back (0.02 deg / 1e-5 in cosine)."""
     from mi_quadspot import fit_table
     cutoff, beam_width = 20.0, 12.0  # spot half angles
@@ -201,7 +202,7 @@ def test04_fit_table_two_angles(variant_llvm):
             result.values, result.info)
 
 
-def test05_fit_table_errors(variant_llvm):
+def test_fit_table_errors(variant_llvm):
     """Bad tables raise a ValueError naming what is wrong."""
     from mi_quadspot import fit_table
     with pytest.raises(ValueError, match='theta_deg must increase'):
@@ -214,7 +215,7 @@ def test05_fit_table_errors(variant_llvm):
 
 # --- bounds ------------------------------------------------------------------
 
-def test06_steps_stay_valid(variant_llvm):
+def test_steps_stay_valid(variant_llvm):
     """A fit pulled toward invalid angles never produces one: every iterate passes check_parameters, no NaN.
 
     A ``linear`` light is fitted to a target lit by a much narrower ``soft``
@@ -246,7 +247,7 @@ def test06_steps_stay_valid(variant_llvm):
     assert result.loss < result.loss_history[0], (result.loss_history[0], result.loss)
 
 
-def test07_fit_scene_errors(variant_llvm):
+def test_fit_scene_errors(variant_llvm):
     """An unknown parameter or a target of the wrong size is a clear error."""
     from mi_quadspot import fit_scene
     scene = plane_scene('soft', 30.0, 5.0, TRUE['target'], 1, 16)
@@ -282,7 +283,7 @@ SCENE_XML = """<scene version="3.0.0">
 """
 
 
-def test08_cli(variant_llvm, tmp_path):
+def test_cli(variant_llvm, tmp_path):
     """``quadspot fit`` writes JSON with the fitted angle (within 0.5 deg of the target's) and a 3-panel PNG."""
     from mi_quadspot import cli
     from mi_quadspot.exr import write_exr
@@ -303,7 +304,7 @@ def test08_cli(variant_llvm, tmp_path):
 
 # --- notebook ----------------------------------------------------------------
 
-def test09_notebook(variant_llvm):
+def test_notebook(variant_llvm):
     """notebooks/03_fit_angles.ipynb runs without errors and draws its two figures."""
     nbformat = pytest.importorskip('nbformat')
     nbclient = pytest.importorskip('nbclient')

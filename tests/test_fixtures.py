@@ -4,7 +4,7 @@ References: the documented preset table (each figure written literally
 below, as it appears in the README's fixture table), and the paper's closed
 forms for the angle the one-angle profiles cannot match (eqs. 8, 9 for soft
 set by field angle, 10, 11 by beam angle, 15, 16 for hard), taken from
-``test_profiles.py``.
+``references.py``.
 """
 
 import math
@@ -13,8 +13,7 @@ import mitsuba as mi
 import pytest
 
 from mi_quadspot import fixtures, profiles
-from test_profiles import (half_cos, paper_hard_delta, paper_hard_tau_from_field, paper_soft_delta,
-                           paper_soft_sigma, paper_soft_tau_from_beam, paper_soft_tau_from_field)
+from references import half_cos, paper_hard_delta, paper_hard_tau_from_field, paper_soft_delta, paper_soft_sigma, paper_soft_tau_from_beam, paper_soft_tau_from_field
 
 #: The documented presets: name -> (profile, given angle name, full angle in degrees).
 DOCUMENTED = {
@@ -57,7 +56,7 @@ def load_emitter(**params):
     return mi.load_string(xml).emitters()[0]
 
 
-def test01_table_is_the_documented_one():
+def test_table_is_the_documented_one():
     """The preset table holds exactly the documented presets with their profiles, angles and a source.
 
     Reference: the README's fixture table, written literally in DOCUMENTED.
@@ -71,7 +70,7 @@ def test01_table_is_the_documented_one():
 
 
 @pytest.mark.parametrize('name', sorted(DOCUMENTED))
-def test02_emitter_preset_angles(variant_llvm, name):
+def test_emitter_preset_angles(variant_llvm, name):
     """A scene's ``fixture`` gives the documented angle exactly and the other one from the paper.
 
     Reference: DOCUMENTED; the paper's eqs. 8-11, 15, 16 for the derived angle.
@@ -85,7 +84,7 @@ def test02_emitter_preset_angles(variant_llvm, name):
     assert abs(info[other] - expected) < 1e-3, (name, other, info[other], expected)
 
 
-def test03_explicit_parameters_override(variant_llvm):
+def test_explicit_parameters_override(variant_llvm):
     """Explicit angles and profile replace the preset's.
 
     Reference: the override rule of the emitter's documentation; angles
@@ -107,7 +106,7 @@ def test03_explicit_parameters_override(variant_llvm):
     assert abs(info['cutoff_angle'] - 28.0) < 1e-3 and abs(info['field_angle'] - 26.0) < 1e-3, info
 
 
-def test04_unknown_fixture_lists_known_ones(variant_llvm):
+def test_unknown_fixture_lists_known_ones(variant_llvm):
     """An unknown preset is a ProfileError naming it and listing the known ones (also through XML).
 
     Reference: the documented names.
@@ -120,7 +119,7 @@ def test04_unknown_fixture_lists_known_ones(variant_llvm):
         load_emitter(fixture='par65')
 
 
-def test05_incompatible_override_is_an_error(variant_llvm):
+def test_incompatible_override_is_an_error(variant_llvm):
     """A two-angle profile over a one-angle preset says which angle is missing.
 
     Reference: check_parameters' rule that smoothstep needs both angles.
@@ -133,7 +132,7 @@ def test05_incompatible_override_is_an_error(variant_llvm):
     assert abs(info['beam_angle'] - 15.0) < 1e-3 and abs(info['field_angle'] - 19.0) < 1e-3, info
 
 
-def test06_describe_matches_emitter(variant_llvm):
+def test_describe_matches_emitter(variant_llvm):
     """``fixtures.describe`` gives the same angles as the emitter built from the preset, plus the source.
 
     Reference: the emitter loaded through XML (a separate path through resolve and make_profile).

@@ -27,6 +27,7 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
+
 RES = 48
 SPP = 16
 #: A cutoff cone puts a step into the image, and the hard and linear profiles a kink (a jump in
@@ -251,7 +252,7 @@ def _check(config_name, integrator, group, names):
 
 @pytest.mark.parametrize('config_name, integrator, group, names', cases(),
                          ids=[f'{c}-{i}-{g}' for c, i, g, _ in cases()])
-def test01_forward_backward_fd(variant_llvm, config_name, integrator, group, names):
+def test_forward_backward_fd(variant_llvm, config_name, integrator, group, names):
     """Forward, backward and central FD of a weighted image mean agree within 1% (reference: FD).
 
     ``edge``: the paths that move a cutoff cone's step, with more camera samples.
@@ -263,7 +264,7 @@ def test01_forward_backward_fd(variant_llvm, config_name, integrator, group, nam
 @pytest.mark.xfail(strict=True, reason='prb/direct_projective sample delta lights with derivatives '
                    'suspended and rebuild the light direction from a detached position, so the '
                    "derivative of the lit point's cosine by the light's position is lost (Mitsuba 3.9.1)")
-def test02_position_blind_integrators(variant_llvm, integrator):
+def test_position_blind_integrators(variant_llvm, integrator):
     """Known limitation, kept visible: d/d translation with prb/direct_projective differs from FD."""
     _check('soft_field', integrator, 'smooth', ['to_world.translate'])
 
@@ -285,7 +286,7 @@ UPDATES = [  # (config, parameter, new value)
 
 
 @pytest.mark.parametrize('config_name, name, value', UPDATES, ids=[f'{c}-{n}' for c, n, _ in UPDATES])
-def test03_update_without_recompiling(variant_llvm, config_name, name, value):
+def test_update_without_recompiling(variant_llvm, config_name, name, value):
     """After ``params.update()`` the next render changes and compiles no new kernel (Dr.Jit kernel history)."""
     scene = make_scene(emitter_dict(CONFIGS[config_name]), 'prb', 32, 4)
     params = mi.traverse(scene)
@@ -315,7 +316,7 @@ def test03_update_without_recompiling(variant_llvm, config_name, name, value):
         f'{key} = {value}: the render after params.update() ran kernels {second}, before {first}')
 
 
-def test04_to_world_updates_reach_the_emitter(variant_llvm):
+def test_to_world_updates_reach_the_emitter(variant_llvm):
     """Two successive to_world updates equal a scene loaded with the final transform (reference: that scene)."""
     config = CONFIGS['soft_field']
     scene = make_scene(emitter_dict(config), 'prb', 32, 4)
@@ -348,7 +349,7 @@ INVALID = [  # (config, parameter, value)
 
 
 @pytest.mark.parametrize('config_name, name, value', INVALID, ids=[f'{c}-{n}-{v}' for c, n, v in INVALID])
-def test05_invalid_update_raises(variant_llvm, config_name, name, value):
+def test_invalid_update_raises(variant_llvm, config_name, name, value):
     """An invalid value set through ``params.update()`` raises ProfileError naming the parameter."""
     from mi_quadspot import ProfileError
     scene = make_scene(emitter_dict(CONFIGS[config_name]), 'prb', 16, 1)

@@ -7,7 +7,7 @@ by ``Photometry.intensity``; numerical integrals over the sphere written here
 on a diffuse plane (``E = I cos / d^2``, ``L = albedo E / pi``);
 ``mitsuba.chi2``; the paper's definitions of beam and field angle (50% and
 10% of the axis intensity) and the independent profile formulas of
-``test_profiles.Reference``.
+``references.Reference``.
 """
 
 import contextlib
@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from mi_quadspot import measured, photometry, profiles
-from test_dual import run_chi2
-from test_profiles import Reference
+from mi_quadspot.fit import emitter_xml, fit_profiles
+from references import Reference, run_chi2
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / 'shared' / 'photometry'
@@ -108,7 +108,7 @@ def measured_emitter(path, extra='', distance=3.0):
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test01_value_is_the_files_interpolant(name):
+def test_value_is_the_files_interpolant(name):
     """``Measured.value`` (NumPy and Dr.Jit float32) equals ``Photometry.intensity / efficacy`` at random directions."""
     table = real(name)
     m = measured.Measured(table, efficacy=100.0)
@@ -118,24 +118,24 @@ def test01_value_is_the_files_interpolant(name):
     theta = np.degrees(np.arccos(np.clip(d[2], -1, 1)))
     phi = np.degrees(np.arctan2(d[1], d[0]))
     expect = table.intensity(theta, phi) / 100.0
-    got = m.value(*d)
+    got = (m.intensity_scale * m.value_direction(*d))
     assert np.all(np.isfinite(got)) and np.max(np.abs(got - expect)) < 1e-9 * expect.max(), name
 
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test02_flux_from_the_table(name):
+def test_flux_from_the_table(name):
     """Flux of the interpolated table against an independent trapezoid integral over the sphere."""
     table = real(name)
     m = measured.Measured(table, efficacy=1.0)
     reference = sphere_flux(table)
-    assert abs(m.flux() / reference - 1) < 2e-5, (name, m.flux(), reference)
-    print(f'{name}: flux {m.flux():.6g} lm, trapezoid {reference:.6g} lm, '
-          f'relative difference {m.flux() / reference - 1:.2e}')
+    assert abs(m.radiant_flux() / reference - 1) < 2e-5, (name, m.radiant_flux(), reference)
+    print(f'{name}: flux {m.radiant_flux():.6g} lm, trapezoid {reference:.6g} lm, '
+          f'relative difference {m.radiant_flux() / reference - 1:.2e}')
 
 
 @needs_files
-def test02b_flux_against_the_manufacturers_light_output_ratio():
+def test_flux_against_the_manufacturers_light_output_ratio():
     """EULUMDAT states the light output ratio (LORL) and lamp flux: their product is the luminaire's flux (lm).
 
     The LEDVANCE file: 99.9% of 121000 lm; the table's flux must agree to
@@ -146,24 +146,24 @@ def test02b_flux_against_the_manufacturers_light_output_ratio():
         pytest.skip(f'{name} is not in {SHARED}')
     table = real(name)
     stated = float(table.keywords['LORL_percent']) / 100 * float(table.keywords['lamp_set_1_flux_lm'])
-    flux = measured.Measured(table, efficacy=1.0).flux()
+    flux = measured.Measured(table, efficacy=1.0).radiant_flux()
     assert abs(flux / stated - 1) < 5e-3, (flux, stated)
 
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test03_sampling_round_trip(name):
+def test_sampling_round_trip(name):
     """``invert(sample(xi)) = xi`` in float64 on a grid (the sampler and its inverse are exact)."""
     m = measured.Measured(real(name))
     a, b = np.meshgrid(np.linspace(0.0005, 0.9995, 101), np.linspace(0.0005, 0.9995, 101))
-    back = m.invert(*m.sample(a.ravel(), b.ravel()))
+    back = m.invert_direction(*m.sample_direction(a.ravel(), b.ravel()))
     err = max(np.max(np.abs(back[0] - a.ravel())), np.max(np.abs(back[1] - b.ravel())))
     assert np.isfinite(err) and err < 1e-9, (name, err)
 
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test04_emitter_chi2_and_zero_variance(variant_llvm, name):
+def test_emitter_chi2_and_zero_variance(variant_llvm, name):
     """mitsuba.chi2 on ``sample_ray`` against the file's I / (trapezoid flux); every ray's weight is the flux."""
     import mitsuba as mi
     table = real(name)
@@ -194,7 +194,7 @@ def test04_emitter_chi2_and_zero_variance(variant_llvm, name):
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test05_every_file_renders_at_its_documented_scale(variant_llvm, name):
+def test_every_file_renders_at_its_documented_scale(variant_llvm, name):
     """A plane under the light, head-on: L = albedo / pi * scale * I(0) [cd] / efficacy / d^2 (analytic irradiance).
 
     ``intensity`` 2 and ``efficacy`` 100 lm/W; the camera sees a 0.05 degree
@@ -211,7 +211,7 @@ def test05_every_file_renders_at_its_documented_scale(variant_llvm, name):
     assert abs(image.mean() / expect - 1) < 5e-3, (name, image.mean(), expect)
 
 
-def test06_vertical_ranges_and_symmetries(variant_llvm):
+def test_vertical_ranges_and_symmetries(variant_llvm):
     """Tables to 180 degrees, without an axis value, bilateral and 90-270: value, flux and chi2 against the reader."""
     import mitsuba as mi
     rng = np.random.default_rng(3)
@@ -227,11 +227,11 @@ def test06_vertical_ranges_and_symmetries(variant_llvm):
         d = rng.normal(size=(3, 4000))
         d /= np.linalg.norm(d, axis=0)
         expect = table.intensity(np.degrees(np.arccos(d[2])), np.degrees(np.arctan2(d[1], d[0])))
-        assert np.max(np.abs(m.value(*d) - expect)) < 1e-9 * expect.max(), name
+        assert np.max(np.abs((m.intensity_scale * m.value_direction(*d)) - expect)) < 1e-9 * expect.max(), name
         reference = sphere_flux(table)
-        assert abs(m.flux() / reference - 1) < 1e-4, (name, m.flux(), reference)
+        assert abs(m.radiant_flux() / reference - 1) < 1e-4, (name, m.radiant_flux(), reference)
         ok, p, messages, _ = run_chi2(
-            lambda s: mi.Vector3f(m.sample(s.x, s.y)),
+            lambda s: mi.Vector3f(m.sample_direction(s.x, s.y)),
             lambda x, y, z: table.intensity(np.degrees(np.arctan2(np.hypot(x, y), z)),
                                             np.degrees(np.arctan2(y, x))) / reference,
             math.radians(v[-1]), sample_count=200_000, res=41)
@@ -241,7 +241,7 @@ def test06_vertical_ranges_and_symmetries(variant_llvm):
         measured.relative_profile(no_axis)
 
 
-def test07_emitter_errors(variant_llvm, tmp_path):
+def test_emitter_errors(variant_llvm, tmp_path):
     """Bad parameters name the parameter, its value and what is allowed."""
     import mitsuba as mi
     path = tmp_path / 'spot.ies'
@@ -280,7 +280,7 @@ def crossing(theta, relative, level):
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test08_measured_angles(name):
+def test_measured_angles(name):
     """50% and 10% of the axis intensity of the plane average (the paper's definitions), from a dense azimuth mean."""
     table = real(name)
     v = table.vertical_angles
@@ -309,7 +309,7 @@ def reference_D(name, fit):
 
 @needs_files
 @pytest.mark.parametrize('name', FILES)
-def test09_fit_rms_is_the_weighted_rms(fits, name):
+def test_fit_rms_is_the_weighted_rms(fits, name):
     """Each reported rms, recomputed: sqrt(sum w (D - I/I0)^2 / sum w) over the file's vertical angles.
 
     ``w`` is the solid angle of each row's band (edges halfway between rows,
@@ -345,12 +345,12 @@ def test09_fit_rms_is_the_weighted_rms(fits, name):
     ('dual', {'beam_angle': 12.0, 'field_angle': 25.0}), ('dual', {'beam_angle': 20.0, 'field_angle': 24.0}),
     ('linear', {'beam_angle': 20.0, 'field_angle': 32.0}),
     ('smoothstep', {'beam_angle': 30.0, 'field_angle': 36.0})])
-def test10_fit_recovers_a_known_profile(profile, angles):
+def test_fit_recovers_a_known_profile(profile, angles):
     """A table made from a known profile (reference D) is fitted back: angles within 0.05 degrees, rms ~ 0."""
     ref = Reference(profile, **angles)
     v = np.arange(0, 90.25, 0.5)
     table = synthetic(v, np.array([0.0]), 1000 * ref.D_theta(np.radians(v))[None, :])
-    result = measured.fit_profiles(table, names=(profile,))
+    result = fit_profiles(table, names=(profile,))
     fit = result['fits'][profile]
     for key, value in angles.items():
         assert abs(fit[key] - value) < 0.05, (profile, angles, fit)
@@ -358,7 +358,7 @@ def test10_fit_recovers_a_known_profile(profile, angles):
 
 
 @needs_files
-def test11_cli_json_has_exactly_the_documented_keys(cli_json):
+def test_cli_json_has_exactly_the_documented_keys(cli_json):
     """``quadspot ies FILE --json`` prints exactly the issue's document: these keys, every fast profile, finite numbers."""
     for name, (code, text) in cli_json.items():
         assert code == 0, (name, text)
@@ -378,7 +378,7 @@ def test11_cli_json_has_exactly_the_documented_keys(cli_json):
 
 
 @needs_files
-def test12_cli_text_plot_and_errors(tmp_path, capsys):
+def test_cli_text_plot_and_errors(tmp_path, capsys):
     """The text report names the angles and the best fit; --plot writes a PNG; a missing file is a one-line error."""
     from mi_quadspot import cli
     out_png = tmp_path / 'fits.png'
@@ -392,13 +392,13 @@ def test12_cli_text_plot_and_errors(tmp_path, capsys):
 
 
 @needs_files
-def test13_xml_snippet_loads_and_renders(variant_llvm, fits):
+def test_xml_snippet_loads_and_renders(variant_llvm, fits):
     """The fit's ``<emitter>`` snippet loads and renders the same image as the profile built from the fit."""
     import mitsuba as mi
     name = 'dt106_led_track.ies' if 'dt106_led_track.ies' in FILES else FILES[0]
     best = fits[name]['best']
     fit = fits[name]['fits'][best]
-    snippet = measured.emitter_xml(best, fit, intensity=2.0)
+    snippet = emitter_xml(best, fit, intensity=2.0)
     assert snippet.startswith('<emitter type="quadspot">') and f'value="{best}"' in snippet
     pose = '<transform name="to_world"><lookat origin="0,0,3" target="0,0,0" up="0,1,0"/></transform>'
     with_pose = snippet.replace('</emitter>', pose + '</emitter>')
@@ -421,7 +421,7 @@ def test13_xml_snippet_loads_and_renders(variant_llvm, fits):
 # ---------------------------------------------------------------------------
 
 @needs_files
-def test14_notebook_executes():
+def test_notebook_executes():
     """notebooks/04_measured.ipynb runs top to bottom without an error (nbclient, ~20 s)."""
     nbformat = pytest.importorskip('nbformat')
     nbclient = pytest.importorskip('nbclient')
@@ -436,7 +436,7 @@ def test14_notebook_executes():
 
 
 @needs_files
-def test15_power_and_parameter_update(variant_llvm):
+def test_power_and_parameter_update(variant_llvm):
     """``power`` (W) sets the total flux: every emitted ray carries it, and the radiance is I * power / flux.
 
     Reference: the trapezoid flux of the file and ``Photometry.intensity``; a
@@ -475,7 +475,7 @@ def test15_power_and_parameter_update(variant_llvm):
 
 
 @needs_files
-def test16_derivatives_are_finite_on_the_axis(variant_llvm):
+def test_derivatives_are_finite_on_the_axis(variant_llvm):
     """AD through the measured value at and near the axis gives finite derivatives (sqrt/atan2 guarded there).
 
     Reference off the axis: a central difference of ``Photometry.intensity`` in x.
@@ -487,7 +487,7 @@ def test16_derivatives_are_finite_on_the_axis(variant_llvm):
     m = measured.Measured(table, efficacy=1.0)
     x = mi.Float([0.0, 0.05])
     dr.enable_grad(x)
-    value = m.value(x, mi.Float(0.0), mi.Float(1.0))
+    value = m.intensity_scale * m.value_direction(x, mi.Float(0.0), mi.Float(1.0))
     dr.backward(dr.sum(value))
     grad = np.asarray(dr.grad(x), dtype=np.float64)
     assert np.all(np.isfinite(grad)), grad

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+
 nbformat = pytest.importorskip('nbformat')
 nbclient = pytest.importorskip('nbclient')
 
@@ -30,7 +31,7 @@ def outputs(notebook):
     return [o for cell in notebook.cells if cell.cell_type == 'code' for o in cell.get('outputs', [])]
 
 
-def test01_profiles_notebook():
+def test_profiles_notebook():
     """Notebook 01 runs, draws Figure 7, and prints the worked example's 9.8 degree beam.
 
     Reference: the paper's Discussion (15 degree field, 9.8 degree beam).
@@ -45,7 +46,7 @@ def test01_profiles_notebook():
     assert '| 15° | 0.987488 | 9.81° |' in tables[0], tables[0]
 
 
-def test02_stage_notebook():
+def test_stage_notebook():
     """Notebook 02 runs and shows Figures 4-6, the stage, the haze and the gobo (four figures).
 
     Reference: the four figure cells it is written with.

@@ -8,6 +8,7 @@ import pytest
 
 from mi_quadspot import photometry
 
+
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "photometry"
 
 # Formats as the README of the data folder states them.

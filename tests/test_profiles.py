@@ -15,184 +15,7 @@ import numpy as np
 import pytest
 
 from mi_quadspot import profiles
-
-SQRT2, SQRT10 = math.sqrt(2.0), math.sqrt(10.0)
-
-
-# ---------------------------------------------------------------------------
-# The paper's closed forms, literally, in the cosines of half angles.
-# ---------------------------------------------------------------------------
-
-def paper_soft_tau_from_field(sigma):
-    return (10 * sigma - SQRT10) / (10 - SQRT10)                 # eq. 8
-
-
-def paper_soft_delta(tau):
-    return tau + (1 - tau) / SQRT2                                # eq. 9
-
-
-def paper_soft_tau_from_beam(delta):
-    return (2 * delta - SQRT2) / (2 - SQRT2)                      # eq. 10
-
-
-def paper_soft_sigma(tau):
-    return tau + (1 - tau) / SQRT10                               # eq. 11
-
-
-def paper_hard_sigma(tau):
-    return 1 + math.sqrt(9 / 10) * (tau - 1)                      # eqs. 14 and 18
-
-
-def paper_hard_tau_from_field(sigma):
-    return (10 * sigma - 10 + 3 * SQRT10) / (3 * SQRT10)          # eq. 15
-
-
-def paper_hard_delta(tau):
-    return 1 + SQRT2 / 2 * (tau - 1)                              # eq. 16
-
-
-def paper_hard_tau_from_beam(delta):
-    return (2 * delta - 2 + SQRT2) / SQRT2                        # eq. 17
-
-
-def paper_soft_D(rho, tau):
-    return np.where(rho >= tau, (rho - tau) ** 2 / (1 - tau) ** 2, 0.0)      # eq. 3
-
-
-def paper_hard_D(rho, tau):
-    return np.where(rho >= tau, 1 - (rho - 1) ** 2 / (tau - 1) ** 2, 0.0)    # eq. 12
-
-
-def versine_deg(full_angle_deg):
-    """1 - cos of half a full angle in degrees, as 2 sin^2(angle / 4) (no cancellation)."""
-    return 2 * math.sin(math.radians(full_angle_deg) / 4) ** 2
-
-
-def half_cos(full_angle_deg):
-    """Cosine of half a full angle in degrees: the paper's sigma, delta."""
-    return math.cos(math.radians(full_angle_deg) / 2)
-
-
-def paper_tau(profile, beam_angle=None, field_angle=None):
-    """tau of the soft (eqs. 8, 10) or hard (eqs. 15, 17) profile set by one full angle."""
-    if profile == 'soft':
-        return (paper_soft_tau_from_field(half_cos(field_angle)) if field_angle is not None
-                else paper_soft_tau_from_beam(half_cos(beam_angle)))
-    return (paper_hard_tau_from_field(half_cos(field_angle)) if field_angle is not None
-            else paper_hard_tau_from_beam(half_cos(beam_angle)))
-
-
-def smoothstep_t_at(level):
-    """The root in (0, 1) of 3 t^2 - 2 t^3 = level (pbrt's SmoothStep), by NumPy's polynomial roots."""
-    roots = np.roots([-2.0, 3.0, 0.0, -level])
-    return float(next(r.real for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < 1))
-
-
-class Reference:
-    """An independent ``D(rho)`` in float64, with the half angles (radians) where it is not smooth.
-
-    soft/hard: the paper's eqs. 3/12 with tau from eqs. 8/10/15/17; warn:
-    eq. 1 with C from ``cos(angle/2)^C = level``; dual: ``(rho - tau) / ((1 -
-    tau) + k (1 - rho))`` with tau and k solved from both angles (a 2x2 linear
-    system); linear: Mitsuba's ``spot``,
-    ``(cutoff - theta) / (cutoff - beam_width)`` clamped, in angle (acos);
-    smoothstep: pbrt's ``SmoothStep(rho, cos_end, cos_start)``.  An optional
-    ``cutoff_angle`` zeroes D outside its cone (the paper's Discussion).
-    """
-
-    def __init__(self, profile, beam_angle=None, field_angle=None, exponent=None, cutoff_angle=None):
-        self.profile = profile
-        self.kinks = []
-        if profile in ('soft', 'hard'):
-            self.tau = paper_tau(profile, beam_angle, field_angle)
-            end = math.acos(self.tau)
-        elif profile == 'warn':
-            if exponent is None:
-                level, angle = (0.1, field_angle) if field_angle is not None else (0.5, beam_angle)
-                exponent = math.log(level) / math.log(half_cos(angle))
-            self.exponent = exponent
-            end = math.pi / 2
-        elif profile == 'linear':
-            theta_b, theta_f = math.radians(beam_angle) / 2, math.radians(field_angle) / 2
-            width = (theta_f - theta_b) / (0.9 - 0.5)   # D = 0.5 and 0.1 at 0.5 and 0.9 of the ramp
-            self.theta_o = theta_f + 0.1 * width      # spot's cutoff_angle
-            self.theta_i = self.theta_o - width       # spot's beam_width
-            self.kinks.append(self.theta_i)
-            end = self.theta_o
-        elif profile == 'dual':
-            # D = (rho - tau) / ((1 - tau) + k (1 - rho)) = L at both angles is linear in
-            # w = 1 - tau and k: w (1 - L) - L v k = v, with v = 1 - cos(angle / 2).
-            rows = [(1 - level, -level * v) for level, v in ((0.5, versine_deg(beam_angle)),
-                                                            (0.1, versine_deg(field_angle)))]
-            w, self.k = np.linalg.solve(np.array(rows), [versine_deg(beam_angle), versine_deg(field_angle)])
-            self.tau = 1 - w
-            end = math.acos(self.tau)
-        elif profile == 'smoothstep':
-            t_b, t_f = smoothstep_t_at(0.5), smoothstep_t_at(0.1)
-            width = (half_cos(beam_angle) - half_cos(field_angle)) / (t_b - t_f)
-            self.cos_end = half_cos(field_angle) - t_f * width
-            self.cos_start = self.cos_end + width
-            self.kinks.append(math.acos(self.cos_start))
-            end = math.acos(self.cos_end)
-        else:
-            raise ValueError(profile)
-        self.cos_cutoff = -1.0 if cutoff_angle is None else half_cos(cutoff_angle)
-        #: Half angle (radians) beyond which D = 0.
-        self.theta_end = end if cutoff_angle is None else min(end, math.radians(cutoff_angle) / 2)
-        self.kinks += [end, self.theta_end]
-
-    def D(self, rho):
-        rho = np.asarray(rho, dtype=np.float64)
-        if self.profile == 'soft':
-            d = paper_soft_D(rho, self.tau)
-        elif self.profile == 'hard':
-            d = paper_hard_D(rho, self.tau)
-        elif self.profile == 'warn':
-            d = np.where(rho > 0, np.abs(rho) ** self.exponent, 0.0)
-        elif self.profile == 'linear':
-            theta = np.arccos(np.clip(rho, -1, 1))
-            d = np.clip((self.theta_o - theta) / (self.theta_o - self.theta_i), 0, 1)
-        elif self.profile == 'dual':
-            d = np.where(rho >= self.tau, (rho - self.tau) / ((1 - self.tau) + self.k * (1 - rho)), 0.0)
-        else:
-            t = np.clip((rho - self.cos_end) / (self.cos_start - self.cos_end), 0, 1)
-            d = t * t * (3 - 2 * t)
-        return np.where(rho >= self.cos_cutoff, d, 0.0)
-
-    def D_theta(self, theta):
-        return self.D(np.cos(theta))
-
-    def flux(self):
-        """2 pi int_0^pi D(cos theta) sin theta d theta (sr), by quadrature."""
-        return 2 * math.pi * integrate(lambda t: self.D_theta(t) * np.sin(t), 0.0, math.pi, self.kinks)
-
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
-
-
-def integrate(f, a, b, kinks=(), panels=8):
-    """int_a^b f: composite 24-point Gauss-Legendre, split at ``kinks`` and geometrically toward 0.
-
-    The geometric split (1e-7 rad to pi) resolves the narrowest beams, whose
-    whole profile lies in a thousandth of the interval.
-    """
-    edges = np.concatenate([[a, b], [k for k in kinks if a < k < b],
-                            [g for g in np.geomspace(1e-7, math.pi, 60) if a < g < b]])
-    edges = np.unique(edges)
-    fine = np.concatenate([np.linspace(p, q, panels + 1)[:-1] for p, q in zip(edges[:-1], edges[1:])]
-                          + [[b]])
-    lo, hi = fine[:-1, None], fine[1:, None]
-    x = 0.5 * (lo + hi) + 0.5 * (hi - lo) * _GL_X
-    return float(np.sum(0.5 * (hi - lo) * _GL_W * f(x)))
-
-
-def u_of(theta):
-    return 2 * np.sin(0.5 * np.asarray(theta)) ** 2      # versine 1 - cos(theta), exact in float64
-
-
-def theta_of(u):
-    return 2 * np.arcsin(np.sqrt(np.asarray(u) / 2))
-
+from references import Reference, SQRT2, half_cos, integrate, paper_hard_D, paper_hard_delta, paper_hard_sigma, paper_soft_D, paper_soft_delta, paper_soft_sigma, paper_soft_tau_from_beam, paper_soft_tau_from_field, paper_tau, theta_of, to_numpy, u_of
 
 # ---------------------------------------------------------------------------
 # Cases: every profile, wide and narrow, with and without a cutoff cone.
@@ -238,10 +61,6 @@ def as_mi_float(angles):
     return {k: mi.Float(v) for k, v in angles.items()}
 
 
-def to_numpy(value):
-    return np.asarray(value, dtype=np.float64)
-
-
 # ---------------------------------------------------------------------------
 # 1. The paper's closed forms.
 # ---------------------------------------------------------------------------
@@ -255,7 +74,7 @@ def rel_err(a, b):
 
 @pytest.mark.parametrize('profile', ['soft', 'hard'])
 @pytest.mark.parametrize('given', ['field_angle', 'beam_angle'])
-def test01_tau_and_angles_match_paper(profile, given):
+def test_tau_and_angles_match_paper(profile, given):
     """Reference: eqs. 8-11 (soft) and 14-18 (hard), written literally above.
 
     From a given angle the module's tau, 1 - tau and the other angle match the
@@ -292,7 +111,7 @@ def test01_tau_and_angles_match_paper(profile, given):
             assert rel_err(back, angle) < 1e-9, (where, other, derived, back)
 
 
-def test02_discussion_worked_example():
+def test_discussion_worked_example():
     """Reference: the paper's Discussion: 'a field angle of 15 degrees will yield a beam angle of 9.8 degrees'."""
     p = profiles.make_profile('soft', field_angle=15.0)
     beam = float(p.beam_angle())
@@ -303,7 +122,7 @@ def test02_discussion_worked_example():
 
 
 @pytest.mark.parametrize('profile', ['soft', 'hard'])
-def test03_tau_in_float32(variant_llvm, profile):
+def test_tau_in_float32(variant_llvm, profile):
     """Reference: eqs. 8, 10, 15, 17 in float64; the module in Dr.Jit float32 holds 1 - tau to float32 precision."""
     for given in ('field_angle', 'beam_angle'):
         for angle in (0.5, 5.0, 60.0, 120.0):
@@ -322,7 +141,7 @@ def to_float32_scalar(value):
 # ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize('case', CASES, ids=case_id)
-def test04_flux_against_quadrature(case):
+def test_flux_against_quadrature(case):
     """Reference: 2 pi int D(cos theta) sin theta d theta with D from eqs. 1, 3, 12 / spot / pbrt (Reference)."""
     name, angles = case
     got = float(profiles.make_profile(name, **angles).flux())
@@ -331,7 +150,7 @@ def test04_flux_against_quadrature(case):
 
 
 @pytest.mark.parametrize('case', CASES, ids=case_id)
-def test05_flux_in_float32(variant_llvm, case):
+def test_flux_in_float32(variant_llvm, case):
     """Reference: the same quadrature; the module with mi.Float parameters, to float32 precision."""
     name, angles = case
     got = to_float32_scalar(profiles.make_profile(name, check=False, **as_mi_float(angles)).flux())
@@ -387,7 +206,7 @@ def off_kinks(ref, theta, margin=1e-9):
 
 
 @pytest.mark.parametrize('case', CASES, ids=case_id)
-def test06_sampler_round_trip_and_cdf(case):
+def test_sampler_round_trip_and_cdf(case):
     """Reference: the inverse relations, and the cdf of the quadrature of Reference D (tabulated), in float64."""
     name, angles = case
     p = profiles.make_profile(name, **angles)
@@ -413,7 +232,7 @@ def test06_sampler_round_trip_and_cdf(case):
 
 
 @pytest.mark.parametrize('case', CASES, ids=case_id)
-def test07_sampler_histogram_and_pdf(case):
+def test_sampler_histogram_and_pdf(case):
     """Reference: bin probabilities integrated from Reference D; pdf = D / flux; pdf integrates to 1."""
     name, angles = case
     p = profiles.make_profile(name, **angles)
@@ -435,7 +254,7 @@ def test07_sampler_histogram_and_pdf(case):
 
 
 @pytest.mark.parametrize('case', CASES, ids=case_id)
-def test08_sampler_in_float32(variant_llvm, case):
+def test_sampler_in_float32(variant_llvm, case):
     """Reference: as tests 06 and 07, with mi.Float parameters and arguments, to float32 tolerances.
 
     The cdf is a ratio of integrals summed from O(1) terms: 16 float32 ulps at 1
@@ -496,7 +315,7 @@ def float32_directions(theta_max, count=3001, seed=5):
 
 
 @pytest.mark.parametrize('case', NARROW_F32, ids=case_id)
-def test09_float32_value_narrow_beams(variant_llvm, case):
+def test_float32_value_narrow_beams(variant_llvm, case):
     """Reference: Reference D in float64 at the exact angle of each float32 direction; the bar is 1e-3 (the issue).
 
     The naive ``1 - z`` on the same directions misses the bar, so the test can fail.
@@ -551,7 +370,7 @@ BAD = [
 
 
 @pytest.mark.parametrize('kwargs,words', BAD, ids=[str(i) for i in range(len(BAD))])
-def test10_bad_input_raises_profile_error(kwargs, words):
+def test_bad_input_raises_profile_error(kwargs, words):
     """Reference: the issue's rule: a clear error naming the parameter, its value and what is allowed."""
     with pytest.raises(profiles.ProfileError) as info:
         profiles.make_profile(**kwargs)
@@ -560,7 +379,7 @@ def test10_bad_input_raises_profile_error(kwargs, words):
         assert word in message, (kwargs, word, message)
 
 
-def test11_soft_beam_limit_is_where_tau_reaches_minus_one():
+def test_soft_beam_limit_is_where_tau_reaches_minus_one():
     """Reference: eq. 10 with tau = -1 (outer cone on the backward axis): delta = sqrt 2 - 1, so 131.06 degrees."""
     limit = 2 * math.degrees(math.acos(SQRT2 - 1))
     assert abs(paper_soft_tau_from_beam(math.cos(math.radians(limit) / 2)) + 1) < 1e-12
@@ -571,7 +390,7 @@ def test11_soft_beam_limit_is_where_tau_reaches_minus_one():
 
 
 @pytest.mark.parametrize('case', WIDE + NARROW, ids=case_id)
-def test12_float_parameters_on_drjit_arguments(variant_llvm, case):
+def test_float_parameters_on_drjit_arguments(variant_llvm, case):
     """Reference: the same profile evaluated on NumPy float64: one built from Python floats works on Dr.Jit too.
 
     Its parameters must stay Python floats (a NumPy scalar on the left of a

@@ -2,7 +2,7 @@
 
 References: the scene files' own XML (emitter count); the irradiance of a
 point source on a plane, ``E = I D(theta) cos^3(theta) / h^2``, with ``D``
-from the paper's eqs. 3 and 12 (``test_profiles.py``); Mitsuba's built-in
+from the paper's eqs. 3 and 12 (``references.py``); Mitsuba's built-in
 ``spot`` with the same texture (the gobo's uv convention); the gobo texture
 made by ``mi_quadspot.gobo``; renders of the same scene with the effect
 switched off (no haze, an open gobo).
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from references import paper_hard_D, paper_soft_D, paper_tau
 
-from test_profiles import paper_hard_D, paper_soft_D, paper_tau
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / 'scenes'
@@ -29,7 +29,7 @@ def render(path, spp=4, seed=0, **params):
     return scene, np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)
 
 
-def test01_the_scenes_are_there():
+def test_the_scenes_are_there():
     """The issue's scenes exist: stage, figures (Figs. 4-6), haze, gobo, plane.
 
     Reference: the issue's scene list.
@@ -39,7 +39,7 @@ def test01_the_scenes_are_there():
 
 
 @pytest.mark.parametrize('path', SCENE_FILES, ids=lambda p: p.name)
-def test02_scene_loads_and_renders_tiny(variant_llvm, path):
+def test_scene_loads_and_renders_tiny(variant_llvm, path):
     """Each scene loads with every quadspot kept and renders a finite, non-negative, non-black image.
 
     Reference: the number of ``quadspot`` emitters in the XML (a class bound
@@ -55,7 +55,7 @@ def test02_scene_loads_and_renders_tiny(variant_llvm, path):
 
 
 @pytest.mark.parametrize('profile', ['soft', 'hard'])
-def test03_plane_is_the_analytic_irradiance(variant_llvm, profile):
+def test_plane_is_the_analytic_irradiance(variant_llvm, profile):
     """``plane.xml`` shows E/pi with E = I D(theta) cos^3(theta) / h^2 of the paper's profile.
 
     Reference: eq. 3 (soft) / eq. 12 (hard) with tau from eqs. 8/15,
@@ -81,7 +81,7 @@ def test03_plane_is_the_analytic_irradiance(variant_llvm, profile):
     assert abs(image[..., 0].sum() - expected.sum()) < 5e-3 * expected.sum(), profile
 
 
-def test04_figures_scene_switches_profile(variant_llvm):
+def test_figures_scene_switches_profile(variant_llvm):
     """``figures.xml`` with ``$profile`` = warn, soft, hard: one field angle, three different images.
 
     Reference: the parameter given; the scene's field angle (40 degrees).
@@ -97,7 +97,7 @@ def test04_figures_scene_switches_profile(variant_llvm):
         assert difference > 0.02 * images[a].mean(), (a, b, difference)
 
 
-def test05_haze_shows_the_beams(variant_llvm):
+def test_haze_shows_the_beams(variant_llvm):
     """The hazy stage is brighter in the air above the stage than the same stage without haze.
 
     Reference: ``haze.xml`` rendered with ``sigma_t = 0`` (no medium interactions).
@@ -109,7 +109,7 @@ def test05_haze_shows_the_beams(variant_llvm):
     assert hazy[air].mean() > 3 * clear[air].mean(), (hazy[air].mean(), clear[air].mean())
 
 
-def test06_gobo_asset_is_made_by_the_script(variant_llvm, tmp_path):
+def test_gobo_asset_is_made_by_the_script(variant_llvm, tmp_path):
     """``scenes/textures/gobo_star.png`` is what ``mi_quadspot.gobo`` writes, to the pixel.
 
     Reference: the script run again into a temporary file.
@@ -122,7 +122,7 @@ def test06_gobo_asset_is_made_by_the_script(variant_llvm, tmp_path):
     assert 0.1 < gobo.star().mean() < 0.5, gobo.star().mean()
 
 
-def test07_gobo_uv_convention_is_spot(variant_llvm):
+def test_gobo_uv_convention_is_spot(variant_llvm):
     """A textured ``quadspot`` equals a textured Mitsuba ``spot`` with the same cone, texel for texel.
 
     Reference: Mitsuba's ``spot`` (``uv = 0.5 + 0.5 (x, y) / (z tan(cutoff))``)
@@ -153,7 +153,7 @@ def test07_gobo_uv_convention_is_spot(variant_llvm):
     assert np.max(np.abs(spot - quad)) < 1e-4 * spot.max(), np.max(np.abs(spot - quad))
 
 
-def test08_gobo_scene_is_dark_where_the_gobo_is(variant_llvm):
+def test_gobo_scene_is_dark_where_the_gobo_is(variant_llvm):
     """In ``gobo.xml`` the gobo blacks out part of the lit set and leaves part fully open.
 
     Reference: the same scene with the texture made fully open (all ones)

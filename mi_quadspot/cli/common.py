@@ -1,0 +1,76 @@
+"""What every ``quadspot`` command shares: the one-line user error, the progress bar, option parsing helpers."""
+
+import argparse
+import re
+import sys
+import time
+
+from ..scene import one_line_error
+
+__all__ = ['CLIError', 'Progress', 'one_line_error', 'parse_defines', 'parse_resolution',
+           'add_subcommand']
+
+
+class CLIError(Exception):
+    """A user error: printed as one line ``quadspot: error: ...``, exit code 2."""
+
+
+class Progress:
+    """A plain-text progress bar on stderr, redrawn in place: ``label [####....] done/total unit, extra``."""
+
+    def __init__(self, total, label='', unit='', stream=None, width=30, enabled=True):
+        self.total, self.label, self.unit, self.width, self.enabled = total, label, unit, width, enabled
+        self.stream = stream or sys.stderr
+        self.start = time.perf_counter()
+
+    def update(self, done, extra=''):
+        if not self.enabled:
+            return
+        filled = int(self.width * done / max(self.total, 1))
+        label = f'{self.label} ' if self.label else ''
+        unit = f' {self.unit}' if self.unit else ''
+        extra = f', {extra}' if extra else ''
+        self.stream.write(f"\r{label}[{'#' * filled}{'.' * (self.width - filled)}] "
+                          f"{done}/{self.total}{unit}{extra}")
+        self.stream.flush()
+
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def finish(self, note=''):
+        if self.enabled:
+            self.stream.write(note + '\n')
+            self.stream.flush()
+
+
+def parse_defines(defines):
+    """``-D key=value`` options to a dict of scene ``$parameters``."""
+    params = {}
+    for item in defines or ():
+        key, sep, value = item.partition('=')
+        if not sep or not key.strip():
+            raise CLIError(f"-D {item!r}: expected key=value (a scene $parameter)")
+        params[key.strip()] = value
+    return params
+
+
+def parse_resolution(text):
+    """``--resolution WxH`` to ``(width, height)``."""
+    match = re.fullmatch(r'\s*(\d+)\s*[xX]\s*(\d+)\s*', text or '')
+    if not match or int(match[1]) < 1 or int(match[2]) < 1:
+        raise CLIError(f"--resolution {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 320x240")
+    return int(match[1]), int(match[2])
+
+
+#: Options every command takes (a parent parser).
+COMMON = argparse.ArgumentParser(add_help=False)
+COMMON.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
+                    help='show the Python traceback of errors')
+
+
+def add_subcommand(subparsers, name, run, epilog=None, **kwargs):
+    """A subcommand parser with the common options; ``run(args)`` returns the exit code."""
+    parser = subparsers.add_parser(name, parents=[COMMON], epilog=epilog,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs)
+    parser.set_defaults(func=run)
+    return parser

@@ -1,0 +1,503 @@
+"""The ``quadspot`` emitter: a thin Mitsuba 3 adapter over an intensity distribution of :mod:`mi_quadspot.profiles` or :mod:`mi_quadspot.measured`."""
+
+import difflib
+import math
+
+import drjit as dr
+import mitsuba as mi
+
+from .. import profiles
+from ..profiles import ANGLE_PARAMETERS, ProfileError
+
+__all__ = ['QuadSpot', 'KNOWN_PARAMETERS']
+
+#: Every plain-valued XML property quadspot reads (nested objects are Mitsuba's to check).
+KNOWN_PARAMETERS = ANGLE_PARAMETERS + ('profile', 'fixture', 'filename', 'efficacy', 'intensity',
+                                       'power', 'texture', 'to_world', 'sampling_weight')
+_VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spectrum', 'String')
+
+
+def _check_unknown(props):
+    """Name a misspelt parameter at once: otherwise 'feild_angle' would surface as 'no angle given'."""
+    for key in props.keys():
+        kind = props.type(key).name
+        if kind in _VALUE_TYPES and key not in KNOWN_PARAMETERS:
+            close = difflib.get_close_matches(key, KNOWN_PARAMETERS, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ''
+            raise ProfileError(
+                f"quadspot has no parameter '{key}'; {hint}known parameters: "
+                f"{', '.join(KNOWN_PARAMETERS)}")
+
+
+#: Half-width of the band across the cutoff cone that carries the cut's derivative, relative to
+#: the cutoff's versine (about half as much relative to its angle); see QuadSpot._cutoff_edge.
+CUTOFF_EDGE_WIDTH = 0.05
+
+
+def _check_intensity(props):
+    """A negative radiant intensity is an error, not a silent clamp."""
+    if 'intensity' not in props:
+        return
+    kind = props.type('intensity')
+    if kind == mi.Properties.Type.Float:
+        values = [props.get('intensity')]
+    elif kind == mi.Properties.Type.Color:
+        values = list(props.get('intensity'))
+    elif kind == mi.Properties.Type.Spectrum:  # <spectrum value="-1"/> would otherwise load
+        values = list(props.get('intensity').values)
+    else:
+        return  # a texture object: its own plugin validates it
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise ProfileError(f"intensity = {values} is not allowed: a radiant intensity "
+                                    f"(W/sr on the beam axis) must be finite and non-negative")
+
+
+def _check_intensity_texture(texture):
+    """After ``params.update()`` of ``<id>.intensity.*``: a negative or NaN value raises, not renders."""
+    values = mi.traverse(texture)
+    for key in values.keys():
+        value = values[key]
+        if dr.is_array_v(value) and dr.is_float_v(value) and \
+                not dr.all(dr.isfinite(dr.detach(value)) & (dr.detach(value) >= 0), axis=None):
+            raise ProfileError(f"intensity.{key} = {value} is not allowed: a radiant intensity "
+                                        f"(W/sr on the beam axis) must be finite and non-negative")
+
+
+class _Analytic:
+    """The distribution source of an analytic profile: checks and builds it from the user's angles."""
+
+    def __init__(self, name):
+        self.name = name
+
+    def check(self, angles):
+        profiles.check_parameters(self.name, **angles)
+
+    def build(self, angles):
+        return profiles.make_profile(self.name, check=False, **angles)
+
+
+class _Table:
+    """The distribution source of ``profile="measured"``: the file's table, which no angle changes."""
+
+    def __init__(self, table):
+        self.table = table
+
+    def check(self, angles):
+        pass  # measured takes no angle (refused at construction)
+
+    def build(self, angles):
+        return self.table
+
+
+def _distribution_source(props, profile, given):
+    """The source for ``profile`` (``measured`` reads ``filename`` and ``efficacy``)."""
+    if profile != 'measured':
+        for name in ('filename', 'efficacy'):
+            if name in props:
+                raise ProfileError(f"{name} is a parameter of profile 'measured' only; "
+                                   f"this emitter has profile = {profile!r}")
+        profiles.profile_class(profile)
+        return _Analytic(profile)
+    if 'filename' not in props:
+        raise ProfileError("profile 'measured' needs filename: an IES (.ies) or "
+                           "EULUMDAT (.ldt) photometric file")
+    if given:
+        raise ProfileError(f"profile 'measured' takes its distribution from the file; "
+                           f"remove {', '.join(given)}")
+    from .. import measured
+    path = mi.file_resolver().resolve(str(props.get('filename')))
+    return _Table(measured.Measured(str(path),
+                                    efficacy=float(props.get('efficacy', measured.DEFAULT_EFFICACY))))
+
+
+def _jit():
+    """Whether the active variant is a JIT one (llvm/cuda), where records are built with dr.zeros."""
+    return dr.is_jit_v(mi.Float)
+
+
+def _zeros(cls):
+    return dr.zeros(cls) if _jit() else cls()
+
+
+class QuadSpot:
+    r"""
+    .. _emitter-quadspot:
+
+    Quadratic spotlight (:monosp:`quadspot`)
+    ----------------------------------------
+
+    A point light whose intensity falls off with the angle to its axis by
+    one of the profiles of Hast, Barrera and Bengtsson (WSCG 2004), set in
+    stage-lighting terms, or by one of the profiles that paper compares
+    against. It sits at the origin of its local frame and points along +z,
+    like Mitsuba's ``spot``; emission sampling follows the profile
+    exactly, so every emitted ray carries the same weight (the flux).
+
+    .. pluginparameters::
+
+     * - profile
+       - |string|
+       - ``soft`` (eq. 3), ``hard`` (eq. 12), ``warn`` (eq. 1, ``cos^C``,
+         OpenGL), ``linear`` (ramp linear in angle, Mitsuba's ``spot``),
+         ``smoothstep`` (cubic ramp in cosine, pbrt-v4, Blender), ``dual``
+         (set by both ``beam_angle`` and ``field_angle``) or ``measured``
+         (the table of ``filename``). (Default: ``soft``)
+
+     * - filename
+       - |string|
+       - ``measured`` only: an IES LM-63 (.ies) or EULUMDAT (.ldt) file. Its
+         candela table, bilinearly interpolated in (vertical angle, C-plane),
+         is the intensity: vertical angle 0 along local +z, C-plane angle
+         ``atan2(y, x)`` (C0 along +x, C90 along +y), zero outside the
+         measured vertical range; sampled exactly from its tabulated 2-D
+         distribution (see :mod:`mi_quadspot.measured`).
+
+     * - efficacy
+       - |float|
+       - ``measured`` only: luminous efficacy in lm/W that turns the file's
+         candela into radiant intensity, ``I [W/sr] = I [cd] / efficacy``.
+         (Default: 683, the candela's definition at 555 nm; white LEDs have
+         about 250-350 lm/W of radiation)
+
+     * - fixture
+       - |string|
+       - Optional preset of a stage luminaire (``source4_19`` ... ``source4_50``,
+         ``fresnel_spot``, ``fresnel_flood``, ``par64_cp60``/``61``/``62``,
+         ``followspot``; see :mod:`mi_quadspot.fixtures`): a profile and its
+         angles. An explicit ``profile`` or angle overrides the preset's.
+
+     * - beam_angle
+       - |float|
+       - **Full** angle in degrees at which the intensity is 50% of the
+         axis value. ``soft``, ``hard`` and ``warn`` take one of
+         ``beam_angle``, ``field_angle`` (``warn`` also ``exponent``);
+         ``linear`` and ``smoothstep`` take both.
+         |exposed|, |differentiable|
+
+     * - field_angle
+       - |float|
+       - **Full** angle in degrees at which the intensity is 10% of the
+         axis value. |exposed|, |differentiable|
+
+     * - exponent
+       - |float|
+       - ``warn`` only: the exponent ``C`` of ``cos^C``, instead of an angle.
+         |exposed|, |differentiable|
+
+     * - cutoff_angle
+       - |float|
+       - Optional **full** angle in degrees of an outer cone outside which
+         the light is black (the paper's Discussion); wider than the field
+         angle. (Default: the profile's own outer cone)
+         |exposed|, |differentiable|
+
+     * - intensity
+       - |spectrum|
+       - Radiant intensity on the beam axis, W/sr. With ``measured``, a
+         dimensionless factor (colour) on the file's intensity in W/sr.
+         (Default: 1)
+         |exposed|, |differentiable|
+
+     * - power
+       - |float|
+       - Instead of ``intensity``: total emitted flux in W, turned into an
+         axis intensity with the profile's closed-form flux.
+         |exposed|, |differentiable|
+
+     * - texture
+       - |texture|
+       - Optional gobo: a spatially varying texture projected over the
+         outer cone with the uv convention of ``spot``.
+
+     * - to_world
+       - |transform|
+       - Emitter-to-world transformation. |exposed|, |differentiable|
+
+    Mitsuba's ``spot`` takes *half* angles: a ``spot`` with
+    ``cutoff_angle = c`` and ``beam_width = b`` is a ``quadspot`` with
+    ``profile="linear"``, ``beam_angle = c + b`` and
+    ``field_angle = 1.8 c + 0.2 b``.
+
+    .. code-block:: xml
+
+        <emitter type="quadspot" id="key">
+            <string name="profile" value="soft"/>
+            <float  name="field_angle" value="26"/>
+            <rgb    name="intensity" value="40"/>
+            <transform name="to_world">
+                <lookat origin="0,-4,5" target="0,0,1" up="0,0,1"/>
+            </transform>
+        </emitter>
+    """
+
+    def __init__(self, props):
+        mi.Emitter.__init__(self, props)  # not super(): the body is shared by per-variant classes
+        _check_unknown(props)
+        self.m_profile = props.get('profile', 'soft')
+        given = {name: float(props.get(name)) for name in ANGLE_PARAMETERS
+                 if name in props}
+        self.m_fixture = props.get('fixture') if 'fixture' in props else None
+        if self.m_fixture is not None:  # a preset; explicit profile/angles override it
+            from ..fixtures import resolve
+            self.m_profile, given = resolve(
+                self.m_fixture, props.get('profile') if 'profile' in props else None, given)
+        if 'intensity' in props and 'power' in props:
+            raise ProfileError(
+                "intensity and power were both given; set one: intensity is the radiant "
+                "intensity on the axis (W/sr), power the total flux (W)")
+        _check_intensity(props)
+        self.m_intensity = props.get_emissive_texture('intensity', 1.0)
+        self.m_power = None
+        if 'power' in props:
+            power = float(props.get('power'))
+            if not (math.isfinite(power) and power >= 0):
+                raise ProfileError(
+                    f"power = {power:g} is not allowed: the emitted flux (W) must be finite "
+                    f"and non-negative")
+            self.m_power = mi.Float(power)
+        self.m_texture = props.get('texture') if 'texture' in props else None
+        self.m_flags = mi.EmitterFlags.DeltaPosition
+        if self.m_texture is not None:
+            self.m_flags = self.m_flags | mi.EmitterFlags.SpatiallyVarying
+        self.m_needs_sample_2 = True   # direction, as Mitsuba's spot
+        self.m_needs_sample_3 = False
+        self.m_to_world = mi.AffineTransform4f(props.get('to_world').matrix) \
+            if 'to_world' in props else mi.AffineTransform4f()
+        self.m_angles = {name: mi.Float(value) for name, value in given.items()}
+        self.m_source = _distribution_source(props, self.m_profile, given)
+        self.parameters_changed()
+
+    # -- parameters -----------------------------------------------------
+    def traverse(self, callback):
+        flags = mi.ParamFlags.Differentiable
+        for name, value in self.m_angles.items():
+            callback.put(name, value, flags)
+        if self.m_power is not None:
+            callback.put('power', self.m_power, flags)
+        else:
+            callback.put('intensity', self.m_intensity, flags)
+        callback.put('to_world', self.m_to_world, flags)
+        if self.m_texture is not None:
+            callback.put('texture', self.m_texture, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys=None):
+        values = {name: profiles.to_float(value) for name, value in self.m_angles.items()}
+        self.m_source.check(values)
+        if keys is not None and 'intensity' in keys:
+            _check_intensity_texture(self.m_intensity)
+        if self.m_power is not None and not profiles.to_float(self.m_power) >= 0:
+            raise ProfileError(f"power = {profiles.to_float(self.m_power):g} must be >= 0 (W)")
+        # Opaque: a changed angle reaches the next render without recompiling it.
+        for value in self.m_angles.values():
+            dr.make_opaque(value)
+        if self.m_power is not None:
+            dr.make_opaque(self.m_power)
+        # In place: SceneParameters writes into the very objects traverse() handed out.
+        dr.make_opaque(self.m_to_world)
+        # Derived values for renders that track no derivative of the angles: computed once
+        # here, not per ray (a third of a 100-fixture rig's kernel time, and its tracing).
+        detached = {name: dr.detach(value) for name, value in self.m_angles.items()}
+        cached = self.m_source.build(detached)
+        # A dict of the arrays, so that Dr.Jit's traversal (dr.freeze) finds them.
+        self.m_cache_state = {name: value for name, value in vars(cached).items()
+                              if dr.is_jit_v(value)}
+        self.m_cache_state['flux'] = mi.Float(cached.flux())
+        for value in self.m_cache_state.values():
+            dr.make_opaque(value)
+        self.m_cache = cached
+        if self.m_texture is not None:
+            cutoff = profiles.to_float(self.profile().cutoff_angle())
+            if not cutoff < 180:
+                raise ProfileError(
+                    f"texture: the outer cone of this spot is {cutoff:.4g} degrees wide; a "
+                    f"projected texture needs one narrower than 180 (set cutoff_angle)")
+
+    def profile(self):
+        """The intensity distribution for the current parameters (a :mod:`profiles` object or a measured table).
+
+        Derived quantities (``tau``, exponent, flux) are computed from the
+        user's angles here, inside whatever is being traced or
+        differentiated, so derivatives see them.
+        """
+        if not self._angles_tracked():
+            return self.m_cache
+        return self.m_source.build(self.m_angles)
+
+    def _angles_tracked(self):
+        """Whether a derivative with respect to an angle is being recorded now."""
+        return any(dr.grad_enabled(value) for value in self.m_angles.values())
+
+    def _flux(self, profile):
+        """``profile.flux()``, the cached value when ``profile`` is the cached profile."""
+        if profile is self.m_cache:
+            return self.m_cache_state['flux']
+        return profile.flux()
+
+    def _axis_scale(self, profile):
+        """W/sr per unit of the intensity texture: the distribution's ``intensity_scale``, or ``power / flux``.
+
+        With ``power`` the texture is a colour (its value times this scale is
+        the intensity at ``D = 1``, so the total is the power); otherwise it is
+        the intensity itself, in W/sr for the analytic profiles.
+        """
+        if self.m_power is None:
+            return profile.intensity_scale
+        return self.m_power / self._flux(profile)
+
+    # -- helpers ----------------------------------------------------------
+    def _cutoff_edge(self, profile, d):
+        """Zero, carrying the derivative of the step in ``D`` at the cutoff cone.
+
+        ``cutoff_angle`` cuts ``D`` off where it is still positive: a step
+        whose derivative (a boundary term) AD through ``profile.value``
+        misses. This term is ``D_open * (s - detach(s))`` with ``s`` a
+        smooth step across the cone of half-width ``CUTOFF_EDGE_WIDTH``
+        times the cutoff's versine: zero in the primal, its derivative is
+        that of the cut smoothed by a symmetric kernel (error second order
+        in the width), for the cutoff angle and for anything that moves
+        ``u`` (the other angles, ``to_world``).
+
+        Returns → (term, mask of the band where it may be non-zero).
+        """
+        if 'cutoff_angle' not in self.m_angles or not dr.is_diff_v(mi.Float):
+            return 0.0, False
+        u = mi.Float(profiles.versine(d.x, d.y, d.z))
+        if not (self._angles_tracked() or dr.grad_enabled(u)):
+            return 0.0, False  # a primal render: the term is zero there
+        open_angles = {k: v for k, v in self.m_angles.items() if k != 'cutoff_angle'}
+        open_profile = self.m_source.build(open_angles)
+        u_cutoff = profiles.angle_to_u(self.m_angles['cutoff_angle'])
+        # Inside the support, so that D_open is smooth across the band (the kernel then sees no
+        # kink); detached, as a derivative of the kernel's width would add a spurious term.
+        width = dr.detach(dr.minimum(CUTOFF_EDGE_WIDTH * u_cutoff, 0.5 * (open_profile.u_support - u_cutoff)))
+        x = dr.clip((u_cutoff - u) / width, -1.0, 1.0)
+        s = 0.5 + x * (0.75 - 0.25 * x * x)  # cubic smooth step from 0 (x = -1) to 1 (x = 1)
+        # No step where the cutoff lies outside the profile's own outer cone (D is 0 there).
+        cuts = dr.detach(u_cutoff) < dr.detach(open_profile.u_support)
+        in_band = cuts & (dr.abs(dr.detach(u_cutoff) - u) < width)
+        term = dr.select(in_band, mi.Float(open_profile.value(u)) * (s - dr.detach(s)), 0.0)
+        return term, in_band
+
+    def _gobo(self, profile, local_dir, si, active):
+        if self.m_texture is None:
+            return 1.0
+        tan_cutoff = dr.tan(dr.deg2rad(0.5 * profile.cutoff_angle()))
+        si.uv = mi.Point2f(0.5 + 0.5 * local_dir.x / (local_dir.z * tan_cutoff),
+                           0.5 + 0.5 * local_dir.y / (local_dir.z * tan_cutoff))
+        return self.m_texture.eval(si, active)
+
+    def _radiance(self, it, local_dir, active):
+        """Intensity toward ``local_dir`` (W/sr): spectrum, profile and gobo."""
+        profile = self.profile()
+        d = dr.normalize(local_dir)
+        falloff = mi.Float(profile.value_direction(d.x, d.y, d.z))
+        edge, in_band = self._cutoff_edge(profile, d)
+        falloff = falloff + edge
+        active = active & ((falloff > 0) | in_band)  # no texture lookups outside the cone
+        si = _zeros(mi.SurfaceInteraction3f)
+        si.time = it.time
+        si.wavelengths = it.wavelengths
+        si.p = self.m_to_world.translation()
+        value = self.m_intensity.eval(si, active) * self._gobo(profile, d, si, active)
+        return dr.select(active, value * (falloff * self._axis_scale(profile)), 0.0)
+
+    # -- Emitter interface --------------------------------------------------
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        profile = self.profile()
+        local_dir = mi.Vector3f(*profile.sample_direction(sample2.x, sample2.y))
+        si = _zeros(mi.SurfaceInteraction3f)
+        si.time = time
+        si.p = self.m_to_world.translation()
+        wavelengths, weight = self.sample_wavelengths(si, sample1, active)
+        weight = weight * self._gobo(profile, local_dir, si, active)
+        # Sampling proportional to D makes intensity * D / pdf the same for every ray: the flux.
+        weight = weight * (self._flux(profile) * self._axis_scale(profile))
+        ray = mi.Ray3f(si.p, self.m_to_world @ local_dir, time, wavelengths)
+        return ray, dr.select(active, weight, 0.0)
+
+    def sample_direction(self, it, sample, active=True):
+        ds = _zeros(mi.DirectionSample3f)
+        if not _jit():  # the default constructor leaves n and uv undefined
+            ds.n, ds.uv = mi.Normal3f(0.0), mi.Point2f(0.0)
+        ds.p = self.m_to_world.translation()
+        ds.pdf = mi.Float(1.0)
+        ds.time = it.time
+        ds.delta = True
+        ds.emitter = mi.EmitterPtr(self) if _jit() else self
+        to_point = it.p - self.m_to_world.translation()  # a Vector3f (Point3f - Point3f is a Point3f)
+        ds.dist = dr.norm(to_point)
+        ds.d = to_point * -dr.rcp(ds.dist)
+        return ds, self._weight(it, to_point, active)
+
+    def eval_direction(self, it, ds, active=True):
+        # From the light's own position, not ds.p/ds.dist, which differentiable
+        # integrators pass detached when they re-evaluate the light.
+        return self._weight(it, it.p - self.m_to_world.translation(), active)
+
+    def _weight(self, it, to_point, active):
+        """Intensity / r^2 at ``it``; ``to_point`` (Vector3f) = it.p - light: sample_direction's weight."""
+        local_dir = self.m_to_world.inverse() @ mi.Vector3f(to_point)
+        return self._radiance(it, local_dir, active) * dr.rcp(dr.squared_norm(to_point))
+
+    def pdf_direction(self, it, ds, active=True):
+        return mi.Float(0.0)
+
+    def sample_position(self, time, sample, active=True):
+        center_dir = self.m_to_world @ mi.Vector3f(0, 0, 1)
+        ps = _zeros(mi.PositionSample3f)
+        ps.p = self.m_to_world.translation()
+        ps.n = mi.Normal3f(center_dir)
+        ps.uv = mi.Point2f(0.5)
+        ps.time = time
+        ps.pdf = mi.Float(1.0)
+        ps.delta = True
+        return ps, mi.Float(1.0)
+
+    def pdf_position(self, ps, active=True):
+        return mi.Float(0.0)
+
+    def eval(self, si, active=True):
+        return mi.Spectrum(0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        if hasattr(mi, 'sample_shifted') and mi.is_spectral:
+            wavelength_sample = mi.sample_shifted(sample)
+        else:
+            wavelength_sample = mi.Color0f()
+        return self.m_intensity.sample_spectrum(si, wavelength_sample, active)
+
+    def pdf_wavelengths(self, wavelengths, active=True):
+        return self.m_intensity.pdf_spectrum(wavelengths, active)
+
+    def bbox(self):
+        p = mi.ScalarPoint3f([profiles.to_float(c) for c in self.m_to_world.translation()]) if _jit() \
+            else mi.ScalarPoint3f(self.m_to_world.translation())
+        return mi.ScalarBoundingBox3f(p, p)
+
+    def metadata(self):
+        """Plain Python values describing this light (EXR headers, listings): profile, angles, flux, intensity or power."""
+        info = {'type': 'quadspot', 'profile': self.m_profile}
+        if self.m_fixture:
+            info['fixture'] = self.m_fixture
+        info.update(self.profile().describe())
+        info['profile'] = self.m_profile
+        if self.m_power is not None:
+            info['power_W'] = profiles.to_float(self.m_power)
+        return info
+
+    def to_string(self):
+        info = self.metadata()
+        given = ', '.join(f'{k} = {profiles.to_float(v):g}' for k, v in self.m_angles.items())
+        lines = ["QuadSpot[", f"  profile = {self.m_profile},", f"  given = {given},"]
+        for key, value in info.items():
+            if key in ('type', 'profile'):
+                continue
+            unit = {'flux': ' (sr, per unit of intensity)', 'intensity_scale': ' (W/sr per unit of intensity)',
+                    'power_W': ' (W)'}.get(key, ' (full, degrees)' if key.endswith('_angle') else '')
+            lines.append(f"  {key} = {value:.8g}{unit}," if isinstance(value, float)
+                         else f"  {key} = {value},")
+        if self.m_power is None:
+            lines.append(f"  intensity = {self.m_intensity},")
+        lines.append(f"  to_world = {self.m_to_world}")
+        lines.append("]")
+        return '\n'.join(lines)

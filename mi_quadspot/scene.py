@@ -1,0 +1,168 @@
+"""Loading and rendering scenes: the library under ``quadspot render``, the notebooks and batch renders.
+
+- :func:`set_variant` sets a Mitsuba variant with this package's plugins registered in it.
+- :func:`load_scene` loads a scene file with ``$parameters`` and an optional film size.
+- :func:`render_passes` renders in passes, averaging them, and stops cleanly on Ctrl-C.
+- :func:`emitter_metadata` describes every light of this package in a scene, for EXR headers.
+- :func:`one_line_error` turns Mitsuba's multi-line errors into one line.
+"""
+
+import re
+import signal
+import sys
+import threading
+from pathlib import Path
+
+__all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'render_passes',
+           'emitter_metadata', 'one_line_error']
+
+#: The variant of the command line, the notebooks and batch renders unless told otherwise.
+DEFAULT_VARIANT = 'llvm_ad_rgb'
+
+
+class SceneError(ValueError):
+    """A scene that cannot be loaded as asked; the message is one line naming the file and the cause."""
+
+
+_SOURCE_TAG = re.compile(r'\[[\w.]+\.(?:cpp|h):\d+\]\s*')
+
+
+def one_line_error(error):
+    """One line from an exception: Mitsuba's source tags and Python tracebacks stripped, position kept."""
+    text = str(error) or type(error).__name__
+    text = _SOURCE_TAG.sub('', text)
+    if 'Traceback (most recent call last)' in text:
+        # A Python plugin failed inside Mitsuba's parser: keep "At FILE (line L, col C)"
+        # and the exception's own last line.
+        head, _, tail = text.partition('Traceback (most recent call last)')
+        last = [line.strip() for line in tail.splitlines() if line.strip()][-1]
+        last = re.sub(r'^(?:[\w.]+\.)?(\w+(?:Error|Exception)):\s*', '', last)
+        text = head.rstrip(': \n') + ': ' + last
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return ' '.join(line.lstrip('- ') if i else line for i, line in enumerate(lines))
+
+
+def set_variant(variant):
+    """Set the Mitsuba ``variant`` with this package's emitters registered; returns the ``mitsuba`` module.
+
+    Raises SceneError for a variant this Mitsuba build lacks, LLVMVersionError
+    for an llvm variant on a libLLVM that would abort the process.
+    """
+    import mitsuba as mi
+    from . import emitters
+    if variant not in mi.variants():
+        raise SceneError(f"variant {variant!r} is not available; choose one of {', '.join(mi.variants())}")
+    mi.set_variant(variant)
+    emitters.check_llvm(variant)  # before any kernel of the variant runs
+    emitters.install(mi)
+    return mi
+
+
+def load_scene(path, variant=DEFAULT_VARIANT, parameters=None, resolution=None):
+    """Load a scene file with ``$parameters`` (strings) and optional ``(width, height)``.
+
+    ``resolution`` is passed as the parameters ``resx`` and ``resy``, which
+    the project's scenes declare; a scene that does not use them gets its
+    film resized through ``mi.traverse`` instead.  Raises SceneError with a
+    one-line message.
+    """
+    mi = set_variant(variant)
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file '{path}' does not exist")
+    parameters = dict(parameters or {})
+    if resolution is not None:
+        sized = dict(parameters, resx=str(resolution[0]), resy=str(resolution[1]))
+        try:
+            return _load(mi, path, sized)
+        except SceneError as error:
+            if '$resx' not in str(error) and '$resy' not in str(error):
+                raise
+        scene = _load(mi, path, parameters)
+        params = mi.traverse(scene)
+        keys = [k for k in params.keys() if k.endswith('film.size')]
+        if not keys:
+            raise SceneError(f"--resolution: the film of '{path}' cannot be resized")
+        params[keys[0]] = mi.ScalarVector2u(*resolution)
+        params.update()
+        return scene
+    return _load(mi, path, parameters)
+
+
+def _load(mi, path, parameters):
+    try:
+        return mi.load_file(str(path), **parameters)
+    except RuntimeError as error:
+        message = one_line_error(error)
+        if 'unused parameters' in message:
+            unused = re.findall(r'\$(\w+)=', message)
+            raise SceneError(f"unknown scene parameter(s) {', '.join('$' + u for u in unused)} "
+                           f"given with -D: '{path}' does not use them") from error
+        raise SceneError(message) from error
+
+
+def render_passes(scene, spp, passes, on_pass=None):
+    """Render ``spp`` samples per pixel in ``passes`` passes (seeds 0, 1, ...) and average them.
+
+    Returns ``(image, spp_done, interrupted)``.  A first Ctrl-C (SIGINT) lets
+    the pass in flight finish and stops; a second one, or a KeyboardInterrupt
+    from elsewhere, drops that pass.  Either way ``image`` is the average of
+    the completed passes (None when none completed).  ``on_pass(spp_done,
+    passes_done, passes)`` is called after each pass (a progress bar).
+    """
+    import drjit as dr
+    import mitsuba as mi
+    import numpy as np
+    passes = max(1, min(passes, spp))
+    counts = [spp // passes + (1 if i < spp % passes else 0) for i in range(passes)]
+    state = {'stop': False}
+
+    def on_sigint(signum, frame):
+        if state['stop']:
+            raise KeyboardInterrupt
+        state['stop'] = True
+        sys.stderr.write('\nquadspot: stopping after this pass (Ctrl-C again to drop it)\n')
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, on_sigint)
+    total, done = None, 0
+    try:
+        for index, count in enumerate(counts):
+            if state['stop']:
+                break
+            try:
+                image = mi.render(scene, spp=count, seed=index)
+                dr.eval(image)
+                value = np.array(image, dtype=np.float64) * count
+            except KeyboardInterrupt:
+                state['stop'] = True
+                break
+            total = value if total is None else total + value
+            done += count
+            if on_pass is not None:
+                on_pass(done, index + 1, passes)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    interrupted = done < spp
+    image = None if total is None else (total / done).astype(np.float32)
+    return image, done, interrupted
+
+
+def emitter_metadata(scene):
+    """``{'emitter.<id>': 'profile=soft, beam_angle=9.81, ...'}`` for every light of this package in ``scene``.
+
+    Each emitter describes itself (its ``metadata()``, plain values); numbers
+    are written with 8 significant digits.
+    """
+    from . import emitters
+    entries = {}
+    for index, emitter in enumerate(scene.emitters()):
+        if not emitters.is_ours(emitter):
+            continue
+        name = emitter.id() or f'emitter{index}'
+        text = [f'{key}={value:.8g}' if isinstance(value, float) else f'{key}={value}'
+                for key, value in emitter.metadata().items() if key != 'type']
+        entries[f'emitter.{name}'] = ', '.join(text)
+    return entries
