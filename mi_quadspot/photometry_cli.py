@@ -33,9 +33,11 @@ def add_cli(subparsers):
         epilog=IES_EPILOG, formatter_class=_raw_formatter())
     parser.add_argument('--debug', action='store_true', default=_suppress(),
                         help='show the Python traceback of errors')
-    parser.add_argument('file', help='photometric file (.ies or .ldt)')
+    parser.add_argument('file', help='photometric file (.ies or .ldt), or a folder of them (fitted on a Dask cluster)')
     parser.add_argument('--json', action='store_true', help='print one JSON object (see below)')
     parser.add_argument('--plot', metavar='OUT.png', help='draw the measured against the fitted curves')
+    from .batch.ies import add_cluster_options  # for a folder: quadspot ies DIR --json
+    add_cluster_options(parser)
     parser.set_defaults(func=cmd_ies)
     return parser
 
@@ -52,6 +54,10 @@ def _suppress():
 
 def cmd_ies(args):
     """Run ``quadspot ies``: returns 0."""
+    from pathlib import Path
+    if Path(args.file).is_dir():  # a photometric library: every file, on the batch machinery
+        from .batch.ies import cmd_ies_directory
+        return cmd_ies_directory(args)
     table = photometry.read(args.file)
     result = measured.fit_profiles(table)
     if args.plot:

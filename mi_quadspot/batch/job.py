@@ -1,0 +1,294 @@
+"""Job files of ``quadspot batch``: a scene, render settings and looks (cues), checked and expanded without a scene.
+
+A job is JSON (or TOML)::
+
+    {"scene": "scenes/stage.xml", "spp": 64, "resolution": [640, 360],
+     "variant": "llvm_ad_rgb", "defines": {"key": "source4_26"},
+     "looks": [
+       {"name": "preset1", "set": {"key.field_angle": 20}},
+       {"name": "preset2", "set": {"key.intensity.value": [300, 260, 200]},
+                           "fixtures": {"key": {"dimmer": 0.8, "pan": 10, "cct": 3200}}},
+       {"name": "go", "fade": ["preset1", "preset2"], "frames": 24},
+       {"name": "zoom", "sweep": {"fill.field_angle": [40, 60, 80]}}
+     ]}
+
+This module checks everything that needs no scene (structure, value types,
+names, fades naming existing looks) and expands sweeps into one look per
+value; the keys themselves are checked against the loaded scene by
+:mod:`mi_quadspot.batch.looks`.  A fixture attribute is written
+``"<fixture>@<attribute>"`` in ``set`` and ``sweep`` (``"key@dimmer"``,
+``"rig:3@pan"``), or in a look's ``fixtures`` block.
+"""
+
+import hashlib
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP']
+
+DEFAULT_SPP = 64
+DEFAULT_VARIANT = 'llvm_ad_rgb'
+
+#: Separates a fixture address from a fixture attribute: ``key@dimmer``.  Never in a traverse key.
+ATTRIBUTE_SEPARATOR = '@'
+
+#: Look names become file names: ``OUTDIR/<name>.exr``.
+_NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.+-]*')
+_RESERVED = {'contact', 'manifest'}
+
+_JOB_KEYS = {'scene', 'mvr', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks', 'seed'}
+_LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep'}
+
+
+class JobError(ValueError):
+    """A job that cannot run: the message names the look and the key."""
+
+
+@dataclass
+class Look:
+    """One image to render.
+
+    ``changes``: traverse keys and ``fixture@attribute`` targets -> values
+    (numbers or nested lists), for a plain look; ``fade``: ``(look A, look
+    B, t)`` for a frame of a fade, the values interpolated at ``t`` in
+    [0, 1] between the resolved looks A and B.
+    """
+    name: str
+    changes: dict = field(default_factory=dict)
+    fade: tuple = None
+    label: str = ''
+
+    def to_dict(self):
+        return {'name': self.name, 'changes': self.changes, 'fade': list(self.fade) if self.fade else None,
+                'label': self.label}
+
+
+@dataclass
+class Job:
+    """A checked job: render settings and the expanded looks, in file order."""
+    scene: str
+    spp: int
+    resolution: tuple
+    variant: str
+    defines: dict
+    looks: list
+    passes: int = None
+    seed: int = 0
+    source: str = ''
+
+    def settings(self):
+        """The render settings that make an image (what the scene cache and the skip check key on)."""
+        return {'scene': self.scene, 'spp': self.spp, 'passes': self.passes,
+                'resolution': list(self.resolution) if self.resolution else None,
+                'variant': self.variant, 'defines': self.defines, 'seed': self.seed}
+
+    def key(self):
+        """A digest of :meth:`settings` and the scene file's bytes: one loaded scene per key."""
+        digest = hashlib.sha256(json.dumps(self.settings(), sort_keys=True).encode())
+        try:
+            digest.update(Path(self.scene).read_bytes())
+        except OSError:
+            pass
+        return digest.hexdigest()[:16]
+
+
+def load_job(path):
+    """Read and check a job file (``.json``, or ``.toml``); relative paths are relative to its folder.
+
+    Parameter ``path`` (str or Path).  Returns → :class:`Job`; raises
+    :class:`JobError` naming the look and key at fault.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise JobError(f"job file '{path}': {error.strerror or error}") from error
+    try:
+        if path.suffix.lower() == '.toml':
+            import tomllib
+            data = tomllib.loads(text)
+        else:
+            data = json.loads(text)
+    except ValueError as error:  # json.JSONDecodeError and tomllib.TOMLDecodeError
+        raise JobError(f"job file '{path}': {error}") from error
+    return parse_job(data, base=path.resolve().parent, source=str(path))
+
+
+def parse_job(data, base='.', source='<job>'):
+    """Check a job's structure and expand its sweeps (see the module docstring); returns → :class:`Job`."""
+    if not isinstance(data, dict):
+        raise JobError(f'{source}: a job is an object with "scene" and "looks"')
+    unknown = sorted(set(data) - _JOB_KEYS)
+    if unknown:
+        raise JobError(f"{source}: unknown job field(s) {', '.join(map(repr, unknown))}; "
+                       f"allowed: {', '.join(sorted(_JOB_KEYS))}")
+    if 'mvr' in data:
+        # Hook for MVR stage plots (issue 12): the plot will be turned into a Mitsuba scene
+        # here, and the looks address its fixtures by name through the same adapters.
+        raise JobError(f'{source}: "mvr" plots are not supported yet; give a Mitsuba XML "scene"')
+    scene = data.get('scene')
+    if not isinstance(scene, str) or not scene:
+        raise JobError(f'{source}: "scene" must name a Mitsuba XML file')
+    scene = str((Path(base) / scene).resolve())
+    spp = _positive_int(data.get('spp', DEFAULT_SPP), 'spp', source)
+    passes = None if data.get('passes') is None else _positive_int(data['passes'], 'passes', source)
+    seed = _positive_int(data.get('seed', 0), 'seed', source, minimum=0)
+    resolution = data.get('resolution')
+    if resolution is not None:
+        if (not isinstance(resolution, list) or len(resolution) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in resolution)):
+            raise JobError(f'{source}: "resolution" = {resolution!r}: expected [width, height] in pixels')
+        resolution = tuple(resolution)
+    variant = data.get('variant', DEFAULT_VARIANT)
+    if not isinstance(variant, str):
+        raise JobError(f'{source}: "variant" = {variant!r}: expected a Mitsuba variant name')
+    defines = data.get('defines', {})
+    if not isinstance(defines, dict) or not all(isinstance(k, str) for k in defines):
+        raise JobError(f'{source}: "defines" must map scene $parameters to values')
+    defines = {k: _define(v, k, source) for k, v in defines.items()}
+    looks = data.get('looks')
+    if not isinstance(looks, list) or not looks:
+        raise JobError(f'{source}: "looks" must be a non-empty list')
+    return Job(scene=scene, spp=spp, resolution=resolution, variant=variant, defines=defines,
+               looks=expand_looks(looks, source), passes=passes, seed=seed, source=source)
+
+
+def expand_looks(entries, source='<job>'):
+    """Plain looks, sweeps (one look per value) and fades (one look per frame), names checked unique."""
+    looks, where = [], {}
+    plain = {}
+
+    def add(look, index):
+        if not _NAME.fullmatch(look.name) or look.name.lower() in _RESERVED:
+            raise JobError(f"{source}: look {index + 1}: name {look.name!r} cannot be a file name "
+                           f"(letters, digits, _ . + -; not 'contact' or 'manifest')")
+        if look.name in where:
+            raise JobError(f"{source}: look {index + 1}: the name {look.name!r} is already used by "
+                           f"look {where[look.name] + 1}")
+        where[look.name] = index
+        looks.append(look)
+
+    fades = []
+    for index, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise JobError(f'{source}: look {index + 1}: expected an object with "name"')
+        name = entry.get('name')
+        if not isinstance(name, str):
+            raise JobError(f'{source}: look {index + 1}: "name" must be a string, got {name!r}')
+        context = f"{source}: look {name!r}"
+        unknown = sorted(set(entry) - _LOOK_KEYS)
+        if unknown:
+            raise JobError(f"{context}: unknown field(s) {', '.join(map(repr, unknown))}; "
+                           f"allowed: {', '.join(sorted(_LOOK_KEYS))}")
+        if 'fade' in entry:
+            if set(entry) - {'name', 'fade', 'frames'}:
+                raise JobError(f'{context}: a fade has only "fade" and "frames"')
+            fades.append((index, name, entry))
+            continue
+        if 'frames' in entry:
+            raise JobError(f'{context}: "frames" belongs to a fade')
+        changes = _changes(entry, context)
+        if 'sweep' in entry:
+            sweep = entry['sweep']
+            if not isinstance(sweep, dict) or len(sweep) != 1:
+                raise JobError(f'{context}: "sweep" must name one key with a list of values, '
+                               f'e.g. {{"fill.field_angle": [40, 60, 80]}}')
+            (key, values), = sweep.items()
+            _check_target(key, context)
+            if not isinstance(values, list) or not values:
+                raise JobError(f"{context}: sweep {key!r} = {values!r}: expected a non-empty list of values")
+            width = len(str(len(values)))
+            for k, value in enumerate(values, 1):
+                _check_value(value, f'{context}: sweep {key!r} value {k}')
+                look = Look(f'{name}_{k:0{width}d}', dict(changes, **{key: value}),
+                            label=f'{key}={_short(value)}')
+                add(look, index)
+                plain[look.name] = look
+        else:
+            look = Look(name, changes, label=', '.join(f'{k}={_short(v)}' for k, v in changes.items()))
+            add(look, index)
+            plain[name] = look
+    for index, name, entry in fades:
+        context = f"{source}: look {name!r}"
+        pair, frames = entry['fade'], entry.get('frames')
+        if not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(p, str) for p in pair):
+            raise JobError(f'{context}: "fade" must name two looks, e.g. ["preset1", "preset2"]')
+        for other in pair:
+            if other not in plain:
+                known = ', '.join(plain) or 'none'
+                raise JobError(f"{context}: fade names the look {other!r}, which is not a look of this "
+                               f"job with values (looks: {known})")
+        if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
+            raise JobError(f'{context}: "frames" = {frames!r}: expected a whole number of frames >= 1')
+        width = len(str(frames))
+        for k in range(1, frames + 1):
+            # Frame k of n is at t = k/n: frame 0 would be look A itself, which the job renders already.
+            t = k / frames
+            add(Look(f'{name}_{k:0{width}d}', fade=(pair[0], pair[1], t),
+                     label=f'{pair[0]} -> {pair[1]} {t:.0%}'), index)
+    return looks
+
+
+def _changes(entry, context):
+    """A look's ``set`` and ``fixtures`` as one dict of targets (``fixtures`` becomes ``fixture@attribute``)."""
+    changes = {}
+    given = entry.get('set', {})
+    if not isinstance(given, dict):
+        raise JobError(f'{context}: "set" must map traverse keys to values')
+    for key, value in given.items():
+        _check_target(key, context)
+        _check_value(value, f'{context}: {key!r}')
+        changes[key] = value
+    fixtures = entry.get('fixtures', {})
+    if not isinstance(fixtures, dict):
+        raise JobError(f'{context}: "fixtures" must map fixture names to attributes, e.g. {{"key": {{"dimmer": 0.5}}}}')
+    for fixture, attributes in fixtures.items():
+        if not isinstance(attributes, dict):
+            raise JobError(f'{context}: fixtures {fixture!r}: expected attributes, e.g. {{"dimmer": 0.5}}')
+        for attribute, value in attributes.items():
+            key = f'{fixture}{ATTRIBUTE_SEPARATOR}{attribute}'
+            _check_target(key, context)
+            _check_value(value, f'{context}: {key!r}')
+            if key in changes:
+                raise JobError(f'{context}: {key!r} is given twice (in "set" and in "fixtures")')
+            changes[key] = value
+    if not changes and 'sweep' not in entry:
+        raise JobError(f'{context}: a look needs "set", "fixtures", "sweep" or "fade"')
+    return changes
+
+
+def _check_target(key, context):
+    if not isinstance(key, str) or not key or key.count(ATTRIBUTE_SEPARATOR) > 1:
+        raise JobError(f'{context}: {key!r} is not a traverse key or a fixture@attribute')
+
+
+def _check_value(value, context):
+    """Numbers (not booleans) or nested lists of them, finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, list)):
+        raise JobError(f'{context} = {value!r}: expected a number or a list of numbers')
+    if isinstance(value, list):
+        if not value:
+            raise JobError(f'{context} = []: expected a number or a list of numbers')
+        for item in value:
+            _check_value(item, context)
+    elif not math.isfinite(value):
+        raise JobError(f'{context} = {value!r}: must be finite')
+
+
+def _positive_int(value, name, source, minimum=1):
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise JobError(f'{source}: "{name}" = {value!r}: expected a whole number >= {minimum}')
+    return value
+
+
+def _define(value, name, source):
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise JobError(f'{source}: defines {name!r} = {value!r}: expected a string or a number')
+    return str(value)
+
+
+def _short(value):
+    return json.dumps(value, separators=(',', ':'))

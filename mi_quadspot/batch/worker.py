@@ -1,0 +1,193 @@
+"""What runs in a Dask worker: the scene loaded once per job, looks applied with ``params.update()``, images written atomically.
+
+Each worker process keeps the scene of the job it works on (:data:`_SCENES`,
+keyed by :meth:`mi_quadspot.batch.job.Job.key`); a look resets every
+parameter the previous look changed to its loaded value, sets its own and
+calls ``params.update()`` once, so the compiled kernels are reused (the
+angles, intensities and transforms of ``quadspot`` are opaque Dr.Jit
+values).  One look renders at a time per process: the scene is shared.
+"""
+
+import json
+import os
+import socket
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .files import atomic_write
+from .job import Look
+from .looks import LookError, describe_scene, interpolate, resolve
+
+__all__ = ['prepare_looks', 'render_look', 'fit_file', 'worker_identity']
+
+#: job key -> _LoadedScene; only the latest job is kept (a worker serves one job at a time).
+_SCENES = {}
+_LOCK = threading.Lock()
+
+
+class _LoadedScene:
+    def __init__(self, settings, threads):
+        import drjit as dr
+        from mi_quadspot.cli import load_scene  # sets the variant first, then registers quadspot in it
+        import mitsuba as mi
+        if threads:
+            dr.set_thread_count(int(threads))
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        dr.kernel_history()
+        resolution = tuple(settings['resolution']) if settings['resolution'] else None
+        self.scene = load_scene(settings['scene'], settings['variant'], settings['defines'], resolution)
+        self.params = mi.traverse(self.scene)
+        self.description = describe_scene(self.scene, self.params)
+        self.touched = set()
+        self.hashes = set()   # JIT kernels this process has run for the job (kernel history)
+        self.seen_kernels()
+
+    def seen_kernels(self):
+        """The JIT kernels run since the last call (kernel history); their hashes join :attr:`hashes`."""
+        import drjit as dr
+        jit = [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT]
+        new = [k for k in jit if k['hash'] not in self.hashes]
+        self.hashes.update(k['hash'] for k in jit)
+        return jit, new
+
+    def parameter(self, key, value):
+        """A traverse value of the loaded type from a NumPy array of :mod:`looks`' layout."""
+        import mitsuba as mi
+        current = self.params[key]
+        kind = self.description.keys[key].kind
+        if kind == 'transform':
+            return type(current)(mi.Matrix4f(np.asarray(value, dtype=np.float32)))
+        if kind == 'scalar':
+            return type(current)(value)
+        return type(current)(np.asarray(value, dtype=np.float32))
+
+    def apply(self, values):
+        """Reset what the previous look changed, set ``values`` (key -> array), one ``params.update()``."""
+        loaded = self.description.keys
+        for key in self.touched - set(values):
+            self.params[key] = self.parameter(key, loaded[key].value)
+        for key, value in values.items():
+            self.params[key] = self.parameter(key, value)
+        self.touched |= set(values)
+        self.params.update()
+        self.touched = set(values)
+
+
+def _scene(settings, job_key, threads):
+    with _LOCK:
+        state = _SCENES.get(job_key)
+        if state is None:
+            _SCENES.clear()
+            state = _SCENES[job_key] = _LoadedScene(settings, threads)
+        return state
+
+
+def worker_identity():
+    """``'host pid address'`` of this process (the address only inside a Dask worker)."""
+    try:
+        from distributed import get_worker
+        address = get_worker().address
+    except (ImportError, ValueError):
+        address = ''
+    return f'{socket.gethostname()} {os.getpid()} {address}'.strip()
+
+
+def prepare_looks(settings, job_key, looks, threads=None):
+    """Resolve every look of a job against its loaded scene (a task; also warms this worker's cache).
+
+    Parameter ``looks``: :meth:`Look.to_dict` of each look, in job order.
+    Returns → ``{"values": {name: {key: array}}, "errors": [message, ...]}``;
+    a fade's frames are interpolated between its resolved end looks.
+    Scene loading errors come back as one error.
+    """
+    try:
+        state = _scene(settings, job_key, threads)
+    except Exception as error:
+        from mi_quadspot.cli import one_line_error
+        return {'values': {}, 'errors': [f"scene '{settings['scene']}': {one_line_error(error)}"]}
+    values, errors = {}, []
+    with _LOCK:
+        state.seen_kernels()  # e.g. the colour matching functions of cct: not a look's
+    for entry in looks:
+        look = Look(entry['name'], entry['changes'], tuple(entry['fade']) if entry['fade'] else None)
+        if look.fade:
+            a, b, t = look.fade
+            if a in values and b in values:
+                values[look.name] = interpolate(values[a], values[b], t, state.description)
+            continue
+        try:
+            values[look.name] = resolve(look.changes, state.description, look.name)
+        except LookError as error:
+            errors.append(str(error))
+    with _LOCK:
+        state.seen_kernels()
+    return {'values': values, 'errors': errors}
+
+
+def render_look(settings, job_key, name, values, outdir, metadata, threads=None):
+    """Render one look and write ``OUTDIR/<name>.exr`` and ``<name>.png`` (a task).
+
+    Parameter ``values`` (dict): key -> array, from :func:`prepare_looks`.
+    Parameter ``metadata`` (dict): header attributes added to those of ``quadspot render``.
+    Returns → ``{"status": "ok" | "failed", "file", "png", "seconds",
+    "worker", "error", "kernels", "kernels_new"}``: an error while applying
+    or rendering the look is returned, not raised, so that the others go on.
+    """
+    import drjit as dr
+    import mitsuba as mi
+    import mi_quadspot
+    from mi_quadspot import exr
+    from mi_quadspot.cli import one_line_error, render_passes
+    start = time.perf_counter()
+    result = {'status': 'failed', 'file': None, 'png': None, 'worker': worker_identity(), 'error': None,
+              'kernels': 0, 'kernels_new': 0}
+    try:
+        state = _scene(settings, job_key, threads)
+        with _LOCK:
+            state.seen_kernels()  # empties the history: what follows is this look's
+            state.apply(values)
+            spp = settings['spp']
+            passes = settings['passes'] or min(spp, 16)
+            image, done, _ = render_passes(state.scene, spp, passes)
+            jit, new = state.seen_kernels()
+            # Kernel history: kernels this process had not run before (for this job) were traced
+            # anew, i.e. compiled or fetched from Dr.Jit's disk cache; reused ones are neither.
+            result['kernels'] = len(jit)
+            result['kernels_new'] = len(new)
+            result['kernels_compiled'] = sum(1 for k in jit if not k['cache_hit'])
+            result['render_kernel'] = max(jit, key=lambda k: k['operation_count'])['hash'] if jit else None
+            seconds = time.perf_counter() - start
+            size = state.scene.sensors()[0].film().size()
+            header = {  # the header of `quadspot render` (mi_quadspot.cli.cmd_render) ...
+                'scene': settings['scene'], 'variant': settings['variant'], 'spp': done,
+                'spp_requested': spp, 'passes': passes, 'resolution': f'{size[0]}x{size[1]}',
+                'parameters': json.dumps(settings['defines'], sort_keys=True),
+                'render_seconds': f'{seconds:.3f}', 'interrupted': 'false',
+                'mitsuba_version': mi.__version__, 'mi_quadspot_version': mi_quadspot.__version__,
+            }
+            header.update(exr.quadspot_metadata(state.scene))
+        header.update(metadata)  # ... and the look: its name and changes
+        outdir = Path(outdir)
+        exr_path, png_path = outdir / f'{name}.exr', outdir / f'{name}.png'
+        atomic_write(exr_path, lambda p: exr.write_exr(p, image, header))
+        atomic_write(png_path, lambda p: exr.write_png_preview(p, image))
+        result.update(status='ok', file=exr_path.name, png=png_path.name)
+    except Exception as error:
+        result['error'] = one_line_error(error)
+        result['traceback'] = traceback.format_exc(limit=6)
+    result['seconds'] = round(time.perf_counter() - start, 4)
+    return result
+
+
+def fit_file(path):
+    """Fit every fast profile to one photometric file (a task): ``("ok", fit_profiles result)`` or ``("error", message)``."""
+    from mi_quadspot import measured, photometry
+    from mi_quadspot.cli import one_line_error
+    try:
+        return 'ok', measured.fit_profiles(photometry.read(path))
+    except Exception as error:
+        return 'error', one_line_error(error)
