@@ -438,3 +438,44 @@ def test_ies_directory_fits_every_file_and_skips_unreadable_ones(client, tmp_pat
     assert sorted(result['skipped']) == ['broken.ies', 'readme.txt'] and all(result['skipped'].values())
     reference = measured.fit_profiles(PHOTOMETRY / chosen[0])   # today's per-file result, here
     assert json.dumps(result['files'][chosen[0]], sort_keys=True) == json.dumps(reference, sort_keys=True)
+
+
+def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
+    job = {'scene': str(STAGE), 'spp': 64, 'resolution': [64, 36],
+           'looks': [{'name': 'cue', 'sweep': {'key.field_angle': list(range(14, 54))}}]}
+    (tmp_path / 'show.json').write_text(json.dumps(job))
+    out = tmp_path / 'out'
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    proc = subprocess.Popen([sys.executable, '-m', 'mi_quadspot', 'batch', tmp_path / 'show.json', '-o', out,
+                             '--workers', '2', '-q'], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / 'cue_03.exr').exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    manifest = json.loads((out / 'manifest.json').read_text())
+    done = [e for e in manifest['looks'] if e['status'] == 'ok']
+    assert len(manifest['looks']) == 40 and 1 <= len(done) < 40, manifest['counts']
+    assert {e['status'] for e in manifest['looks']} <= {'ok', 'cancelled'}
+    for entry in done:  # what the manifest calls done is complete on disk
+        pixels, header = read_exr(out / entry['file'])
+        assert header['quadspot:look'] == entry['name'] and np.isfinite(pixels).all()
+    stamps = {e['file']: (out / e['file']).stat().st_mtime_ns for e in done}
+    # The rerun renders the rest only, and clears temporaries of writes the interruption cut.
+    code, _, err = run_cli('batch', tmp_path / 'show.json', '-o', out, '--workers', '2')
+    assert code == 0, err
+    manifest = json.loads((out / 'manifest.json').read_text())
+    assert manifest['counts'] == {'ok': 40} and f'{len(done)} already done' in err
+    assert all((out / name).stat().st_mtime_ns == stamp for name, stamp in stamps.items())
+    assert not [p for p in out.iterdir() if '.tmp' in p.name]
+
+
+def test_cli_ies_directory_prints_one_json(tmp_path):
+    shutil.copy(PHOTOMETRY / 'parallel_beam.ies', tmp_path / 'parallel_beam.ies')
+    (tmp_path / 'notes.txt').write_text('a note, not a luminaire\n')
+    code, out, err = run_cli('ies', tmp_path, '--json', '--workers', '1')
+    assert code == 1, err  # a file was skipped
+    result = json.loads(out)
+    assert list(result['files']) == ['parallel_beam.ies'] and result['files']['parallel_beam.ies']['best']
+    assert list(result['skipped']) == ['notes.txt'] and 'skipped notes.txt' in err

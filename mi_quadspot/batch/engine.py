@@ -128,38 +128,42 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
 
     files.write_json(outdir / files.MANIFEST, manifest())
     bar = LookProgress(len(futures), stream, progress)
-    done = failed = 0
     from distributed import as_completed
-    pending = as_completed(list(futures))
+
+    def record(future):
+        name = futures[future]
+        try:
+            outcome = future.result()
+        except Exception as error:  # e.g. KilledWorker: the look killed too many workers
+            from mi_quadspot.cli import one_line_error
+            outcome = {'status': 'failed', 'error': f'{type(error).__name__}: {one_line_error(error)}',
+                       'worker': None, 'seconds': None, 'file': None, 'png': None}
+        entry = entries[name]
+        entry.update({k: v for k, v in outcome.items() if k != 'traceback'})
+        entry['finished'] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')
+        (result.rendered if entry['status'] == 'ok' else result.failed).append(name)
+        files.write_json(outdir / files.MANIFEST, manifest())
+        bar.update(len(result.rendered) + len(result.failed), len(result.failed))
+        if on_result is not None:
+            on_result(entry)
+
     try:
-        for future in pending:
-            name = futures[future]
-            try:
-                outcome = future.result()
-            except Exception as error:  # e.g. KilledWorker: the look killed too many workers
-                from mi_quadspot.cli import one_line_error
-                outcome = {'status': 'failed', 'error': f'{type(error).__name__}: {one_line_error(error)}',
-                           'worker': None, 'seconds': None, 'file': None, 'png': None}
-            entry = entries[name]
-            entry.update({k: v for k, v in outcome.items() if k != 'traceback'})
-            entry['finished'] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')
-            (result.rendered if entry['status'] == 'ok' else result.failed).append(name)
-            done += 1
-            failed += entry['status'] != 'ok'
-            files.write_json(outdir / files.MANIFEST, manifest())
-            bar.update(done, failed)
-            if on_result is not None:
-                on_result(entry)
+        for future in as_completed(list(futures)):
+            record(future)
     except KeyboardInterrupt:
         bar.finish()
         for future, name in futures.items():
-            if not future.done():
+            if entries[name]['status'] != 'pending':
+                continue
+            if future.status == 'finished':  # done on a worker, not yet taken in: keep it
+                record(future)
+            else:
                 future.cancel()
                 entries[name]['status'] = 'cancelled'
         result.manifest = manifest()
         files.write_json(outdir / files.MANIFEST, result.manifest)
         result.exit_code = 130
-        print(f"quadspot: interrupted; {len(result.rendered)} looks written, the others are left for a rerun",
+        print(f"quadspot: interrupted; {len(result.rendered)} look(s) written, the rest is left for a rerun",
               file=stream)
         return result
     bar.finish()
