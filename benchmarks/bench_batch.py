@@ -104,7 +104,18 @@ def overhead(job_path, folder, workers=2):
     per_look = (looks_wall * workers - sum(seconds)) / len(seconds)
     return {'cluster_start_s': t1 - t0, 'job_s': t2 - t1, 'looks_wall_s': looks_wall,
             'worker_seconds_per_look_s': sum(seconds) / len(seconds), 'overhead_per_look_ms': 1e3 * per_look,
-            'kernels_new_after_first': sum(e['kernels_new'] for e in result.manifest['looks']) }
+            'kernels_new_first_looks': sum(e['kernels_new'] for e in _firsts(result.manifest, True)),
+            'kernels_new_later_looks': sum(e['kernels_new'] for e in _firsts(result.manifest, False))}
+
+
+def _firsts(manifest, first):
+    """The first look of each worker (``first``), or all the others, in completion order."""
+    seen, out = set(), []
+    for entry in sorted(manifest['looks'], key=lambda e: e['finished']):
+        if (entry['worker'] not in seen) == first:
+            out.append(entry)
+        seen.add(entry['worker'])
+    return out
 
 
 def compare_images(serial_dir, batch_dir):
@@ -120,7 +131,7 @@ def compare_images(serial_dir, batch_dir):
 
 
 def run(quick=True, log=print):
-    size, spp, reps = ((64, 36), 4, 2) if quick else ((320, 180), 32, 4)
+    size, spp, reps = ((160, 90), 16, 3) if quick else ((640, 360), 64, 5)
     with tempfile.TemporaryDirectory(prefix='bench_batch_') as tmp:
         tmp = Path(tmp)
         (tmp / 'serial').mkdir()
@@ -155,11 +166,12 @@ per worker, paid in parallel: `t_load + t_compile`). With `W` workers and `L`
 looks the job takes about `t_start + t_load + t_compile + ceil(L / W) * (t_look
 + t_overhead)`: linear in `W` until one of these runs out:
 
-- the output folder: every look writes one EXR (about 12 bytes per pixel
-  after ZIP; 2.6 MB at 640x360 RGB float) and one PNG; a network share that
-  takes 100 MB/s absorbs about 40 such looks a second across all workers;
-- the scheduler: Dask schedules a few thousand tasks a second, far above
-  renders of a second or more;
+- the output folder: every look writes one EXR (float32 RGB, at most 12
+  bytes per pixel before ZIP: 2.8 MB at 640x360) and one PNG; a network
+  share that takes 100 MB/s absorbs about 35 such looks a second across all
+  workers;
+- the scheduler: its overhead is of the order of a millisecond per task
+  (the figure above), negligible against renders of a second or more;
 - the tail: the last round of looks leaves workers idle when `L` is not a
   multiple of `W`; fades and sweeps of tens of frames keep it small;
 - cores: a worker renders one look at a time with `--threads-per-worker`
@@ -191,9 +203,8 @@ def write_results(result, path):
              f"- per look in a worker (apply, render, write EXR and PNG): {1e3 * p['worker_seconds_per_look_s']:.1f} ms",
              f"- cluster overhead per look ((wall of the looks x 2 workers - worker seconds) / 16): "
              f"{p['overhead_per_look_ms']:.1f} ms",
-             f"- kernels new to a worker's process, all looks together: {p['kernels_new_after_first']} "
-             f"(the first look on each worker; none after)" if p['kernels_new_after_first'] else
-             "- kernels new to a worker's process: 0",
+             f"- kernels new to a worker's process (kernel history): {p['kernels_new_first_looks']} in the first "
+             f"look of each worker, {p['kernels_new_later_looks']} in the other 14 looks",
              f"- largest pixel difference between the two ways: {result['max_relative_pixel_difference']:.2g} "
              f"(relative to the image's maximum)", '', SCALING]
     Path(path).write_text('\n'.join(lines) + '\n')

@@ -140,7 +140,7 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
                        'worker': None, 'seconds': None, 'file': None, 'png': None}
         entry = entries[name]
         entry.update({k: v for k, v in outcome.items() if k != 'traceback'})
-        entry['finished'] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')
+        entry['finished'] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='milliseconds')
         (result.rendered if entry['status'] == 'ok' else result.failed).append(name)
         files.write_json(outdir / files.MANIFEST, manifest())
         bar.update(len(result.rendered) + len(result.failed), len(result.failed))

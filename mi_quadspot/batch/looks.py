@@ -142,7 +142,8 @@ def describe_scene(scene, params):
     adapters = {}
     for emitter in scene.emitters():
         emitter_id = emitter.id()
-        if not emitter_id or not hasattr(emitter, 'm_profile'):
+        rig = hasattr(emitter, 'fixture_names')
+        if not emitter_id or not (rig or hasattr(emitter, 'm_profile')):
             continue  # not a quadspot (or a rig) with an id
         roles = {}
         for role, suffixes in _ROLE_KEYS.items():
@@ -150,7 +151,7 @@ def describe_scene(scene, params):
                 if f'{emitter_id}.{suffix}' in keys:
                     roles[role] = f'{emitter_id}.{suffix}'
                     break
-        if hasattr(emitter, 'fixture_names'):  # a rig (quadrig): per-fixture arrays
+        if rig:  # a rig (quadrig): per-fixture arrays
             adapter = FixtureAdapter(emitter_id, emitter.fixture_names(), emitter.fixture_profiles(), roles)
         else:
             adapter = FixtureAdapter(emitter_id, [emitter_id], [emitter.m_profile], roles)
