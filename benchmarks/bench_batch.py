@@ -105,7 +105,11 @@ def overhead(job_path, folder, workers=2):
     return {'cluster_start_s': t1 - t0, 'job_s': t2 - t1, 'looks_wall_s': looks_wall,
             'worker_seconds_per_look_s': sum(seconds) / len(seconds), 'overhead_per_look_ms': 1e3 * per_look,
             'kernels_new_first_looks': sum(e['kernels_new'] for e in _firsts(result.manifest, True)),
-            'kernels_new_later_looks': sum(e['kernels_new'] for e in _firsts(result.manifest, False))}
+            'kernels_new_later_looks': sum(e['kernels_new'] for e in _firsts(result.manifest, False)),
+            'kernels_new_later_largest_ops': max([0] + [s for e in _firsts(result.manifest, False)
+                                                        for s in e['kernels_new_sizes']]),
+            'render_kernel_ops': max(e['render_kernel_ops'] for e in result.manifest['looks']),
+            'render_kernels_distinct': len({e['render_kernel'] for e in result.manifest['looks']})}
 
 
 def _firsts(manifest, first):
@@ -204,7 +208,10 @@ def write_results(result, path):
              f"- cluster overhead per look ((wall of the looks x 2 workers - worker seconds) / 16): "
              f"{p['overhead_per_look_ms']:.1f} ms",
              f"- kernels new to a worker's process (kernel history): {p['kernels_new_first_looks']} in the first "
-             f"look of each worker, {p['kernels_new_later_looks']} in the other 14 looks",
+             f"look of each worker, {p['kernels_new_later_looks']} in the other 14 looks (the largest of those "
+             f"{p['kernels_new_later_largest_ops']} operations: parameter-update kernels, traced once for each set "
+             f"of emitters a look changes; the render kernel, {p['render_kernel_ops']} operations, is "
+             f"{'the same for every look' if p['render_kernels_distinct'] == 1 else 'NOT the same for every look'})",
              f"- largest pixel difference between the two ways: {result['max_relative_pixel_difference']:.2g} "
              f"(relative to the image's maximum)", '', SCALING]
     Path(path).write_text('\n'.join(lines) + '\n')

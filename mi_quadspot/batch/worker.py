@@ -158,8 +158,11 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None)
             # anew, i.e. compiled or fetched from Dr.Jit's disk cache; reused ones are neither.
             result['kernels'] = len(jit)
             result['kernels_new'] = len(new)
+            result['kernels_new_sizes'] = sorted(k['operation_count'] for k in new)
             result['kernels_compiled'] = sum(1 for k in jit if not k['cache_hit'])
-            result['render_kernel'] = max(jit, key=lambda k: k['operation_count'])['hash'] if jit else None
+            render = max(jit, key=lambda k: k['operation_count']) if jit else {}
+            result['render_kernel'] = render.get('hash')
+            result['render_kernel_ops'] = render.get('operation_count')
             seconds = time.perf_counter() - start
             size = state.scene.sensors()[0].film().size()
             header = {  # the header of `quadspot render` (mi_quadspot.cli.cmd_render) ...
