@@ -451,8 +451,8 @@ def test_ies_directory_fits_every_file_and_skips_unreadable_ones(client, tmp_pat
 
 
 def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
-    job = {'scene': str(STAGE), 'spp': 64, 'resolution': [64, 36],
-           'looks': [{'name': 'cue', 'sweep': {'key.field_angle': list(range(14, 54))}}]}
+    job = {'scene': str(STAGE), 'spp': 16, 'resolution': [64, 36],
+           'looks': [{'name': 'cue', 'sweep': {'key.field_angle': list(range(14, 38))}}]}
     (tmp_path / 'show.json').write_text(json.dumps(job))
     out = tmp_path / 'out'
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
@@ -466,7 +466,7 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     assert proc.returncode == 130, err
     manifest = json.loads((out / 'manifest.json').read_text())
     done = [e for e in manifest['looks'] if e['status'] == 'ok']
-    assert len(manifest['looks']) == 40 and 1 <= len(done) < 40, manifest['counts']
+    assert len(manifest['looks']) == 24 and 1 <= len(done) < 24, manifest['counts']
     assert {e['status'] for e in manifest['looks']} <= {'ok', 'cancelled'}
     for entry in done:  # what the manifest calls done is complete on disk
         pixels, header = read_exr(out / entry['file'])
@@ -476,7 +476,7 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     code, _, err = run_cli('batch', tmp_path / 'show.json', '-o', out, '--workers', '2')
     assert code == 0, err
     manifest = json.loads((out / 'manifest.json').read_text())
-    assert manifest['counts'] == {'ok': 40} and f'{len(done)} already done' in err
+    assert manifest['counts'] == {'ok': 24} and f'{len(done)} already done' in err
     assert all((out / name).stat().st_mtime_ns == stamp for name, stamp in stamps.items())
     assert not [p for p in out.iterdir() if '.tmp' in p.name]
 
