@@ -39,7 +39,7 @@ ATTRIBUTE_SEPARATOR = '@'
 _NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.+-]*')
 _RESERVED = {'contact', 'manifest'}
 
-_JOB_KEYS = {'scene', 'mvr', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks', 'seed'}
+_JOB_KEYS = {'scene', 'mvr', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks'}
 _LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep'}
 
 
@@ -76,14 +76,13 @@ class Job:
     defines: dict
     looks: list
     passes: int = None
-    seed: int = 0
     source: str = ''
 
     def settings(self):
         """The render settings that make an image (what the scene cache and the skip check key on)."""
         return {'scene': self.scene, 'spp': self.spp, 'passes': self.passes,
                 'resolution': list(self.resolution) if self.resolution else None,
-                'variant': self.variant, 'defines': self.defines, 'seed': self.seed}
+                'variant': self.variant, 'defines': self.defines}
 
     def key(self):
         """A digest of :meth:`settings` and the scene file's bytes: one loaded scene per key."""
@@ -135,7 +134,6 @@ def parse_job(data, base='.', source='<job>'):
     scene = str((Path(base) / scene).resolve())
     spp = _positive_int(data.get('spp', DEFAULT_SPP), 'spp', source)
     passes = None if data.get('passes') is None else _positive_int(data['passes'], 'passes', source)
-    seed = _positive_int(data.get('seed', 0), 'seed', source, minimum=0)
     resolution = data.get('resolution')
     if resolution is not None:
         if (not isinstance(resolution, list) or len(resolution) != 2
@@ -153,7 +151,7 @@ def parse_job(data, base='.', source='<job>'):
     if not isinstance(looks, list) or not looks:
         raise JobError(f'{source}: "looks" must be a non-empty list')
     return Job(scene=scene, spp=spp, resolution=resolution, variant=variant, defines=defines,
-               looks=expand_looks(looks, source), passes=passes, seed=seed, source=source)
+               looks=expand_looks(looks, source), passes=passes, source=source)
 
 
 def expand_looks(entries, source='<job>'):
