@@ -4,6 +4,8 @@ import contextlib
 import logging
 import os
 
+from mi_quadspot.cli import CLIError
+
 __all__ = ['connect', 'dashboard_link']
 
 
@@ -25,7 +27,6 @@ def connect(scheduler=None, workers=None, threads_per_worker=1):
         try:
             client = Client(scheduler, timeout='20s')
         except (OSError, TimeoutError) as error:
-            from mi_quadspot.cli import CLIError
             raise CLIError(f"--scheduler {scheduler!r}: cannot connect ({error})") from error
         try:
             yield client

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_quadspot.cli import one_line_error
+
 from . import files
 from .job import JobError
 from .worker import prepare_looks, render_look
@@ -135,7 +137,6 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
         try:
             outcome = future.result()
         except Exception as error:  # e.g. KilledWorker: the look killed too many workers
-            from mi_quadspot.cli import one_line_error
             outcome = {'status': 'failed', 'error': f'{type(error).__name__}: {one_line_error(error)}',
                        'worker': None, 'seconds': None, 'file': None, 'png': None}
         entry = entries[name]

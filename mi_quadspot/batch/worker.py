@@ -18,6 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+# Today's homes of the renderer's pieces (mi_quadspot.scene after the restructure): here only.
+import mi_quadspot
+from mi_quadspot import exr, measured, photometry
+from mi_quadspot.cli import load_scene, one_line_error, render_passes
+
 from .files import atomic_write
 from .job import Look
 from .looks import LookError, describe_scene, interpolate, resolve
@@ -32,13 +37,13 @@ _LOCK = threading.Lock()
 class _LoadedScene:
     def __init__(self, settings, threads):
         import drjit as dr
-        from mi_quadspot.cli import load_scene  # sets the variant first, then registers quadspot in it
         import mitsuba as mi
         if threads:
             dr.set_thread_count(int(threads))
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
         resolution = tuple(settings['resolution']) if settings['resolution'] else None
+        # load_scene sets the variant, then registers quadspot in it, then loads.
         self.scene = load_scene(settings['scene'], settings['variant'], settings['defines'], resolution)
         self.params = mi.traverse(self.scene)
         self.description = describe_scene(self.scene, self.params)
@@ -107,7 +112,6 @@ def prepare_looks(settings, job_key, looks, threads=None):
     try:
         state = _scene(settings, job_key, threads)
     except Exception as error:
-        from mi_quadspot.cli import one_line_error
         return {'values': {}, 'errors': [f"scene '{settings['scene']}': {one_line_error(error)}"]}
     values, errors = {}, []
     with _LOCK:
@@ -139,9 +143,6 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None)
     """
     import drjit as dr
     import mitsuba as mi
-    import mi_quadspot
-    from mi_quadspot import exr
-    from mi_quadspot.cli import one_line_error, render_passes
     start = time.perf_counter()
     result = {'status': 'failed', 'file': None, 'png': None, 'worker': worker_identity(), 'error': None,
               'kernels': 0, 'kernels_new': 0}
@@ -188,8 +189,6 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None)
 
 def fit_file(path):
     """Fit every fast profile to one photometric file (a task): ``("ok", fit_profiles result)`` or ``("error", message)``."""
-    from mi_quadspot import measured, photometry
-    from mi_quadspot.cli import one_line_error
     try:
         return 'ok', measured.fit_profiles(photometry.read(path))
     except Exception as error:
