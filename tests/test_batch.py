@@ -489,3 +489,16 @@ def test_cli_ies_directory_prints_one_json(tmp_path):
     result = json.loads(out)
     assert list(result['files']) == ['parallel_beam.ies'] and result['files']['parallel_beam.ies']['best']
     assert list(result['skipped']) == ['notes.txt'] and 'skipped notes.txt' in err
+
+
+def test_example_show_resolves_against_its_scene(variant_llvm):
+    from mi_quadspot.batch.worker import prepare_looks
+    job = jobs.load_job(ROOT / 'scenes' / 'stage_show.json')
+    assert job.scene == str(STAGE) and len(job.looks) == 2 + 3 + 1 + 3 + 24
+    job.resolution = tuple(SIZE)  # resolving needs the scene, not its full size
+    prepared = prepare_looks(job.settings(), job.key(), [look.to_dict() for look in job.looks])
+    assert prepared['errors'] == [] and list(prepared['values']) == [look.name for look in job.looks]
+    # The fade ends on preset2's angle; the loaded intensity is the other end of its colour.
+    assert prepared['values']['go_24']['key.field_angle'][0] == 40
+    assert np.allclose(prepared['values']['go_12']['key.intensity.value'][:, 0],
+                       0.5 * (np.array(STAGE_INTENSITY['key']) + [300, 260, 200]))
