@@ -222,6 +222,24 @@ def test_fade_interpolates_values_linearly_and_rotations_by_angle(stage_descript
     assert np.allclose(middle['key.to_world'], pan15, atol=1e-9)
 
 
+def test_transform_fade_keeps_rotations_rigid_for_any_orientation():
+    rng = np.random.default_rng(13)
+    description = looks.SceneDescription({'t': looks.KeyInfo('transform', 'AffineTransform4f', None)}, {})
+    for k in range(50):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rotation = q * np.sign(np.linalg.det(q))   # a proper rotation
+        if k < 3:  # half turns about x, y, z: the trace is -1, the hard case of quaternion extraction
+            rotation = np.diag([1.0, -1, -1])[[k, (k + 1) % 3, (k + 2) % 3]][:, [k, (k + 1) % 3, (k + 2) % 3]]
+        a, b = np.eye(4)[..., None].copy(), np.eye(4)[..., None].copy()
+        b[:3, :3, 0], b[:3, 3, 0] = 2.0 * rotation, [1, 2, 3]   # rotated and scaled by 2
+        end = looks.interpolate({'t': a}, {'t': b}, 1.0, description)['t'][..., 0]
+        assert np.allclose(end, b[..., 0], atol=1e-9), (k, end, b[..., 0])
+        middle = looks.interpolate({'t': a}, {'t': b}, 0.5, description)['t'][..., 0]
+        linear = middle[:3, :3] / 1.5                    # the stretch is half-way: 1.5
+        assert np.allclose(linear @ linear.T, np.eye(3), atol=1e-9) and np.linalg.det(linear) > 0, k
+        assert np.allclose(middle[:3, 3], [0.5, 1, 1.5])
+
+
 def fake_description(profile='soft', width=3, angles=None, names=None):
     """A scene description with one rig-like emitter of ``width`` fixtures (per-fixture arrays), as quadrig will have."""
     angles = angles or {'field_angle': 30.0}
