@@ -520,3 +520,18 @@ def test_example_show_resolves_against_its_scene(variant_llvm):
     assert prepared['values']['go_24']['key.field_angle'][0] == 40
     assert np.allclose(prepared['values']['go_12']['key.intensity.value'][:, 0],
                        0.5 * (np.array(STAGE_INTENSITY['key']) + [300, 260, 200]))
+
+
+def test_a_look_starts_from_the_loaded_scene_not_from_the_look_before(variant_llvm):
+    from mi_quadspot.batch import worker
+    job = make_job([{'name': 'a', 'set': {'key.field_angle': 20}}], spp=5)
+    state = worker._scene(job.settings(), job.key(), None)
+    description = state.description
+    state.apply(looks.resolve({'key.field_angle': 20, 'fill@dimmer': 0.1, 'key@pan': 40}, description))
+    assert abs(state.params['key.field_angle'][0] - 20) < 1e-6
+    state.apply(looks.resolve({'back.beam_angle': 30}, description))
+    # Back to scenes/stage.xml as written: source4_26 is a 26 degree field, the fill's intensity its own.
+    assert abs(state.params['key.field_angle'][0] - 26) < 1e-5
+    assert np.allclose(np.array(state.params['fill.intensity.value'])[:, 0], STAGE_INTENSITY['fill'])
+    assert np.allclose(np.array(state.params['key.to_world'].matrix), description.keys['key.to_world'].value, atol=1e-6)
+    assert abs(state.params['back.beam_angle'][0] - 30) < 1e-6
