@@ -3,10 +3,12 @@
 - :func:`set_variant` sets a Mitsuba variant with this package's plugins registered in it.
 - :func:`load_scene` loads a scene file with ``$parameters`` and an optional film size.
 - :func:`render_passes` renders in passes, averaging them, and stops cleanly on Ctrl-C.
-- :func:`emitter_metadata` describes every light of this package in a scene, for EXR headers.
+- :func:`emitter_metadata` describes every light of this package in a scene, and
+  :func:`render_metadata` a whole render, for EXR headers.
 - :func:`one_line_error` turns Mitsuba's multi-line errors into one line.
 """
 
+import json
 import re
 import signal
 import sys
@@ -14,7 +16,7 @@ import threading
 from pathlib import Path
 
 __all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'render_passes',
-           'emitter_metadata', 'one_line_error']
+           'emitter_metadata', 'render_metadata', 'one_line_error']
 
 #: The variant of the command line, the notebooks and batch renders unless told otherwise.
 DEFAULT_VARIANT = 'llvm_ad_rgb'
@@ -166,3 +168,27 @@ def emitter_metadata(scene):
                 for key, value in emitter.metadata().items() if key != 'type']
         entries[f'emitter.{name}'] = ', '.join(text)
     return entries
+
+
+def render_metadata(scene, scene_path, variant, parameters, spp_done, spp, passes, seconds,
+                    interrupted):
+    """The EXR header of a render (``quadspot render``, batch looks): scene, variant, samples,
+    parameters, versions and every light (:func:`emitter_metadata`)."""
+    import mitsuba as mi
+    import mi_quadspot
+    size = scene.sensors()[0].film().size()
+    metadata = {
+        'scene': str(Path(scene_path).resolve()),
+        'variant': variant,
+        'spp': spp_done,
+        'spp_requested': spp,
+        'passes': passes,
+        'resolution': f'{size[0]}x{size[1]}',
+        'parameters': json.dumps(parameters, sort_keys=True),
+        'render_seconds': f'{seconds:.3f}',
+        'interrupted': 'true' if interrupted else 'false',
+        'mitsuba_version': mi.__version__,
+        'mi_quadspot_version': mi_quadspot.__version__,
+    }
+    metadata.update(emitter_metadata(scene))
+    return metadata

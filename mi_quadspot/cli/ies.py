@@ -1,8 +1,12 @@
 """``quadspot ies``: measured beam and field angles of a photometric file and fits of every fast profile."""
 
 import json
+import sys
+from pathlib import Path
 
 from .. import photometry
+from ..batch.cluster import connect
+from ..batch.ies import fit_directory
 from ..fit import emitter_xml, fit_profiles
 from ..measured import measured_angles
 from .common import add_subcommand
@@ -26,6 +30,8 @@ of D(rho) - I(theta)/I(0) on the file's vertical angles; 'rms' is that figure.
 
 
 def run(args):
+    if Path(args.file).is_dir():  # a photometric library: every file, on the batch machinery
+        return run_directory(args)
     table = photometry.read(args.file)
     result = fit_profiles(table)
     if args.plot:
@@ -67,13 +73,37 @@ def report(table, result):
     return '\n'.join(lines)
 
 
+def add_cluster_options(parser):
+    """``--scheduler`` and ``--workers`` for a command that runs on the cluster."""
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='a running Dask scheduler (tcp://host:8786); default: worker processes here')
+    parser.add_argument('--workers', type=int, metavar='N', help='embedded cluster: worker processes (default: cores)')
+
+
+def run_directory(args):
+    """``quadspot ies DIR [--json]``: prints the JSON of :func:`fit_directory` (a summary without ``--json``); 1 if a file was skipped."""
+    with connect(getattr(args, 'scheduler', None), getattr(args, 'workers', None)) as client:
+        result = fit_directory(args.file, client)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for name, fit in result['files'].items():
+            best = fit['best']
+            print(f"{name}: measured beam {_deg(fit['measured']['beam_angle']).strip()}, field "
+                  f"{_deg(fit['measured']['field_angle']).strip()} deg; best {best} (rms {fit['fits'][best]['rms']:.5f})")
+    for name, error in result['skipped'].items():
+        print(f'quadspot: skipped {name}: {error}', file=sys.stderr)
+    return 1 if result['skipped'] else 0
+
+
 def add_parser(subparsers):
     parser = add_subcommand(
         subparsers, 'ies', run, EPILOG,
         help='beam/field angles of an IES or EULUMDAT file, and the fast profiles fitted to it',
         description='Read an IES LM-63 or EULUMDAT file, report its beam and field angles and fit '
                     'every fast profile to its relative distribution.')
-    parser.add_argument('file', help='photometric file (.ies or .ldt)')
+    parser.add_argument('file', help='photometric file (.ies or .ldt), or a folder of them (fitted on a Dask cluster)')
     parser.add_argument('--json', action='store_true', help='print one JSON object (see below)')
     parser.add_argument('--plot', metavar='OUT.png', help='draw the measured against the fitted curves')
+    add_cluster_options(parser)
     return parser

@@ -1,12 +1,11 @@
 """``quadspot render``: a scene to a float EXR with metadata and an sRGB PNG preview, in passes."""
 
-import json
 import sys
 import time
 from pathlib import Path
 
 from .. import exr
-from ..scene import DEFAULT_VARIANT, emitter_metadata, load_scene, render_passes
+from ..scene import DEFAULT_VARIANT, load_scene, render_metadata, render_passes
 from .common import CLIError, Progress, add_subcommand, parse_defines, parse_resolution
 
 EPILOG = """\
@@ -18,29 +17,6 @@ examples:
 Writes OUT.exr (float RGB, header attributes quadspot:*) and OUT.png (sRGB
 preview). Ctrl-C stops after the current pass and writes the passes done.
 """
-
-
-def render_metadata(scene, scene_path, variant, parameters, spp_done, spp, passes, seconds,
-                    interrupted):
-    """The EXR header of a render: scene, variant, samples, parameters, versions and every light."""
-    import mitsuba as mi
-    import mi_quadspot
-    size = scene.sensors()[0].film().size()
-    metadata = {
-        'scene': str(Path(scene_path).resolve()),
-        'variant': variant,
-        'spp': spp_done,
-        'spp_requested': spp,
-        'passes': passes,
-        'resolution': f'{size[0]}x{size[1]}',
-        'parameters': json.dumps(parameters, sort_keys=True),
-        'render_seconds': f'{seconds:.3f}',
-        'interrupted': 'true' if interrupted else 'false',
-        'mitsuba_version': mi.__version__,
-        'mi_quadspot_version': mi_quadspot.__version__,
-    }
-    metadata.update(emitter_metadata(scene))
-    return metadata
 
 
 def run(args):
