@@ -5,6 +5,7 @@ import math
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from .. import profiles
 from ..profiles import ANGLE_PARAMETERS, ProfileError
@@ -33,9 +34,37 @@ def _check_unknown(props):
 #: the cutoff's versine (about half as much relative to its angle); see QuadSpot._cutoff_edge.
 CUTOFF_EDGE_WIDTH = 0.05
 
+#: Largest finite single-precision value: every variant renders in float32, so a value finite
+#: in float64 but beyond this (intensity 1e39) would render as Inf.
+FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _float_property(props, name):
+    """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number."""
+    value = props.get(name)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ProfileError(f"{name} = {value!r} is not a number") from None
+
+
+def _check_emitted(name, values, what):
+    """Raise ProfileError unless every one of ``values`` is finite in float32 and non-negative."""
+    values = [float(v) for v in values]
+    if not all(math.isfinite(v) and 0 <= v <= FLOAT32_MAX for v in values):
+        shown = values[0] if len(values) == 1 else values
+        raise ProfileError(f"{name} = {shown} is not allowed: {what} must be non-negative and "
+                           f"finite in single precision (at most {FLOAT32_MAX:.4g})")
+
+
+_INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
+_POWER_WHAT = 'the emitted flux (W)'
+#: The parameters a refused update restores (the first part of their traverse keys).
+_RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight')
+
 
 def _check_intensity(props):
-    """A negative radiant intensity is an error, not a silent clamp."""
+    """A negative, NaN or float32-infinite radiant intensity is an error, not a silent clamp."""
     if 'intensity' not in props:
         return
     kind = props.type('intensity')
@@ -45,22 +74,44 @@ def _check_intensity(props):
         values = list(props.get('intensity'))
     elif kind == mi.Properties.Type.Spectrum:  # <spectrum value="-1"/> would otherwise load
         values = list(props.get('intensity').values)
+    elif kind == mi.Properties.Type.String:
+        raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
     else:
-        return  # a texture object: its own plugin validates it
-    if not all(math.isfinite(v) and v >= 0 for v in values):
-        raise ProfileError(f"intensity = {values} is not allowed: a radiant intensity "
-                                    f"(W/sr on the beam axis) must be finite and non-negative")
+        return  # a texture object: checked after loading (_intensity_values)
+    _check_emitted('intensity', values, _INTENSITY_WHAT)
 
 
 def _check_intensity_texture(texture):
-    """After ``params.update()`` of ``<id>.intensity.*``: a negative or NaN value raises, not renders."""
+    """Every float parameter of the intensity texture finite, non-negative and within float32; returns the largest."""
     values = mi.traverse(texture)
+    largest = 0.0
     for key in values.keys():
         value = values[key]
-        if dr.is_array_v(value) and dr.is_float_v(value) and \
-                not dr.all(dr.isfinite(dr.detach(value)) & (dr.detach(value) >= 0), axis=None):
-            raise ProfileError(f"intensity.{key} = {value} is not allowed: a radiant intensity "
-                                        f"(W/sr on the beam axis) must be finite and non-negative")
+        if not (isinstance(value, float) or (dr.is_array_v(value) and dr.is_float_v(value))):
+            continue
+        array = np.ravel(np.array(dr.detach(value), dtype=np.float64))
+        if array.size == 0:
+            continue
+        bad = array[~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))]
+        if bad.size:  # the whole value when it is a colour, else the first bad one
+            _check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], _INTENSITY_WHAT)
+        largest = max(largest, float(array.max()))
+    return largest
+
+
+def _copy(value):
+    """A copy of a traversed value that a later in-place write (``mi.set_property``) leaves alone."""
+    return value if isinstance(value, (bool, int, float)) else type(value)(value)
+
+
+def _as(cls, value):
+    """``value`` (a Python number or list, or already a ``cls``) as the Mitsuba type ``cls``.
+
+    Mitsuba's own emitters accept plain Python values through their bindings
+    (``spot.sample_ray(0.3, 0.7, [0.4, 0.5], [0.4, 0.5])``); Python methods get
+    them as they are, so each public method converts its arguments first.
+    """
+    return value if isinstance(value, cls) else cls(value)
 
 
 class _Analytic:
@@ -105,9 +156,13 @@ def _distribution_source(props, profile, given):
         raise ProfileError(f"profile 'measured' takes its distribution from the file; "
                            f"remove {', '.join(given)}")
     from .. import measured
-    path = mi.file_resolver().resolve(str(props.get('filename')))
-    return _Table(measured.Measured(str(path),
-                                    efficacy=float(props.get('efficacy', measured.DEFAULT_EFFICACY))))
+    filename = str(props.get('filename'))
+    if not filename.strip():
+        raise ProfileError(f"filename = {filename!r} is empty: profile 'measured' needs the path of "
+                           f"an IES (.ies) or EULUMDAT (.ldt) photometric file")
+    efficacy = _float_property(props, 'efficacy') if 'efficacy' in props else measured.DEFAULT_EFFICACY
+    path = mi.file_resolver().resolve(filename)
+    return _Table(measured.Measured(str(path), efficacy=efficacy))
 
 
 def _jit():
@@ -117,6 +172,26 @@ def _jit():
 
 def _zeros(cls):
     return dr.zeros(cls) if _jit() else cls()
+
+
+def _parameter(value):
+    """A float parameter as an object ``SceneParameters`` can write in place.
+
+    ``mi.Float`` in JIT variants; in scalar ones ``mi.Float`` is a Python
+    float, which ``mi.set_property`` cannot write, so a one-element
+    ``drjit.scalar.Array1f`` holds it (Mitsuba's ``spot`` keeps a C++ float).
+    """
+    return mi.Float(value) if _jit() else dr.scalar.Array1f(value)
+
+
+def _value(parameter):
+    """The value of a :func:`_parameter` in the variant's ``Float`` (a Python float in scalar variants)."""
+    return parameter if _jit() else float(parameter[0])
+
+
+def _depolarized(spectrum):
+    """``spectrum`` as the variant's ``Spectrum``: a depolarising Mueller matrix in polarized variants, as ``spot``."""
+    return mi.depolarizer(spectrum) if mi.is_polarized else spectrum
 
 
 class QuadSpot:
@@ -234,7 +309,7 @@ class QuadSpot:
         mi.Emitter.__init__(self, props)  # not super(): the body is shared by per-variant classes
         _check_unknown(props)
         self.m_profile = props.get('profile', 'soft')
-        given = {name: float(props.get(name)) for name in ANGLE_PARAMETERS
+        given = {name: _float_property(props, name) for name in ANGLE_PARAMETERS
                  if name in props}
         self.m_fixture = props.get('fixture') if 'fixture' in props else None
         if self.m_fixture is not None:  # a preset; explicit profile/angles override it
@@ -249,12 +324,9 @@ class QuadSpot:
         self.m_intensity = props.get_emissive_texture('intensity', 1.0)
         self.m_power = None
         if 'power' in props:
-            power = float(props.get('power'))
-            if not (math.isfinite(power) and power >= 0):
-                raise ProfileError(
-                    f"power = {power:g} is not allowed: the emitted flux (W) must be finite "
-                    f"and non-negative")
-            self.m_power = mi.Float(power)
+            power = _float_property(props, 'power')
+            _check_emitted('power', [power], _POWER_WHAT)
+            self.m_power = _parameter(power)
         self.m_texture = props.get('texture') if 'texture' in props else None
         self.m_flags = mi.EmitterFlags.DeltaPosition
         if self.m_texture is not None:
@@ -263,12 +335,14 @@ class QuadSpot:
         self.m_needs_sample_3 = False
         self.m_to_world = mi.AffineTransform4f(props.get('to_world').matrix) \
             if 'to_world' in props else mi.AffineTransform4f()
-        self.m_angles = {name: mi.Float(value) for name, value in given.items()}
+        self.m_angles = {name: _parameter(value) for name, value in given.items()}
         self.m_source = _distribution_source(props, self.m_profile, given)
+        self.m_good = None  # the last accepted parameters (_snapshot), restored when an update is refused
         self.parameters_changed()
 
     # -- parameters -----------------------------------------------------
     def traverse(self, callback):
+        mi.Emitter.traverse(self, callback)  # the base's parameters (sampling_weight), as spot
         flags = mi.ParamFlags.Differentiable
         for name, value in self.m_angles.items():
             callback.put(name, value, flags)
@@ -281,12 +355,34 @@ class QuadSpot:
             callback.put('texture', self.m_texture, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=None):
+        """Check the parameters and derive what renders use; a refused update changes nothing.
+
+        SceneParameters writes new values into the traversed objects before
+        calling this; if they are invalid, the previous ones (``m_good``) are
+        written back, in ``traverse`` too, and the ProfileError is raised.
+        """
+        try:
+            cache, cache_state = self._derive()
+        except ProfileError:
+            self._restore()
+            raise
+        self.m_cache, self.m_cache_state = cache, cache_state
+        self.m_good = self._snapshot()
+
+    def _derive(self):
+        """Validate every parameter and compute the cached profile; raises ProfileError, changes nothing else.
+
+        Returns → (profile for renders that track no angle derivative, dict of its opaque arrays).
+        """
         values = {name: profiles.to_float(value) for name, value in self.m_angles.items()}
         self.m_source.check(values)
-        if keys is not None and 'intensity' in keys:
-            _check_intensity_texture(self.m_intensity)
-        if self.m_power is not None and not profiles.to_float(self.m_power) >= 0:
-            raise ProfileError(f"power = {profiles.to_float(self.m_power):g} must be >= 0 (W)")
+        if self.m_power is not None:
+            _check_emitted('power', [profiles.to_float(self.m_power)], _POWER_WHAT)
+        largest = _check_intensity_texture(self.m_intensity)
+        weight = self.sampling_weight()
+        if not (math.isfinite(weight) and weight >= 0):
+            raise ProfileError(f"sampling_weight = {weight} is not allowed: the relative probability "
+                               f"of sampling this emitter must be finite and non-negative")
         # Opaque: a changed angle reaches the next render without recompiling it.
         for value in self.m_angles.values():
             dr.make_opaque(value)
@@ -296,21 +392,83 @@ class QuadSpot:
         dr.make_opaque(self.m_to_world)
         # Derived values for renders that track no derivative of the angles: computed once
         # here, not per ray (a third of a 100-fixture rig's kernel time, and its tracing).
-        detached = {name: dr.detach(value) for name, value in self.m_angles.items()}
-        cached = self.m_source.build(detached)
+        cached = self.m_source.build({name: _value(dr.detach(value)) for name, value in self.m_angles.items()})
         # A dict of the arrays, so that Dr.Jit's traversal (dr.freeze) finds them.
-        self.m_cache_state = {name: value for name, value in vars(cached).items()
-                              if dr.is_jit_v(value)}
-        self.m_cache_state['flux'] = mi.Float(cached.flux())
-        for value in self.m_cache_state.values():
+        state = {name: value for name, value in vars(cached).items() if dr.is_jit_v(value)}
+        state['flux'] = mi.Float(cached.flux())
+        for value in state.values():
             dr.make_opaque(value)
-        self.m_cache = cached
+        self._check_representable(cached, state['flux'], largest, values)
         if self.m_texture is not None:
-            cutoff = profiles.to_float(self.profile().cutoff_angle())
-            if not cutoff < 180:
-                raise ProfileError(
-                    f"texture: the outer cone of this spot is {cutoff:.4g} degrees wide; a "
-                    f"projected texture needs one narrower than 180 (set cutoff_angle)")
+            self._check_texture_cone(cached)
+        return cached, state
+
+    def _check_representable(self, profile, flux, largest, values):
+        """Raise ProfileError unless what a render computes from ``profile`` is finite in the variant's precision.
+
+        Angles valid in float64 can underflow in float32 (a beam of 1e-30
+        degrees has no versine there), and a ``power`` or a measured table
+        finite in float64 can give an axis intensity or a ray weight beyond
+        float32: checked on the values the renders use, with the variant's
+        ``Float``.
+        """
+        given = ', '.join(f'{k} = {v:g}' for k, v in values.items())
+        where = f"profile '{self.m_profile}'" + (f" with {given}" if given else '')
+        axis_d = profiles.to_float(profile.value_direction(mi.Float(0.0), mi.Float(0.0), mi.Float(1.0)))
+        sample = [profiles.to_float(c) for c in profile.sample_direction(mi.Float(0.5), mi.Float(0.5))]
+        flux = profiles.to_float(flux)
+        if not (0 < flux <= 4 * math.pi * (1 + 1e-6) and math.isfinite(axis_d) and 0 <= axis_d <= 1
+                and all(math.isfinite(c) for c in sample)):
+            raise ProfileError(
+                f"{where}: single precision cannot render it (flux {flux:.4g} sr, axis value "
+                f"{axis_d:.4g}); angles must leave a cone that float32 resolves (wider than about "
+                f"1e-3 degrees)")
+        scale = _value(self.m_power) / flux if self.m_power is not None else profile.intensity_scale
+        scale = profiles.to_float(scale)
+        axis = scale * max(largest, 0.0)
+        if not (math.isfinite(axis) and axis <= FLOAT32_MAX and axis * flux <= FLOAT32_MAX):
+            if self.m_power is not None:
+                what = (f"power = {profiles.to_float(self.m_power):g} W over a flux of {flux:.4g} sr "
+                        f"gives an axis intensity of {axis:.4g} W/sr")
+            else:
+                what = (f"intensity (up to {largest:g}) times the distribution's scale "
+                        f"{scale:.4g} W/sr gives {axis:.4g} W/sr")
+            raise ProfileError(f"{where}: {what}, beyond single precision (at most "
+                               f"{FLOAT32_MAX:.4g}, and {FLOAT32_MAX:.4g} W in all)")
+
+    def _check_texture_cone(self, profile):
+        """A projected texture (gobo) needs an outer cone narrower than 180 degrees."""
+        cutoff = profiles.to_float(profile.cutoff_angle())
+        if cutoff < 180:
+            return
+        if self.m_profile == 'measured':
+            raise ProfileError(
+                f"texture: the measured table emits up to {cutoff:.4g} degrees (full angle); a "
+                f"projected texture needs an outer cone narrower than 180 degrees, and profile "
+                f"'measured' takes its outer cone from the file (use a file whose table ends "
+                f"before 90 degrees from the axis, or an analytic profile with cutoff_angle)")
+        raise ProfileError(
+            f"texture: the outer cone of this spot is {cutoff:.4g} degrees wide; a "
+            f"projected texture needs one narrower than 180 (set cutoff_angle)")
+
+    def _snapshot(self):
+        """Copies of the accepted values of every parameter a refused update may have overwritten."""
+        params = mi.traverse(self)
+        return {key: _copy(params[key]) for key in params.keys()
+                if key.split('.')[0] in _RESTORED}
+
+    def _restore(self):
+        """Write the last accepted values (``m_good``) back into the traversed objects."""
+        if self.m_good is None:
+            return  # at construction there is nothing to restore: the error is the load's
+        params = mi.traverse(self)
+        texture_keys = []
+        for key, value in self.m_good.items():
+            params[key] = value
+            if key.startswith('intensity.'):
+                texture_keys.append(key.split('.', 1)[1])
+        if texture_keys:
+            self.m_intensity.parameters_changed(texture_keys)
 
     def profile(self):
         """The intensity distribution for the current parameters (a :mod:`profiles` object or a measured table).
@@ -342,7 +500,7 @@ class QuadSpot:
         """
         if self.m_power is None:
             return profile.intensity_scale
-        return self.m_power / self._flux(profile)
+        return _value(self.m_power) / self._flux(profile)
 
     # -- helpers ----------------------------------------------------------
     def _cutoff_edge(self, profile, d):
@@ -402,20 +560,26 @@ class QuadSpot:
         return dr.select(active, value * (falloff * self._axis_scale(profile)), 0.0)
 
     # -- Emitter interface --------------------------------------------------
+    # Every method takes Mitsuba types or plain Python numbers and lists, as the built-in
+    # emitters do through their bindings; in polarized variants the weights are depolarising
+    # Mueller matrices (mi.Spectrum), as spot's.
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        time, sample1, active = _as(mi.Float, time), _as(mi.Float, sample1), _as(mi.Bool, active)
+        sample2 = _as(mi.Point2f, sample2)
         profile = self.profile()
         local_dir = mi.Vector3f(*profile.sample_direction(sample2.x, sample2.y))
         si = _zeros(mi.SurfaceInteraction3f)
         si.time = time
         si.p = self.m_to_world.translation()
-        wavelengths, weight = self.sample_wavelengths(si, sample1, active)
+        wavelengths, weight = self._sample_wavelengths(si, sample1, active)
         weight = weight * self._gobo(profile, local_dir, si, active)
         # Sampling proportional to D makes intensity * D / pdf the same for every ray: the flux.
         weight = weight * (self._flux(profile) * self._axis_scale(profile))
         ray = mi.Ray3f(si.p, self.m_to_world @ local_dir, time, wavelengths)
-        return ray, dr.select(active, weight, 0.0)
+        return ray, _depolarized(dr.select(active, weight, 0.0))
 
     def sample_direction(self, it, sample, active=True):
+        active = _as(mi.Bool, active)
         ds = _zeros(mi.DirectionSample3f)
         if not _jit():  # the default constructor leaves n and uv undefined
             ds.n, ds.uv = mi.Normal3f(0.0), mi.Point2f(0.0)
@@ -432,17 +596,18 @@ class QuadSpot:
     def eval_direction(self, it, ds, active=True):
         # From the light's own position, not ds.p/ds.dist, which differentiable
         # integrators pass detached when they re-evaluate the light.
-        return self._weight(it, it.p - self.m_to_world.translation(), active)
+        return self._weight(it, it.p - self.m_to_world.translation(), _as(mi.Bool, active))
 
     def _weight(self, it, to_point, active):
         """Intensity / r^2 at ``it``; ``to_point`` (Vector3f) = it.p - light: sample_direction's weight."""
         local_dir = self.m_to_world.inverse() @ mi.Vector3f(to_point)
-        return self._radiance(it, local_dir, active) * dr.rcp(dr.squared_norm(to_point))
+        return _depolarized(self._radiance(it, local_dir, active) * dr.rcp(dr.squared_norm(to_point)))
 
     def pdf_direction(self, it, ds, active=True):
         return mi.Float(0.0)
 
     def sample_position(self, time, sample, active=True):
+        time = _as(mi.Float, time)
         center_dir = self.m_to_world @ mi.Vector3f(0, 0, 1)
         ps = _zeros(mi.PositionSample3f)
         ps.p = self.m_to_world.translation()
@@ -460,6 +625,11 @@ class QuadSpot:
         return mi.Spectrum(0.0)
 
     def sample_wavelengths(self, si, sample, active=True):
+        wavelengths, weight = self._sample_wavelengths(si, _as(mi.Float, sample), _as(mi.Bool, active))
+        return wavelengths, _depolarized(weight)
+
+    def _sample_wavelengths(self, si, sample, active):
+        """Wavelengths and their unpolarised weight, from the intensity spectrum (``Color0f`` in RGB variants)."""
         if hasattr(mi, 'sample_shifted') and mi.is_spectral:
             wavelength_sample = mi.sample_shifted(sample)
         else:
