@@ -27,7 +27,7 @@ import numpy as np
 
 from . import photometry as _photometry
 from . import profiles
-from .xp import dr, is_drjit, namespace, newton_bisect, sin_minus_x_cos, x_sin_minus_vers
+from .xp import FLOAT32_MAX, dr, is_drjit, namespace, newton_bisect, sin_minus_x_cos, x_sin_minus_vers
 
 __all__ = ['Measured', 'MeasuredError', 'DEFAULT_EFFICACY', 'measured_angles', 'relative_profile']
 
@@ -105,6 +105,14 @@ class Measured:
         if not peak > 0:
             raise MeasuredError(f"{photometry.path}: the table emits nothing (all zero)")
         self.intensity_scale = peak * self.scale / self.efficacy        # W/sr at value 1
+        # Renders are in float32: a scale (or its flux, up to 4 pi times more) beyond it is Inf there.
+        if not (math.isfinite(self.intensity_scale) and
+                self.intensity_scale * 4 * math.pi <= FLOAT32_MAX):
+            raise MeasuredError(
+                f"{photometry.path}: a peak of {peak:g} cd{'' if self.scale == 1 else f' times {self.scale:g}'} "
+                f"at efficacy = {self.efficacy:g} lm/W is {self.intensity_scale:g} W/sr, beyond single "
+                f"precision: peak * scale / efficacy must be at most {FLOAT32_MAX / (4 * math.pi):.4g} "
+                f"W/sr (raise efficacy or scale the table down)")
         self.table = table / peak                                       # relative, max 1
         dphi = np.diff(self.phi)
         segments = 0.5 * (self.table[1:] + self.table[:-1]) * dphi[:, None]   # trapezoid: exact

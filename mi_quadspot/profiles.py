@@ -131,6 +131,10 @@ class Profile:
     takes = ()
     #: ``'one'``: exactly one of ``takes``; ``'all'``: every one of them.
     takes_how = 'one'
+    #: Widest ``beam_angle`` and ``field_angle`` (full angle, degrees) the family's formula takes.
+    widest_angle = 180.0
+    #: Whether ``field_angle`` may equal ``beam_angle`` (a ramp of zero width: a hard-edged step).
+    allows_step = False
     #: W/sr of radiant intensity per unit of the emitter's ``intensity`` at ``D = 1``: the
     #: analytic profiles are 1 on the axis and ``intensity`` is the axis intensity in W/sr.
     intensity_scale = 1.0
@@ -428,16 +432,26 @@ class _Ramp(Profile):
                 f"field angle")
 
 
+#: Ramp width (radians) below which a linear ramp is a step: ``1 / width`` stays finite in float32.
+_STEP_WIDTH = 1e-30
+
+
 class Linear(_Ramp):
     """Ramp linear in angle, Mitsuba's ``spot``: ``D = clamp((theta_o - theta) / (theta_o - theta_i), 0, 1)``.
 
     ``theta_i``/``theta_o`` (half angles, radians) are where the ramp leaves 1
     and reaches 0; a ``spot`` with ``beam_width = b`` and ``cutoff_angle = c``
     (half angles, degrees) is a ``linear`` profile with ``beam_angle = c + b``
-    and ``field_angle = 1.8 c + 0.2 b`` (full angles).
+    and ``field_angle = 1.8 c + 0.2 b`` (full angles).  Every ``spot`` is one:
+    ``b = c`` gives ``beam_angle = field_angle``, a ramp of zero width (a hard
+    edge, ``D = 1`` inside ``theta_o``), and the ramp may reach the backward
+    axis (``theta_o`` up to pi), so ``beam_angle`` and ``field_angle``, twice
+    a half angle up to 180 degrees, go up to 360 (``c`` up to 180).
     """
 
     name = 'linear'
+    widest_angle = 360.0
+    allows_step = True
     _iterations = 16  # 12 left the tail (D < 3e-4) unconverged in float64: cdf off by 8e-9
 
     def __init__(self, theta_inner, theta_outer, u_cutoff=None):
@@ -462,9 +476,13 @@ class Linear(_Ramp):
         return {'inner_angle': self.theta_inner * (360.0 / math.pi),
                 'outer_angle': self.theta_outer * (360.0 / math.pi)}
 
+    def _inv_width(self):
+        """``1 / (theta_o - theta_i)``, finite for a step (zero width): there the ramp is 1 inside ``theta_o``."""
+        return 1 / namespace(self.theta_outer).maximum(self.theta_outer - self.theta_inner, _STEP_WIDTH)
+
     def _value(self, u):
         xp = namespace(u, self.theta_outer)
-        ramp = (self.theta_outer - _half_angle(u)) * (1 / (self.theta_outer - self.theta_inner))  # see Soft._value
+        ramp = (self.theta_outer - _half_angle(u)) * self._inv_width()  # see Soft._value
         return xp.minimum(xp.maximum(ramp, 0.0), 1.0)
 
     def _ramp_integral(self, theta):
@@ -477,7 +495,7 @@ class Linear(_Ramp):
     def _integral(self, u):
         xp = namespace(u, self.theta_outer)
         theta = xp.maximum(_half_angle(u), self.theta_inner)
-        ramp = self._ramp_integral(theta) / (self.theta_outer - self.theta_inner)
+        ramp = self._ramp_integral(theta) * self._inv_width()  # no ramp (u <= u_inner) for a step
         return xp.minimum(u, self.u_inner) + xp.select(u > self.u_inner, ramp, 0.0)
 
     def _solve_integral(self, y):
@@ -673,9 +691,11 @@ def check_parameters(profile, beam_angle=None, field_angle=None, exponent=None, 
             raise ProfileError(f"{name} = {value} is not a finite number")
     for name in ANGLE_PARAMETERS:
         value = values[name]
-        if name != 'exponent' and value is not None and not 0 < value <= 180:
-            raise ProfileError(f"{name} = {value:g} degrees is outside (0, 180]: it is a full "
-                               f"angle, twice the angle from the beam axis")
+        widest = cls.widest_angle if name in ('beam_angle', 'field_angle') else 180.0
+        if name != 'exponent' and value is not None and not 0 < value <= widest:
+            raise ProfileError(f"{name} = {value:g} degrees is outside (0, {widest:g}]"
+                               f"{'' if widest == 180 else f' for profile {profile!r}'}: it is a "
+                               f"full angle, twice the angle from the beam axis")
     for name in SHAPE_PARAMETERS:
         if values[name] is not None and name not in cls.takes:
             raise ProfileError(f"profile '{profile}' does not take {name}; it is set by "
@@ -688,8 +708,10 @@ def check_parameters(profile, beam_angle=None, field_angle=None, exponent=None, 
         missing = [n for n in cls.takes if n not in given]
         raise ProfileError(f"profile '{profile}' needs both beam_angle and field_angle; "
                            f"{' and '.join(missing)} missing")
-    if beam_angle is not None and field_angle is not None and not field_angle > beam_angle:
-        raise ProfileError(f"field_angle = {field_angle:g} degrees must be wider than beam_angle = "
+    if beam_angle is not None and field_angle is not None and not (
+            field_angle > beam_angle or (cls.allows_step and field_angle == beam_angle)):
+        relation = 'at least as wide as' if cls.allows_step else 'wider than'
+        raise ProfileError(f"field_angle = {field_angle:g} degrees must be {relation} beam_angle = "
                            f"{beam_angle:g} (10% of the axis intensity lies outside 50%)")
     cls.limits(given)
     if cutoff_angle is not None:

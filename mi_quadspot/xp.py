@@ -18,8 +18,12 @@ import sys
 
 import numpy as np
 
-__all__ = ['dr', 'namespace', 'is_drjit', 'to_float', 'newton_bisect',
+__all__ = ['FLOAT32_MAX', 'dr', 'namespace', 'is_drjit', 'to_float', 'newton_bisect',
            'x_minus_sin', 'sin_minus_x_cos', 'x_sin_minus_vers', 'x_minus_log1p_over_x2']
+
+#: Largest finite single-precision number: Mitsuba renders in float32, so a value finite in
+#: float64 but beyond this (an intensity of 1e39) would render as Inf.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _drjit():

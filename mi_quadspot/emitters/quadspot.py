@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import profiles
 from ..profiles import ANGLE_PARAMETERS, ProfileError
+from ..xp import FLOAT32_MAX
 
 __all__ = ['QuadSpot', 'KNOWN_PARAMETERS']
 
@@ -34,9 +35,6 @@ def _check_unknown(props):
 #: the cutoff's versine (about half as much relative to its angle); see QuadSpot._cutoff_edge.
 CUTOFF_EDGE_WIDTH = 0.05
 
-#: Largest finite single-precision value: every variant renders in float32, so a value finite
-#: in float64 but beyond this (intensity 1e39) would render as Inf.
-FLOAT32_MAX = 3.4028234663852886e38
 
 
 def _float_property(props, name):
@@ -81,21 +79,42 @@ def _check_intensity(props):
     _check_emitted('intensity', values, _INTENSITY_WHAT)
 
 
+#: Wavelengths (nm) at which a spectral intensity is checked after an update: Mitsuba's range.
+_CHECK_WAVELENGTHS = np.linspace(360.0, 830.0, 48).reshape(12, 4)
+
+
 def _check_intensity_texture(texture):
-    """Every float parameter of the intensity texture finite, non-negative and within float32; returns the largest."""
-    values = mi.traverse(texture)
-    largest = 0.0
-    for key in values.keys():
-        value = values[key]
-        if not (isinstance(value, float) or (dr.is_array_v(value) and dr.is_float_v(value))):
-            continue
-        array = np.ravel(np.array(dr.detach(value), dtype=np.float64))
-        if array.size == 0:
-            continue
-        bad = array[~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))]
-        if bad.size:  # the whole value when it is a colour, else the first bad one
-            _check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], _INTENSITY_WHAT)
-        largest = max(largest, float(array.max()))
+    """The intensity texture finite, non-negative and within float32; returns its largest value.
+
+    In RGB variants its parameters are the values themselves; in spectral
+    ones they may be coefficients (``srgb``), so the spectrum is evaluated
+    across the visible range instead.
+    """
+    largest = float(texture.max())
+    if mi.is_spectral:
+        si = _zeros(mi.SurfaceInteraction3f)
+        si.uv = mi.Point2f(0.5)
+        rows = [_CHECK_WAVELENGTHS.T] if _jit() else _CHECK_WAVELENGTHS
+        for row in rows:
+            si.wavelengths = type(si.wavelengths)(*[mi.Float(w) for w in row])
+            array = np.ravel(np.array(texture.eval(si), dtype=np.float64))
+            bad = ~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))
+            if bad.any():
+                raise ProfileError(f"intensity: the spectrum is {array[bad][0]} at "
+                                   f"{np.ravel(_CHECK_WAVELENGTHS)[bad.nonzero()[0][0] % 48]:.0f} nm; "
+                                   f"{_INTENSITY_WHAT} must be non-negative and finite in single "
+                                   f"precision (at most {FLOAT32_MAX:.4g})")
+    else:
+        values = mi.traverse(texture)
+        for key in values.keys():
+            value = values[key]
+            if not (isinstance(value, float) or (dr.is_array_v(value) and dr.is_float_v(value))):
+                continue
+            array = np.ravel(np.array(dr.detach(value), dtype=np.float64))
+            bad = array[~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))]
+            if bad.size:  # the whole value when it is a colour, else the first bad one
+                _check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], _INTENSITY_WHAT)
+    _check_emitted('intensity', [largest], _INTENSITY_WHAT)
     return largest
 
 
