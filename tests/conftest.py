@@ -25,3 +25,9 @@ def variant_llvm():
 def variant_scalar():
     """``scalar_rgb`` with ``quadspot`` registered; returns the variant name."""
     return _use_variant('scalar_rgb')
+
+
+@pytest.fixture
+def variant(request):
+    """The variant named by the test's indirect ``variant`` parameter, with ``quadspot`` registered; or skip."""
+    return _use_variant(request.param)

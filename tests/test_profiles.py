@@ -344,7 +344,8 @@ BAD = [
     (dict(profile='soft', field_angle=0.0), ['field_angle', '0', '(0, 180]']),
     (dict(profile='soft', field_angle=-5.0), ['field_angle', '-5', '(0, 180]']),
     (dict(profile='hard', beam_angle=180.5), ['beam_angle', '180.5', '(0, 180]']),
-    (dict(profile='linear', beam_angle=10.0, field_angle=200.0), ['field_angle', '200', '(0, 180]']),
+    (dict(profile='linear', beam_angle=10.0, field_angle=400.0), ['field_angle', '400', '(0, 360]']),  # the ramp may reach the backward axis
+    (dict(profile='smoothstep', beam_angle=10.0, field_angle=10.0), ['field_angle', 'wider than beam_angle']),
     (dict(profile='soft', field_angle=30.0, cutoff_angle=190.0), ['cutoff_angle', '190', '(0, 180]']),
     (dict(profile='soft', field_angle=float('nan')), ['field_angle', 'nan']),
     (dict(profile='quadratic', field_angle=30.0), ["'quadratic'", 'soft', 'hard', 'warn', 'linear',
@@ -356,8 +357,8 @@ BAD = [
     (dict(profile='linear', beam_angle=10.0), ['linear', 'field_angle', 'missing']),
     (dict(profile='smoothstep', field_angle=10.0), ['smoothstep', 'beam_angle', 'missing']),
     (dict(profile='soft', beam_angle=132.0), ['beam_angle', '132', '131.06']),
-    (dict(profile='linear', beam_angle=20.0, field_angle=20.0), ['field_angle', '20', 'beam_angle',
-                                                                'wider']),
+    (dict(profile='linear', beam_angle=20.0, field_angle=19.0), ['field_angle', '19', 'beam_angle',
+                                                                'at least as wide']),  # 20/20: a step
     (dict(profile='smoothstep', beam_angle=30.0, field_angle=25.0), ['field_angle', '25', 'beam_angle',
                                                                     '30']),
     (dict(profile='soft', field_angle=30.0, cutoff_angle=29.0), ['cutoff_angle', '29', 'field',
