@@ -37,13 +37,21 @@ CUTOFF_EDGE_WIDTH = 0.05
 
 
 
-def _float_property(props, name):
-    """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number."""
+def _float_property(props, name, single=True):
+    """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number.
+
+    With ``single``, a value finite in float64 but beyond float32 (where the
+    renders store it, and it would become Inf) is refused too.
+    """
     value = props.get(name)
     try:
-        return float(value)
+        value = float(value)
     except (TypeError, ValueError):
         raise ProfileError(f"{name} = {value!r} is not a number") from None
+    if single and math.isfinite(value) and abs(value) > FLOAT32_MAX:
+        raise ProfileError(f"{name} = {value:g} is beyond single precision: at most {FLOAT32_MAX:.4g} "
+                           f"in magnitude")
+    return value
 
 
 def _check_emitted(name, values, what):
@@ -179,7 +187,7 @@ def _distribution_source(props, profile, given):
     if not filename.strip():
         raise ProfileError(f"filename = {filename!r} is empty: profile 'measured' needs the path of "
                            f"an IES (.ies) or EULUMDAT (.ldt) photometric file")
-    efficacy = _float_property(props, 'efficacy') if 'efficacy' in props else measured.DEFAULT_EFFICACY
+    efficacy = _float_property(props, 'efficacy', single=False) if 'efficacy' in props else measured.DEFAULT_EFFICACY
     path = mi.file_resolver().resolve(filename)
     return _Table(measured.Measured(str(path), efficacy=efficacy))
 
