@@ -13,7 +13,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -156,13 +156,32 @@ def test_hard_edged_and_wide_spots_are_linear_quadspots(variant, cutoff, beam_wi
 
 EXTREME = st.sampled_from([0.0, -1.0, -0.0, 1e-300, 1e-45, 1e-30, 1e-7, 1e38, 3.5e38, 1e39, 1e300,
                            math.inf, -math.inf, math.nan, 179.999, 180.0, 180.001, 360.0])
-ANGLE = st.one_of(st.floats(0.01, 200.0), EXTREME)
+ANGLE = st.one_of(st.floats(1.0, 90.0), st.floats(1.0, 90.0), st.floats(0.01, 200.0), EXTREME)
 POSITIVE = st.one_of(st.floats(1e-3, 1e4), EXTREME)
 
 PARAMETERS = st.fixed_dictionaries(
     {'profile': st.sampled_from(['soft', 'hard', 'warn', 'linear', 'smoothstep', 'dual'])},
     optional={'beam_angle': ANGLE, 'field_angle': ANGLE, 'cutoff_angle': ANGLE, 'exponent': POSITIVE,
               'intensity': POSITIVE, 'power': POSITIVE, 'sampling_weight': POSITIVE})
+
+
+@st.composite
+def well_formed(draw):
+    """Parameters of the right shape for their profile (the angles it takes), values still extreme at times."""
+    profile = draw(st.sampled_from(['soft', 'hard', 'warn', 'linear', 'smoothstep', 'dual']))
+    if profile in ('linear', 'smoothstep', 'dual'):
+        beam = draw(ANGLE)
+        params = {'beam_angle': beam, 'field_angle': draw(st.one_of(
+            st.floats(1.0, 2.0).map(lambda r: r * beam if math.isfinite(beam) else beam), ANGLE))}
+    else:
+        name = draw(st.sampled_from(['beam_angle', 'field_angle'] + (['exponent'] if profile == 'warn' else [])))
+        params = {name: draw(POSITIVE if name == 'exponent' else ANGLE)}
+    if draw(st.booleans()):
+        params['cutoff_angle'] = draw(ANGLE)
+    emission = draw(st.sampled_from([None, 'intensity', 'power']))
+    if emission:
+        params[emission] = draw(POSITIVE)
+    return {'profile': profile, **params}
 
 
 def check_contract(params):
@@ -176,11 +195,12 @@ def check_contract(params):
         return None
     weights = ray_weights(emitter)
     assert np.all(np.isfinite(weights) & (weights >= 0)), (params, weights)
+    event('loaded')
     return emitter
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(params=PARAMETERS)
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(params=st.one_of(well_formed(), well_formed(), PARAMETERS))
 def test_loading_any_parameters_keeps_the_contract(variant_llvm, params):
     check_contract(params)
 
