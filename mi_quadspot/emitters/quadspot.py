@@ -315,10 +315,22 @@ class QuadSpot:
        - |transform|
        - Emitter-to-world transformation. |exposed|, |differentiable|
 
+     * - sampling_weight
+       - |float|
+       - Relative probability of sampling this emitter (Mitsuba's base
+         class). (Default: 1) |exposed|
+
+    Every value is checked in the precision the renders use (float32): a
+    parameter set either renders finite, non-negative values or is refused
+    with a ProfileError naming the parameter, its value and what is allowed,
+    at load and in ``params.update()``; a refused update writes the previous
+    values back (``docs/contract.md``).
+
     Mitsuba's ``spot`` takes *half* angles: a ``spot`` with
     ``cutoff_angle = c`` and ``beam_width = b`` is a ``quadspot`` with
     ``profile="linear"``, ``beam_angle = c + b`` and
-    ``field_angle = 1.8 c + 0.2 b``.
+    ``field_angle = 1.8 c + 0.2 b``, for every ``0 < b <= c <= 180``
+    (``b = c`` is a hard edge; ``linear`` takes angles up to 360).
 
     .. code-block:: xml
 
