@@ -460,8 +460,8 @@ class QuadSpot:
                 and all(math.isfinite(c) for c in sample)):
             raise ProfileError(
                 f"{where}: single precision cannot render it (flux {flux:.4g} sr, axis value "
-                f"{axis_d:.4g}); angles must leave a cone that float32 resolves (wider than about "
-                f"1e-3 degrees)")
+                f"{axis_d:.4g}): the cone is too narrow for float32, whose versine of an angle "
+                f"underflows below about 1e-17 degrees")
         scale = _value(self.m_power) / flux if self.m_power is not None else profile.intensity_scale
         scale = profiles.to_float(scale)
         axis = scale * max(largest, 0.0)
@@ -676,7 +676,9 @@ class QuadSpot:
         return self.m_intensity.sample_spectrum(si, wavelength_sample, active)
 
     def pdf_wavelengths(self, wavelengths, active=True):
-        return self.m_intensity.pdf_spectrum(wavelengths, active)
+        si = _zeros(mi.SurfaceInteraction3f)  # Texture.pdf_spectrum reads the wavelengths of an interaction
+        si.wavelengths = wavelengths if dr.is_array_v(wavelengths) else type(si.wavelengths)(wavelengths)
+        return self.m_intensity.pdf_spectrum(si, _as(mi.Bool, active))
 
     def bbox(self):
         p = mi.ScalarPoint3f([profiles.to_float(c) for c in self.m_to_world.translation()]) if _jit() \
