@@ -235,3 +235,24 @@ def test_any_update_keeps_the_contract_or_changes_nothing(variant_llvm, profile,
         return
     weights = ray_weights(emitter)
     assert np.all(np.isfinite(weights) & (weights >= 0)), (key, value, weights)
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(peak=POSITIVE, efficacy=st.one_of(POSITIVE, st.none()), intensity=st.one_of(POSITIVE, st.none()))
+def test_measured_parameters_keep_the_contract(variant_llvm, tmp_path, peak, efficacy, intensity):
+    """A measured table of any peak, any efficacy and intensity: a clean error or finite non-negative weights."""
+    path = write_ies(tmp_path / 'table.ies', peak=peak)
+    params = {'profile': 'measured', 'filename': str(path)}
+    if efficacy is not None:
+        params['efficacy'] = efficacy
+    if intensity is not None:
+        params['intensity'] = intensity
+    try:
+        emitter = load(**params)
+    except Exception as error:
+        message = str(error)
+        assert any(kind in message for kind in ('ProfileError', 'MeasuredError', 'PhotometryError')), message
+        assert any(name in message for name in ('efficacy', 'intensity', 'table.ies')), (params, message)
+        return
+    weights = ray_weights(emitter)
+    assert np.all(np.isfinite(weights) & (weights >= 0)), (params, weights)
