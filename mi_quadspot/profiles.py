@@ -425,7 +425,7 @@ class _Ramp(Profile):
                 f"beam_angle = {beam_angle:g}; {cls._ramp_what} falls from 50% to 10% over a fixed "
                 f"part of its width, so the field angle can be at most {widest:.4g} degrees for "
                 f"this beam angle")
-        if outer > cls._ramp_end:
+        if outer > cls._ramp_end * (1 + 1e-12):  # on the backward axis, up to the rounding of the degrees
             raise ProfileError(
                 f"profile '{cls.name}': beam_angle = {beam_angle:g} and field_angle = "
                 f"{field_angle:g} degrees put the outer cone past the backward axis; narrow the "

@@ -149,7 +149,11 @@ class Reference:
             d = np.where(rho > 0, np.abs(rho) ** self.exponent, 0.0)
         elif self.profile == 'linear':
             theta = np.arccos(np.clip(rho, -1, 1))
-            d = np.clip((self.theta_o - theta) / (self.theta_o - self.theta_i), 0, 1)
+            width = self.theta_o - self.theta_i
+            if width > 0:
+                d = np.clip((self.theta_o - theta) / width, 0, 1)
+            else:  # spot with beam_width = cutoff_angle: 1 inside the cone, a hard edge
+                d = np.where(theta < self.theta_o, 1.0, 0.0)
         elif self.profile == 'dual':
             d = np.where(rho >= self.tau, (rho - self.tau) / ((1 - self.tau) + self.k * (1 - rho)), 0.0)
         else:

@@ -26,6 +26,11 @@ WIDE = [('soft', {'field_angle': 40.0}), ('soft', {'beam_angle': 30.0}), ('soft'
         ('warn', {'field_angle': 40.0}), ('warn', {'beam_angle': 30.0}), ('warn', {'exponent': 1.0}),
         ('linear', {'beam_angle': 30.0, 'field_angle': 50.0}),
         ('linear', {'beam_angle': 60.0, 'field_angle': 100.0}),
+        # every spot (half angles c, b) is linear with beam c + b, field 1.8 c + 0.2 b: a hard edge
+        # (c = b = 20), cones past the forward hemisphere (95, 70) and (150, 120)
+        ('linear', {'beam_angle': 40.0, 'field_angle': 40.0}),
+        ('linear', {'beam_angle': 165.0, 'field_angle': 185.0}),
+        ('linear', {'beam_angle': 270.0, 'field_angle': 294.0}),
         ('smoothstep', {'beam_angle': 30.0, 'field_angle': 36.0}),
         ('smoothstep', {'beam_angle': 90.0, 'field_angle': 110.0}),
         ('dual', {'beam_angle': 7.0, 'field_angle': 15.0}), ('dual', {'beam_angle': 30.0, 'field_angle': 40.0}),
