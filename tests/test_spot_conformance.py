@@ -252,7 +252,17 @@ REFUSED = [  # (emitter parameters, traverse key, refused value)
     (dict(profile='soft', field_angle=30.0), 'intensity.value', float('nan')),
     (dict(profile='soft', field_angle=30.0), 'intensity.value', float('inf')),
     (dict(profile='soft', field_angle=30.0), 'sampling_weight', float('nan')),
+    (dict(profile='soft', field_angle=30.0), 'to_world', 'a translation with a NaN'),
 ]
+
+
+def refused_value(key, value):
+    """``value``, or for to_world the transform it describes (made in the active variant)."""
+    if key != 'to_world':
+        return value
+    matrix = np.array(mi.ScalarTransform4f().translate([1.0, 2.0, 3.0]).matrix, dtype=np.float64)
+    matrix[0, 3] = math.nan
+    return mi.Transform4f(mi.ScalarTransform4f(matrix)) if jit() else mi.ScalarTransform4f(matrix)
 
 
 @pytest.mark.parametrize('variant', ['scalar_rgb', 'llvm_ad_rgb'], indirect=True)
@@ -268,11 +278,13 @@ def test_refused_update_leaves_the_emitter_as_it_was(variant, config, key, value
     _, w_before = weights_toward(quad, points)
     ray_before = quad.sample_ray(0.3, 0.5, [0.4, 0.5], [0.4, 0.5])[1]
     weight_before = quad.sampling_weight()
-    params[key] = value
+    params[key] = refused_value(key, value)
     with pytest.raises(ProfileError, match=key.split('.')[0]):
         params.update()
     after = {k: np.array(params[k], dtype=np.float64).ravel().tolist() for k in before}
     assert after == before, (key, value, before, after)
+    assert np.array_equal(np.array(params['to_world'].matrix), np.array(to_world(LOOKATS[0]).matrix).reshape(
+        np.array(params['to_world'].matrix).shape)), key
     _, w_after = weights_toward(quad, points)
     assert np.array_equal(w_after, w_before), (key, value)
     assert dr.all(quad.sample_ray(0.3, 0.5, [0.4, 0.5], [0.4, 0.5])[1] == ray_before, axis=None)

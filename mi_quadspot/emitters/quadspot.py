@@ -36,7 +36,6 @@ def _check_unknown(props):
 CUTOFF_EDGE_WIDTH = 0.05
 
 
-
 def _float_property(props, name, single=True):
     """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number.
 
@@ -66,7 +65,7 @@ def _check_emitted(name, values, what):
 _INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
 _POWER_WHAT = 'the emitted flux (W)'
 #: The parameters a refused update restores (the first part of their traverse keys).
-_RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight')
+_RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
 
 
 def _check_intensity(props):
@@ -83,7 +82,7 @@ def _check_intensity(props):
     elif kind == mi.Properties.Type.String:
         raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
     else:
-        return  # a texture object: checked after loading (_intensity_values)
+        return  # a texture object: checked after loading (_check_intensity_texture)
     _check_emitted('intensity', values, _INTENSITY_WHAT)
 
 
@@ -418,6 +417,10 @@ class QuadSpot:
         if self.m_power is not None:
             _check_emitted('power', [profiles.to_float(self.m_power)], _POWER_WHAT)
         largest = _check_intensity_texture(self.m_intensity)
+        if not np.all(np.isfinite(np.array(self.m_to_world.matrix, dtype=np.float64))):
+            matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4).tolist()
+            raise ProfileError(f"to_world = {matrix} is not allowed: the emitter-to-world transform "
+                               f"must be finite")
         weight = self.sampling_weight()
         if not (math.isfinite(weight) and weight >= 0):
             raise ProfileError(f"sampling_weight = {weight} is not allowed: the relative probability "
