@@ -111,7 +111,7 @@ def test_sample_and_eval_direction_match_spot(variant, cutoff, beam_width, looka
     ds_s, w_s = weights_toward(spot, points)
     ds_q, w_q = weights_toward(quad, points)
     err = np.abs(w_q - w_s).max() / np.abs(w_s).max()
-    assert err < 1e-3, (variant, cutoff, beam_width, err)
+    assert err < 1e-5, (variant, cutoff, beam_width, err)  # measured: up to 1.1e-6 (float32 acos in spot)
     records = [(ds_s, ds_q)] if jit() else list(zip(ds_s, ds_q))
     for a, b in records:
         assert dr.allclose(a.d, b.d) and dr.allclose(a.dist, b.dist) and dr.allclose(a.p, b.p)
@@ -238,7 +238,7 @@ def test_traverse_update_round_trip_matches_spot(variant):
     _, w_s = weights_toward(spot, points)
     _, w_q = weights_toward(quad, points)
     err = np.abs(w_q - w_s).max() / np.abs(w_s).max()
-    assert err < 1e-3, (variant, err)
+    assert err < 1e-5, (variant, err)
 
 
 REFUSED = [  # (emitter parameters, traverse key, refused value)
