@@ -88,10 +88,7 @@ class Measured:
         self.photometry = photometry
         self.efficacy = efficacy
         self.scale = float(scale)
-        v = photometry.vertical_angles
-        if v[-1] > 180 or v[0] < 0:
-            raise MeasuredError(f"{photometry.path}: vertical angles {v[0]:g}..{v[-1]:g} degrees "
-                                f"leave the range 0..180")
+        v = photometry.vertical_angles  # within 0..180: Photometry checks it, the readers snap to it
         if v.size < 2:
             raise MeasuredError(f"{photometry.path}: one vertical angle ({v[0]:g} degrees) spans "
                                 f"no solid angle; a measured profile needs at least two")

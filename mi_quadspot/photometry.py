@@ -18,13 +18,19 @@ __all__ = ["fold_azimuth", "azimuth_images", "azimuth_weights", "Photometry", "P
 # reject '33.333' style C-planes, a larger one could merge distinct planes.
 _ANGLE_TOL = 1e-3
 
-# float() alone accepts 'nan', 'inf' and '1_000', none of which is a number
-# in a photometric file.
-_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+# float() alone accepts 'nan', 'inf', '1_000' and digits of other scripts
+# ('\u0661\u0662', Arabic-Indic 12), none of which is a number in a photometric
+# file; re.ASCII keeps \d to 0-9.
+_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z", re.ASCII)
+
+# Integers this long are written in messages as 1e+308, not as 309 digits.
+_LONGEST_INTEGER_TEXT = 15
 
 # Ctrl-Z and NUL pad the end of files written by old DOS tools.
 _IES_SEPARATORS = re.compile(r"[\s,\x1a\x00]+")
 _LDT_SEPARATORS = re.compile(r"[\s\x1a\x00]+")
+#: The tokens between each format's separators.
+_TOKENS = {_IES_SEPARATORS: re.compile(r"[^\s,\x1a\x00]+"), _LDT_SEPARATORS: re.compile(r"[^\s\x1a\x00]+")}
 
 _KEYWORD_RE = re.compile(r"^\s*\[([^\]]*)\]\s*(.*?)\s*$")
 _TILT_RE = re.compile(r"^\s*TILT\s*=\s*(.*?)\s*$", re.IGNORECASE)
@@ -115,6 +121,10 @@ class Photometry:
             )
         if np.any(np.diff(v) <= 0) or np.any(np.diff(h) <= 0):
             raise ValueError("vertical and horizontal angles must be strictly increasing")
+        if not (v[0] >= 0.0 and v[-1] <= 180.0):
+            # Exact: the readers accept angles up to _ANGLE_TOL outside and set them to the limit.
+            raise ValueError(f"{self.path}: vertical angles {v[0]:g}..{v[-1]:g} degrees leave "
+                             f"the range 0..180")
         object.__setattr__(self, "vertical_angles", v)
         object.__setattr__(self, "horizontal_angles", h)
         object.__setattr__(self, "candela", c)
@@ -294,6 +304,16 @@ def _azimuth_mode(h):
 
 def _read_text(path):
     data = Path(path).read_bytes()
+    utf16 = _utf16_codec(data)
+    if utf16 is not None:
+        # Windows tools save 'Unicode' text as UTF-16; read as Latin-1 its NUL bytes would
+        # split every number.
+        try:
+            return data.decode(utf16), "utf-16"
+        except UnicodeDecodeError as error:
+            raise PhotometryError(path, 1, "text in ASCII, UTF-8, Latin-1 or UTF-16",
+                                  f"UTF-16 ({utf16}) that does not decode: {error.reason} "
+                                  f"at byte {error.start}") from None
     try:
         # utf-8-sig also drops a byte order mark written by Windows editors.
         return data.decode("utf-8-sig"), "utf-8"
@@ -301,6 +321,38 @@ def _read_text(path):
         # Every byte decodes in Latin-1, which is what old files use for
         # characters like the degree sign (0xB0).
         return data.decode("latin-1"), "latin-1"
+
+
+def _utf16_codec(data):
+    """The UTF-16 codec of ``data`` by its byte order mark, or by NUL high bytes of ASCII text; else None."""
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        return "utf-16"
+    head = data[:200]
+    if len(head) >= 8 and len(head) % 2 == 0:
+        even, odd = head[0::2], head[1::2]
+        # ASCII in UTF-16: every other byte is NUL, the bytes between are not.
+        if odd.count(0) == len(odd) and even.count(0) == 0:
+            return "utf-16-le"
+        if even.count(0) == len(even) and odd.count(0) == 0:
+            return "utf-16-be"
+    return None
+
+
+def _integer_text(n):
+    """An integer for a message: its digits, or ``1e+308`` style when they would be too many."""
+    text = str(abs(n))
+    sign = "-" if n < 0 else ""
+    if len(text) <= _LONGEST_INTEGER_TEXT:
+        return sign + text
+    # Not float(n): a product of two counts of 1e308 has no float.
+    mantissa = (text[0] + "." + text[1:6]).rstrip("0").rstrip(".")
+    return f"{sign}{mantissa}e+{len(text) - 1}"
+
+
+def _read_lines(path):
+    """(lines, encoding) of a file."""
+    text, encoding = _read_text(path)
+    return _split_lines(text), encoding
 
 
 def _split_lines(text):
@@ -325,19 +377,35 @@ def _shorten(text, limit=60):
 
 
 class _Numbers:
-    """Numeric tokens of a file with the line each one came from."""
+    """Numeric tokens of a file with the line each one came from, split off as they are needed.
 
-    def __init__(self, path, tokens, end_line):
+    Lazily, so that a table followed by megabytes of extra numbers is refused at
+    the first extra one without reading the rest.
+    """
+
+    def __init__(self, path, source, end_line):
         self.path = path
-        self.tokens = tokens  # list of (text, line)
+        self.tokens = []  # (text, line) split off so far
+        self._source = source  # iterator over the remaining (text, line)
+        self.exhausted = False
         self.pos = 0
         self.end_line = end_line
+
+    def _fill(self, count):
+        """Split off tokens until ``count`` are available from ``pos`` or the file ends."""
+        while not self.exhausted and len(self.tokens) - self.pos < count:
+            token = next(self._source, None)
+            if token is None:
+                self.exhausted = True
+            else:
+                self.tokens.append(token)
 
     def _error(self, expected, found, line=None, note=None):
         return PhotometryError(self.path, line if line is not None else self.end_line,
                                expected, found, note)
 
     def number(self, what, check=None, requirement=""):
+        self._fill(1)
         if self.pos >= len(self.tokens):
             raise self._error(what, "end of file")
         text, line = self.tokens[self.pos]
@@ -358,18 +426,22 @@ class _Numbers:
             raise self._error(f"{what} {requirement}", repr(self.tokens[self.pos - 1][0]), line)
         return value, line
 
-    def rest(self):
-        return self.tokens[self.pos:]
+    def rest(self, limit):
+        """The next tokens, at most ``limit``; ``exhausted`` says whether the file ended before."""
+        self._fill(limit)
+        return self.tokens[self.pos:self.pos + limit]
 
 
 def _tokenize(path, lines, first, separators, decimal_comma=False):
-    """Split lines[first:] into tokens tagged with their 1-based line."""
-    tokens = []
-    for index in range(first, len(lines)):
-        for text in separators.split(lines[index]):
-            if text:
-                tokens.append((text.replace(",", ".") if decimal_comma else text, index + 1))
-    return _Numbers(path, tokens, max(len(lines), 1))
+    """Tokens of lines[first:] tagged with their 1-based line, split off lazily (:class:`_Numbers`)."""
+    token_re = _TOKENS[separators]
+
+    def source():
+        for index in range(first, len(lines)):
+            for match in token_re.finditer(lines[index]):
+                text = match.group()
+                yield (text.replace(",", ".") if decimal_comma else text), index + 1
+    return _Numbers(path, source(), max(len(lines), 1))
 
 
 def _check_block(path, tokens, expected, what_of):
@@ -388,16 +460,30 @@ def _check_block(path, tokens, expected, what_of):
     return np.array(values, dtype=float)
 
 
+def _is_block(tokens, count):
+    """Whether ``tokens`` are exactly ``count`` numbers."""
+    return len(tokens) == count and all(_parse_number(text) is not None for text, _ in tokens)
+
+
 def _check_increasing(path, values, lines, what, lo, hi):
+    """The angles ``values``, increasing within [lo, hi] degrees; returns them as an array.
+
+    An angle up to ``_ANGLE_TOL`` outside the range (-0.0005 for 0, written
+    rounded) is accepted and set to the limit, so that what this reader accepts
+    every later range check (``Photometry``, ``Measured``) accepts too: one tolerance.
+    """
+    values = np.array(values, dtype=float)
     for k, value in enumerate(values):
         if not lo - _ANGLE_TOL <= value <= hi + _ANGLE_TOL:
             raise PhotometryError(path, lines[k], f"{what} {k + 1} of {len(values)} "
                                   f"between {lo:g} and {hi:g} degrees", f"{value:g}")
+        values[k] = value = min(max(value, lo), hi)
         if k and value <= values[k - 1]:
             raise PhotometryError(path, lines[k],
                                   f"{what}s increasing: {what} {k + 1} of {len(values)} "
                                   f"greater than the previous one, {values[k - 1]:g}",
-                                  f"{value:g}")
+                                  f"{values[k]:g}")
+    return values
 
 
 def _check_symmetry(path, h, lines, what):
@@ -426,8 +512,10 @@ def read_ies(path) -> Photometry:
     must match the header exactly.
     """
     path = str(path)
-    text, encoding = _read_text(path)
-    lines = _split_lines(text)
+    return _read_ies(path, *_read_lines(path))
+
+
+def _read_ies(path, lines, encoding):
     if not lines:
         raise PhotometryError(path, 1, "an IES LM-63 file", "an empty file")
 
@@ -495,29 +583,31 @@ def read_ies(path) -> Photometry:
     else:
         ballast_lamp = None
 
-    rest = numbers.rest()
     nv, nh = n_vertical, n_horizontal
     expected = nv + nh + nv * nh
+    rest = numbers.rest(expected + 1)  # one more: an extra number is an error
 
     def slot(k):
+        of_v, of_h = _integer_text(nv), _integer_text(nh)
         if k < nv:
-            return f"vertical angle {k + 1} of {nv}"
+            return f"vertical angle {k + 1} of {of_v}"
         if k < nv + nh:
-            return f"horizontal angle {k - nv + 1} of {nh}"
+            return f"horizontal angle {k - nv + 1} of {of_h}"
         row, col = divmod(k - nv - nh, nv)
-        return f"candela value {col + 1} of {nv} in horizontal plane {row + 1} of {nh}"
+        return f"candela value {col + 1} of {of_v} in horizontal plane {row + 1} of {of_h}"
 
     values = _check_block(path, rest, expected, slot)
     if values.size != expected:
         _count_error(path, rest, values.size, expected, count_line,
-                     f"{nv} vertical angles + {nh} horizontal angles + {nv}x{nh} candela values",
-                     "the header")
+                     f"{_integer_text(nv)} vertical angles + {_integer_text(nh)} horizontal angles "
+                     f"+ {_integer_text(nv)}x{_integer_text(nh)} candela values", "the header")
     token_lines = [line for _, line in rest]
     vertical = values[:nv]
     horizontal = values[nv:nv + nh]
     raw = values[nv + nh:].reshape(nh, nv)
-    _check_increasing(path, vertical, token_lines[:nv], "vertical angle", 0.0, 180.0)
-    _check_increasing(path, horizontal, token_lines[nv:nv + nh], "horizontal angle", 0.0, 360.0)
+    vertical = _check_increasing(path, vertical, token_lines[:nv], "vertical angle", 0.0, 180.0)
+    horizontal = _check_increasing(path, horizontal, token_lines[nv:nv + nh], "horizontal angle",
+                                   0.0, 360.0)
     _check_symmetry(path, horizontal, token_lines[nv:nv + nh], "horizontal angle")
     _check_nonnegative(path, raw, token_lines[nv + nh:], "candela value")
 
@@ -581,8 +671,8 @@ def _ies_tilt_table(path, numbers):
         value, _ = numbers.number(f"tilt multiplying factor {k + 1} of {n_pairs}",
                                   lambda x: x >= 0, ">= 0")
         factors.append(value)
-    _check_increasing(path, angles, angle_lines, "tilt angle", 0.0, 180.0)
-    return geometry, (np.array(angles), np.array(factors))
+    angles = _check_increasing(path, angles, angle_lines, "tilt angle", 0.0, 180.0)
+    return geometry, (angles, np.array(factors))
 
 
 def _check_nonnegative(path, table, lines, what):
@@ -593,19 +683,27 @@ def _check_nonnegative(path, table, lines, what):
         raise PhotometryError(path, lines[k], f"a {what} >= 0", f"{flat[k]:g}")
 
 
-def _count_error(path, rest, found, expected, count_line, breakdown, source, note=None):
+def _count_error(path, rest, found, expected, count_line, breakdown, source, note=None,
+                 total=None):
+    """The error for a block of ``found`` numbers where ``expected`` were announced.
+
+    ``rest`` holds the block's tokens up to the first extra one: reading stops
+    there, so the count of a longer block is known only where the caller
+    counted it (``total``).
+    """
     if found < expected:
         line = rest[-1][1] if rest else None
         where = f"only {found} before the end of the file"
     else:
         line = rest[expected][1]
-        where = f"{found}, the first extra one here"
+        where = (f"{total}" if total is not None else f"more than {_integer_text(expected)}") \
+            + ", the first extra one here"
     first_line = rest[0][1] if rest else None
     span = f" from line {first_line}" if first_line else ""
     announced = f", as announced by {source} on line {count_line}" if source else ""
     raise PhotometryError(
         path, line if line is not None else count_line,
-        f"{expected} numbers{span} ({breakdown}{announced})", where, note)
+        f"{_integer_text(expected)} numbers{span} ({breakdown}{announced})", where, note)
 
 
 # --------------------------------------------------------------------------
@@ -651,10 +749,13 @@ def read_ldt(path) -> Photometry:
     share a line, separated by whitespace.
     """
     path = str(path)
-    text, encoding = _read_text(path)
-    lines = _split_lines(text)
+    return _read_ldt(path, *_read_lines(path))
 
+
+def _read_ldt(path, lines, encoding):
     def field_text(line, what):
+        if not lines:
+            raise PhotometryError(path, 1, "a EULUMDAT file", "an empty file")
         if line > len(lines):
             raise PhotometryError(path, len(lines), f"line {line} ({what})", "end of file",
                                   "EULUMDAT has a fixed line layout")
@@ -714,28 +815,35 @@ def read_ldt(path) -> Photometry:
     n_stored = last - first + 1
     data_start = line
     numbers = _tokenize(path, lines, data_start - 1, _LDT_SEPARATORS, decimal_comma=True)
-    rest = numbers.rest()
     expected = 10 + mc + ng + n_stored * ng
+    rest = numbers.rest(expected + 1)  # one more: an extra number is an error
 
     def slot(k):
+        of_mc, of_ng = _integer_text(mc), _integer_text(ng)
         if k < 10:
             return f"direct ratio {k + 1} of 10"
         if k < 10 + mc:
-            return f"C angle {k - 9} of {mc}"
+            return f"C angle {k - 9} of {of_mc}"
         if k < 10 + mc + ng:
-            return f"gamma angle {k - 9 - mc} of {ng}"
+            return f"gamma angle {k - 9 - mc} of {of_ng}"
         plane, g = divmod(k - 10 - mc - ng, ng)
-        return f"intensity {g + 1} of {ng} in stored C-plane {plane + 1} of {n_stored}"
+        return (f"intensity {g + 1} of {of_ng} in stored C-plane {plane + 1} of "
+                f"{_integer_text(n_stored)}")
 
     values = _check_block(path, rest, expected, slot)
     if values.size != expected:
-        note = None
-        if isym != 0 and values.size == 10 + mc + ng + mc * ng:
+        note = total = None
+        every_plane = 10 + mc + ng + mc * ng  # what a file that ignores Isym holds
+        if isym != 0 and values.size > expected and _is_block(numbers.rest(every_plane + 1),
+                                                              every_plane):
             note = f"that is the count for all {mc} planes: the file seems to ignore Isym={isym}"
+            total = every_plane
+        mc_text, ng_text = _integer_text(mc), _integer_text(ng)
         _count_error(path, rest, values.size, expected, 3,
-                     f"10 direct ratios + {mc} C angles + {ng} gamma angles + "
-                     f"{n_stored}x{ng} intensities for Isym={isym} ({_LDT_SYMMETRY[isym]}), "
-                     f"Isym on line 3, Mc={mc} on line 4, Ng={ng} on line 6", None, note)
+                     f"10 direct ratios + {mc_text} C angles + {ng_text} gamma angles + "
+                     f"{_integer_text(n_stored)}x{ng_text} intensities for Isym={isym} "
+                     f"({_LDT_SYMMETRY[isym]}), Isym on line 3, Mc={mc_text} on line 4, "
+                     f"Ng={ng_text} on line 6", None, note, total)
     token_lines = [ln for _, ln in rest]
     keywords["direct_ratios"] = " ".join(f"{x:g}" for x in values[:10])
     c_angles = values[10:10 + mc]
@@ -743,8 +851,8 @@ def read_ldt(path) -> Photometry:
     gamma = values[10 + mc:10 + mc + ng]
     g_lines = token_lines[10 + mc:10 + mc + ng]
     stored = values[10 + mc + ng:].reshape(n_stored, ng)
-    _check_increasing(path, c_angles, c_lines, "C angle", 0.0, 360.0)
-    _check_increasing(path, gamma, g_lines, "gamma angle", 0.0, 180.0)
+    c_angles = _check_increasing(path, c_angles, c_lines, "C angle", 0.0, 360.0)
+    gamma = _check_increasing(path, gamma, g_lines, "gamma angle", 0.0, 180.0)
     _check_nonnegative(path, stored, token_lines[10 + mc + ng:], "luminous intensity")
 
     stored_angles = c_angles[first:last + 1]
@@ -784,7 +892,7 @@ def _ldt_stored_range(path, isym, mc):
     divisor = 2 if isym == 2 else 4
     if mc % divisor:
         raise PhotometryError(path, 4, f"Mc divisible by {divisor} for Isym={isym} "
-                              f"({_LDT_SYMMETRY[isym]})", f"Mc={mc}")
+                              f"({_LDT_SYMMETRY[isym]})", f"Mc={_integer_text(mc)}")
     if isym == 2:
         return 0, mc // 2
     if isym == 3:
@@ -825,23 +933,26 @@ def _ldt_fold(isym, c, stored_angles):
 def read(path) -> Photometry:
     """Read an IES (.ies) or EULUMDAT (.ldt) file.
 
-    The content decides when it is unmistakable (an IESNA/IES: first line or
-    a TILT= line is IES), otherwise the extension (case-insensitive); a file
-    with neither is read as EULUMDAT if its third line is a symmetry
-    indicator 0-4.
+    The content decides when it is unmistakable (an IESNA/IES: first line is
+    IES), then the extension (case-insensitive: ``.ies``, ``.ldt``), then a
+    TILT= line (IES; not before the extension, since a EULUMDAT text line such
+    as the luminaire name may start with TILT=); a file with none of these is
+    read as EULUMDAT if its third line is a symmetry indicator 0-4.
     """
     path = str(path)
     suffix = Path(path).suffix.lower()
-    text, _ = _read_text(path)
-    lines = _split_lines(text)
+    lines, encoding = _read_lines(path)
     head = re.sub(r"\s+", "", lines[0]).upper() if lines else ""
     looks_ies = head.startswith("IESNA") or head.startswith("IES:")
-    if looks_ies or suffix == ".ies" or any(_TILT_RE.match(x) for x in lines):
-        return read_ies(path)
+    if looks_ies or suffix == ".ies":
+        return _read_ies(path, lines, encoding)
     if suffix == ".ldt":
-        return read_ldt(path)
+        # Before the TILT= test: EULUMDAT's free text lines (the luminaire name) may hold one.
+        return _read_ldt(path, lines, encoding)
+    if any(_TILT_RE.match(x) for x in lines):
+        return _read_ies(path, lines, encoding)
     if len(lines) >= 26 and lines[2].strip() in ("0", "1", "2", "3", "4"):
-        return read_ldt(path)
+        return _read_ldt(path, lines, encoding)
     raise PhotometryError(path, 1, "an IES LM-63 file (IESNA line or TILT= line) or a "
                           "EULUMDAT file (.ldt, symmetry indicator 0-4 on line 3)",
                           _shorten(lines[0]) if lines else "an empty file")

@@ -8,13 +8,25 @@
   profile solved from both angles as a 2x2 linear system), with its flux by
   :func:`integrate` (composite Gauss-Legendre over the sphere).
 - :func:`run_chi2`: ``mitsuba.chi2`` on a cap around the beam axis.
+- :data:`PHOTOMETRY_DIR`: the real photometric files (kept outside the repository).
 """
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
 SQRT2, SQRT10 = math.sqrt(2.0), math.sqrt(10.0)
+
+_ROOT = Path(__file__).resolve().parents[1]
+#: The real IES/EULUMDAT files: ``$MI_QUADSPOT_PHOTOMETRY``, else ``shared/photometry`` next to
+#: the clone (``../shared``) or next to the folder of worktrees (``../../shared``).
+PHOTOMETRY_DIR = next(
+    (p for p in ([Path(os.environ['MI_QUADSPOT_PHOTOMETRY'])] if os.environ.get('MI_QUADSPOT_PHOTOMETRY')
+                 else []) + [_ROOT.parent / 'shared' / 'photometry',
+                             _ROOT.parent.parent / 'shared' / 'photometry'] if p.is_dir()),
+    _ROOT.parent / 'shared' / 'photometry')
 
 
 # ---------------------------------------------------------------------------

@@ -23,10 +23,10 @@ import pytest
 
 from mi_quadspot import measured, photometry, profiles
 from mi_quadspot.fit import emitter_xml, fit_profiles
-from references import Reference, run_chi2
+from references import PHOTOMETRY_DIR, Reference, run_chi2
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / 'shared' / 'photometry'
+SHARED = PHOTOMETRY_DIR
 FILES = sorted(p.name for p in SHARED.glob('*') if p.suffix.lower() in ('.ies', '.ldt')) \
     if SHARED.is_dir() else []
 needs_files = pytest.mark.skipif(not FILES, reason=f'the real photometric files are not there ({SHARED})')

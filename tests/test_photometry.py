@@ -1,5 +1,6 @@
 """Tests for mi_quadspot.photometry on real measured files and on small synthetic files."""
 
+import math
 import re
 from pathlib import Path
 
@@ -7,9 +8,10 @@ import numpy as np
 import pytest
 
 from mi_quadspot import photometry
+from references import PHOTOMETRY_DIR
 
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "photometry"
+DATA = PHOTOMETRY_DIR
 
 # Formats as the README of the data folder states them.
 README_FORMATS = {
@@ -364,7 +366,7 @@ def test_error_too_many_numbers(tmp_path):
     """Reference: LM-63: the header fixes the count; extra numbers are an
     error at the first extra one."""
     path = write(tmp_path, "m.ies", ies_text(body="0 45 90\n0 90\n100 50 0\n80 40 0\n7\n"))
-    expect_error(path, "line 11", "expected 11 numbers", "12, the first extra one")
+    expect_error(path, "line 11", "expected 11 numbers", "more than 11, the first extra one")
 
 
 def test_error_missing_tilt(tmp_path):
@@ -507,3 +509,115 @@ def test_read_dispatch(tmp_path):
     assert photometry.read(ldt).format == "EULUMDAT"
     assert photometry.read_ies(write(tmp_path, "c.txt", ies_text())).candela.shape == (2, 3)
     expect_error(write(tmp_path, "z.dat", "hello\n"), "line 1", "IES LM-63 file")
+
+
+# --------------------------------------------------------------------------
+# Reader details of issue 9 (each failed before the fix).
+
+
+def test_ldt_luminaire_name_starting_with_tilt_is_read_as_eulumdat(tmp_path):
+    """Reference: EULUMDAT line 9 is free text (the luminaire name); 'TILT=' there is
+    a name, not an IES line: the .ldt extension decides before it."""
+    rows = [[10, 5, 0]] * 4
+    p = photometry.read(write(tmp_path, "tilt_name.ldt", ldt_text(intensities=rows, name="TILT=NONE spot")))
+    assert p.format == "EULUMDAT"
+    assert p.keywords["luminaire_name"] == "TILT=NONE spot"
+
+
+def test_non_ascii_digits_are_not_numbers(tmp_path):
+    """Reference: LM-63 and EULUMDAT are ASCII number formats; Python's float() reads
+    Arabic-Indic digits ('\u0661\u0660\u0660' = 100), the reader must not."""
+    body = "0 45 90\n0 90\n\u0661\u0660\u0660 50 0\n80 40 0\n"
+    path = write(tmp_path, "arabic.ies", ies_text(body=body), "utf-8")
+    expect_error(path, "line 9", "a number (candela value 1 of 3", "'\u0661\u0660\u0660'")
+    rows = [[10, 5, 0]] * 4
+    text = ldt_text(intensities=rows).replace("\r\n2000\r\n", "\r\n\u0662\u0660\u0660\u0660\r\n")
+    expect_error(write(tmp_path, "arabic.ldt", text, "utf-8"), "line 29", "flux_lm")
+
+
+def test_empty_ldt_is_reported_at_line_1(tmp_path):
+    """Reference: line numbers are 1-based; an empty file has no line 0."""
+    error = expect_error(write(tmp_path, "empty.ldt", ""), "line 1:", "an empty file")
+    assert error.line == 1
+    expect_error(write(tmp_path, "empty.ies", ""), "line 1:", "an empty file")
+
+
+def test_huge_count_is_written_short_in_the_message(tmp_path):
+    """Reference: a count of 1e308 vertical angles is an integer to Python (309 digits);
+    the message writes it as 1e+308 and stays short."""
+    path = write(tmp_path, "huge.ies", ies_text(header="1 1000 2 1e308 2 1 2 0 0 0\n"))
+    error = expect_error(path, "1e+308")
+    assert not re.search(r"\d{20}", str(error)), str(error)
+    assert len(str(error)) < 400 + len(str(path)), str(error)
+    rows = [[10, 5, 0]] * 4
+    text = ldt_text(intensities=rows).split("\r\n")
+    text[5] = "1e308"  # Ng, line 6
+    error = expect_error(write(tmp_path, "huge.ldt", "\r\n".join(text)), "1e+308")
+    assert not re.search(r"\d{20}", str(error)), str(error)
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-16-be"])
+def test_utf16_file_is_read_by_its_encoding(tmp_path, encoding):
+    """Reference: a file saved as UTF-16 ('Unicode' in Windows editors), with or without
+    a byte order mark, holds the same table as its ASCII original."""
+    ascii_table = photometry.read(write(tmp_path, "a.ies", ies_text()))
+    p = photometry.read(write(tmp_path, f"u.ies", ies_text(), encoding))
+    assert p.encoding == "utf-16"
+    assert rel_err(p.candela, ascii_table.candela) == 0.0
+    assert rel_err(p.vertical_angles, ascii_table.vertical_angles) == 0.0
+
+
+def test_broken_utf16_names_its_encoding(tmp_path):
+    """Reference: a UTF-16 byte order mark followed by an odd number of bytes is not
+    UTF-16; the message names the encoding, not a missing TILT line."""
+    path = tmp_path / "odd.ies"
+    path.write_bytes(ies_text().encode("utf-16") + b"\x41")
+    error = expect_error(path, "line 1", "UTF-16")
+    assert "TILT" not in str(error)
+
+
+def test_vertical_angle_within_tolerance_is_set_to_the_limit(tmp_path):
+    """Reference: the reader's one angle tolerance (0.001 degrees): -0.0005 is 0 written
+    rounded; it is read as 0, so the measured profile (which needs the axis at 0 and
+    angles in 0..180) accepts what the reader accepts. -0.002 is refused with its line."""
+    p = photometry.read(write(tmp_path, "neg.ies", ies_text(body="-0.0005 45 90.0008\n0 90\n100 50 0\n80 40 0\n")))
+    assert p.vertical_angles[0] == 0.0 and p.vertical_angles[-1] == 90.0008
+    p = photometry.read(write(tmp_path, "top.ies", ies_text(body="0 90 180.0005\n0 90\n100 50 0\n80 40 0\n")))
+    assert p.vertical_angles[-1] == 180.0
+    from mi_quadspot import measured
+    m = measured.Measured(p)
+    assert math.isfinite(m.flux()) and m.flux() > 0
+    assert measured.relative_profile(photometry.read(tmp_path / "neg.ies"))[1][0] == 1.0
+    expect_error(write(tmp_path, "neg2.ies", ies_text(body="-0.002 45 90\n0 90\n100 50 0\n80 40 0\n")),
+                 "line 7", "vertical angle 1 of 3 between 0 and 180", "-0.002")
+    # Two angles that the tolerance makes equal are refused at the second one's line.
+    expect_error(write(tmp_path, "dup.ies", ies_text(body="-0.0005 0\n0 90\n100 50\n80 40\n",
+                                                     header="1 1000 2 2 2 1 2 0 0 0\n")),
+                 "line 7", "increasing")
+
+
+def test_photometry_refuses_vertical_angles_outside_0_180():
+    """Reference: type C vertical angles are 0..180 degrees; a table built in code
+    (not by the readers, which set near-limit angles to the limit) is checked too."""
+    with pytest.raises(ValueError, match="leave the range 0..180"):
+        photometry.Photometry(path="t", format="test", keywords={}, vertical_angles=[-0.0005, 90],
+                              horizontal_angles=[0], candela=[[1, 0]], lumens_per_lamp=None,
+                              n_lamps=1, candela_multiplier=1.0, tilt=None)
+
+
+def test_extra_numbers_stop_at_the_first_extra_one(tmp_path):
+    """Reference: LM-63: the header fixes the count; the error is at the first extra
+    number, found without splitting the 5 MB of numbers that follow it. Peak memory
+    (tracemalloc) stays below 5 times the file (the text and its decoded copy); reading
+    every number, as before, took 317 MB (60 times) and 17 s for this file."""
+    import tracemalloc
+    extra = "1 2 3 4 5 6 7 8 9 10 " * 250_000 + "\n"  # 5 MB of numbers on one line
+    path = write(tmp_path, "long.ies", ies_text(body="0 45 90\n0 90\n100 50 0\n80 40 0\n" + extra))
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        expect_error(path, "line 11", "more than 11, the first extra one here")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5 * size, (peak, size)
