@@ -52,7 +52,7 @@ import numpy as np
 
 from . import measured, photometry, profiles
 
-__all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'minimize',
+__all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'snippet_angles', 'minimize',
            'read_target', 'LOSSES', 'FAST_PROFILES']
 
 ANGLE_UNIT = 10.0     # degrees per unit of an angle variable
@@ -509,7 +509,26 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
     u = profiles.angle_to_u(2 * theta_deg)
 
     def rms_np(values):
-        return math.sqrt(float(np.sum(_table_rms(profile, values, u, relative, weights, cutoff_angle))))
+        # NumPy warnings off: a profile at the edge of its range may give NaN or Inf here,
+        # which `usable` refuses (printing four RuntimeWarnings would tell the user nothing).
+        with np.errstate(all='ignore'):
+            return math.sqrt(float(np.sum(_table_rms(profile, values, u, relative, weights,
+                                                     cutoff_angle))))
+
+    def usable(values):
+        """The RMS of angles the profile accepts and can evaluate in float64, else None.
+
+        ``check_parameters`` lets through pairs whose ramp ends coincide in float64
+        (a beam and field angle 1e-13 apart, as a near-constant table asks for), where
+        the ramp divides by zero.
+        """
+        if not _valid_angles(profile, values, cutoff_angle):
+            return None
+        try:
+            r = rms_np(values)
+        except ArithmeticError:
+            return None
+        return r if math.isfinite(r) else None
 
     # Grid search: every fitted quantity from narrow to wide (exponent on a log scale).
     axes = []
@@ -524,10 +543,8 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
         nonlocal best, best_rms
         for combo in np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(angles)):
             values = dict(zip(angles, (float(v) for v in combo)))
-            if not _valid_angles(profile, values, cutoff_angle):
-                continue
-            r = rms_np(values)
-            if r < best_rms:
+            r = usable(values)
+            if r is not None and r < best_rms:
                 best, best_rms = values, r
 
     search(axes)
@@ -561,7 +578,7 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
         return dr.sum(_table_rms(profile, values, u_ad, rel_ad, w_ad, cutoff_angle))
 
     def valid(x):
-        return _valid_angles(profile, from_x(x), cutoff_angle)
+        return usable(from_x(x)) is not None
 
     started = time.perf_counter()
     x, history = minimize(loss, to_x(best), valid, iterations, lr, Float=ad.Float)
@@ -585,32 +602,72 @@ def fit_profiles(table, names=FAST_PROFILES):
     The engine is :func:`fit_table`: it minimises the solid-angle-weighted RMS
     of ``D(rho) - I(theta)/I(0)`` over the file's vertical angles, ``I`` being
     the average over the C-planes (:func:`measured.relative_profile`); each
-    profile is fitted by its :meth:`~profiles.Profile.defining_angles`.
+    profile is fitted by its :meth:`~profiles.Profile.defining_angles`.  A fit
+    is kept only if the snippet :func:`emitter_xml` writes for it (its angles
+    to 6 significant digits) passes :func:`profiles.check_parameters` and every
+    figure is finite; the others are listed under ``failed`` with the reason.
 
-    Parameter ``table`` (:class:`photometry.Photometry` or a path).
+    Parameter ``table`` (:class:`photometry.Photometry` or a path): it needs at
+    least 3 vertical angles, starting at 0 with a positive axis intensity
+    (else :class:`measured.MeasuredError` naming the file).
     Parameter ``names``: the profiles to fit (default: all of :data:`FAST_PROFILES`).
 
     Returns → ``{"measured": {"beam_angle", "field_angle"}, "fits": {name:
-    {"beam_angle", "field_angle", "tau", "rms"}}, "best": name}``: the
-    ``quadspot ies --json`` document.  Full angles in degrees; ``tau`` is the
-    cosine of half the outer cone, where ``D`` reaches 0 (the paper's ``tau``
-    for ``soft``, ``hard`` and ``dual``; 0 for ``warn``); ``rms`` is the
-    fitted figure; ``best`` has the lowest.
+    {"beam_angle", "field_angle", "tau", "rms"}}, "failed": {name: reason},
+    "best": name or None}``: the ``quadspot ies --json`` document.  Full angles
+    in degrees; ``tau`` is the cosine of half the outer cone, where ``D``
+    reaches 0 (the paper's ``tau`` for ``soft``, ``hard`` and ``dual``; 0 for
+    ``warn``); ``rms`` is the fitted figure; ``best`` has the lowest, None when
+    no profile fits.  Every number is finite or None (valid JSON).
     """
     if not isinstance(table, photometry.Photometry):
         table = photometry.read(table)
     theta, relative = measured.relative_profile(table)
+    if theta.size < 3:
+        raise measured.MeasuredError(
+            f"{table.path}: {theta.size} vertical angle(s) ({', '.join(f'{t:g}' for t in theta)} "
+            f"degrees); fitting a profile needs at least 3")
     angles = measured.measured_angles(table)
-    fits = {}
+    fits, failed = {}, {}
     for name in names:
-        result = fit_table(theta, relative, name)
-        fitted = profiles.make_profile(name, **result.values)
-        fits[name] = {'beam_angle': float(fitted.beam_angle()),
-                      'field_angle': float(fitted.field_angle()),
-                      'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
-    best = min(fits, key=lambda name: fits[name]['rms'])
+        try:
+            fits[name] = _fit_entry(name, theta, relative)
+        except (profiles.ProfileError, ValueError, ArithmeticError) as error:
+            failed[name] = str(error)
+    best = min(fits, key=lambda name: fits[name]['rms']) if fits else None
     return {'measured': {'beam_angle': angles['beam_angle'], 'field_angle': angles['field_angle']},
-            'fits': fits, 'best': best}
+            'fits': fits, 'failed': failed, 'best': best}
+
+
+def _fit_entry(name, theta, relative):
+    """One profile's entry of :func:`fit_profiles`; ProfileError when its snippet would not load."""
+    result = fit_table(theta, relative, name)
+    fitted = profiles.make_profile(name, **result.values)
+    entry = {'beam_angle': float(fitted.beam_angle()), 'field_angle': float(fitted.field_angle()),
+             'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
+    bad = [key for key, value in entry.items() if not math.isfinite(value)]
+    if bad:
+        raise profiles.ProfileError(f"profile '{name}': the fit gives {', '.join(bad)} = "
+                                    f"{', '.join(str(entry[k]) for k in bad)}")
+    # The snippet's values, as emitter_xml writes them, must load.
+    written = snippet_angles(name, entry)
+    profiles.check_parameters(name, **written)
+    profiles.make_profile(name, **written).flux()  # evaluable (no division by zero)
+    return entry
+
+
+def snippet_angles(profile, fit):
+    """The defining angles of a fit as :func:`emitter_xml` writes them (6 significant digits), as floats.
+
+    Parameter ``profile`` (str), ``fit`` (dict): as for :func:`emitter_xml`.
+    Returns → ``{name: float}``: what a scene loading the snippet gets.
+    """
+    return {n: float(_snippet_number(fit[n])) for n in profiles.profile_class(profile).defining_angles()}
+
+
+def _snippet_number(value):
+    """A number as :func:`emitter_xml` writes it."""
+    return f'{value:.6g}'
 
 
 def emitter_xml(profile, fit, intensity=None, emitter_id=None):
@@ -625,7 +682,7 @@ def emitter_xml(profile, fit, intensity=None, emitter_id=None):
     names = profiles.profile_class(profile).defining_angles()
     attributes = f' id="{emitter_id}"' if emitter_id else ''
     lines = [f'<emitter type="quadspot"{attributes}>', f'    <string name="profile" value="{profile}"/>']
-    lines += [f'    <float name="{n}" value="{fit[n]:.6g}"/>' for n in names]
+    lines += [f'    <float name="{n}" value="{_snippet_number(fit[n])}"/>' for n in names]
     if intensity is not None:
         lines.append(f'    <rgb name="intensity" value="{float(intensity):.6g}"/>')
     lines.append('</emitter>')

@@ -557,7 +557,7 @@ def _read_ies(path, lines, encoding):
     n_lamps, _ = numbers.integer("number of lamps", lambda x: x >= 1, ">= 1")
     lumens, _ = numbers.number(
         "lumens per lamp", lambda x: x > 0 or x == -1, "> 0, or -1 for absolute photometry")
-    multiplier, _ = numbers.number("candela multiplier", lambda x: x > 0, "> 0")
+    multiplier, multiplier_line = numbers.number("candela multiplier", lambda x: x > 0, "> 0")
     n_vertical, count_line = numbers.integer("number of vertical angles", lambda x: x >= 1, ">= 1")
     n_horizontal, _ = numbers.integer("number of horizontal angles", lambda x: x >= 1, ">= 1")
     ptype, ptype_line = numbers.integer("photometric type")
@@ -612,6 +612,8 @@ def _read_ies(path, lines, encoding):
     _check_nonnegative(path, raw, token_lines[nv + nh:], "candela value")
 
     factor = multiplier * ballast * (ballast_lamp if ballast_lamp is not None else 1.0)
+    _check_finite_candela(path, raw, factor, token_lines[nv + nh:], "candela value",
+                          f"the candela multiplier (line {multiplier_line}) and ballast factors")
     return Photometry(
         path=path, format=fmt, keywords=keywords,
         vertical_angles=vertical, horizontal_angles=horizontal, candela=raw * factor,
@@ -681,6 +683,17 @@ def _check_nonnegative(path, table, lines, what):
     if bad.size:
         k = int(bad[0])
         raise PhotometryError(path, lines[k], f"a {what} >= 0", f"{flat[k]:g}")
+
+
+def _check_finite_candela(path, table, factor, lines, what, factor_source):
+    """PhotometryError at the first value whose product with ``factor`` is not a float64 number."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        product = table.ravel() * factor
+    bad = np.flatnonzero(~np.isfinite(product))
+    if not math.isfinite(factor) or bad.size:
+        k = int(bad[0]) if bad.size else 0
+        raise PhotometryError(path, lines[k], f"a {what} that stays finite times {factor_source} "
+                              f"({factor:g})", f"{table.ravel()[k]:g}, which gives {product[k]:g}")
 
 
 def _count_error(path, rest, found, expected, count_line, breakdown, source, note=None,
@@ -874,6 +887,9 @@ def _read_ldt(path, lines, encoding):
     flux = lamps[0]["flux_lm"]
     count = lamps[0]["number"]
     conversion = header["conversion_factor"]
+    _check_finite_candela(path, stored, conversion * flux / 1000.0, token_lines[10 + mc + ng:],
+                          "luminous intensity", "the conversion factor (line 24) times the lamp "
+                          "flux (line 29) / 1000")
     return Photometry(
         path=path, format="EULUMDAT", keywords=keywords,
         vertical_angles=gamma, horizontal_angles=c_angles,

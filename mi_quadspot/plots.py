@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from . import measured, profiles
+from .fit import snippet_angles
 
 __all__ = ['figure7', 'plot_fits']
 
@@ -74,8 +75,7 @@ def plot_fits(table, result, output, ax=None):
     ax.plot(theta, relative, 'k.', ms=4, label='measured (C-plane average)')
     x = np.linspace(0, theta[-1], 721)
     for name, fit in result['fits'].items():
-        kwargs = {n: fit[n] for n in profiles.profile_class(name).defining_angles()}
-        profile = profiles.make_profile(name, **kwargs)
+        profile = profiles.make_profile(name, **snippet_angles(name, fit))  # as the snippet has it
         width = 2.2 if name == result['best'] else 1.0
         ax.plot(x, profile.value(profiles.angle_to_u(2 * x)), lw=width,
                 label=f"{name}: beam {fit['beam_angle']:.1f}, field {fit['field_angle']:.1f}, "
@@ -83,8 +83,9 @@ def plot_fits(table, result, output, ax=None):
     ax.axhline(0.5, color='0.6', lw=0.5, ls=':')
     ax.axhline(0.1, color='0.6', lw=0.5, ls=':')
     m = result['measured']
-    ax.set_title(f"{table.path.split('/')[-1]}: measured beam {m['beam_angle']:.1f}, "
-                 f"field {m['field_angle']:.1f} deg (full)", fontsize=9)
+    shown = {k: 'undefined' if m[k] is None else f'{m[k]:.1f}' for k in ('beam_angle', 'field_angle')}
+    ax.set_title(f"{table.path.split('/')[-1]}: measured beam {shown['beam_angle']}, "
+                 f"field {shown['field_angle']} deg (full)", fontsize=9)
     ax.set_xlabel('angle from the axis (degrees; half of the full angle)')
     ax.set_ylabel('I / I(0)')
     ax.set_xlim(0, min(theta[-1], 1.6 * (m['field_angle'] or 2 * theta[-1]) / 2 + 10))

@@ -1,6 +1,8 @@
 """What every ``quadspot`` command shares: the one-line user error, the progress bar, option parsing helpers."""
 
 import argparse
+import json
+import math
 import re
 import sys
 import time
@@ -8,7 +10,7 @@ import time
 from ..scene import one_line_error
 
 __all__ = ['CLIError', 'Progress', 'one_line_error', 'parse_defines', 'parse_resolution',
-           'add_subcommand']
+           'add_subcommand', 'json_text', 'check_finite']
 
 
 class CLIError(Exception):
@@ -41,6 +43,35 @@ class Progress:
         if self.enabled:
             self.stream.write(note + '\n')
             self.stream.flush()
+
+
+def json_text(document):
+    """``document`` as one line of JSON; CLIError if it holds NaN or an infinity.
+
+    ``json.dumps`` would write them as ``NaN``/``Infinity``, which no JSON parser
+    accepts; every command prints null where a value does not exist.
+    """
+    check_finite(document)
+    return json.dumps(document, allow_nan=False)
+
+
+def check_finite(document, what='the result'):
+    """CLIError naming every NaN or infinity in a JSON-like ``document``."""
+    bad = _non_finite(document)
+    if bad:
+        raise CLIError(f"{what} has no finite value for {', '.join(bad)}; nothing printed")
+
+
+def _non_finite(value, name=''):
+    """Dotted names of the non-finite floats in a JSON-like document."""
+    if isinstance(value, float):
+        return [] if math.isfinite(value) else [name or 'the value']
+    if isinstance(value, dict):
+        return [bad for key, item in value.items()
+                for bad in _non_finite(item, f'{name}.{key}' if name else str(key))]
+    if isinstance(value, (list, tuple)):
+        return [bad for k, item in enumerate(value) for bad in _non_finite(item, f'{name}[{k}]')]
+    return []
 
 
 def parse_defines(defines):

@@ -5,7 +5,7 @@ import json
 from .. import photometry
 from ..fit import emitter_xml, fit_profiles
 from ..measured import measured_angles
-from .common import add_subcommand
+from .common import add_subcommand, json_text
 
 EPILOG = """\
 examples:
@@ -18,10 +18,13 @@ averaged over the C-planes, falls to 50% and 10% of its value on the axis
 (Hast et al., Terminology). Each fit minimises the solid-angle-weighted RMS
 of D(rho) - I(theta)/I(0) on the file's vertical angles; 'rms' is that figure.
 
---json prints exactly:
+--json prints exactly (numbers finite or null):
   {"measured": {"beam_angle": .., "field_angle": ..},
    "fits": {"soft": {"beam_angle": .., "field_angle": .., "tau": .., "rms": ..}, ...},
-   "best": "<profile>"}
+   "failed": {"<profile>": "<why no valid fit>", ...},
+   "best": "<profile>" or null}
+Only fits whose <emitter> snippet loads are listed under "fits"; "best" is
+null when no fast profile fits the table.
 """
 
 
@@ -32,7 +35,7 @@ def run(args):
         from ..plots import plot_fits
         plot_fits(table, result, args.plot)
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
         return 0
     print(report(table, result))
     if args.plot:
@@ -62,8 +65,14 @@ def report(table, result):
         mark = '  <- best' if name == result['best'] else ''
         lines.append(f'  {name:<11} {fit["beam_angle"]:7.3f} {fit["field_angle"]:7.3f} '
                      f'{fit["tau"]:10.6f} {fit["rms"]:9.5f}{mark}')
+    for name, reason in result.get('failed', {}).items():
+        lines.append(f'  {name:<11} no valid fit: {reason}')
     best = result['best']
-    lines += ['', f'best: {best}', emitter_xml(best, result['fits'][best])]
+    if best is None:
+        lines += ['', 'best: none: no fast profile gives a valid fit to this table '
+                      '(render the file itself with profile="measured")']
+    else:
+        lines += ['', f'best: {best}', emitter_xml(best, result['fits'][best])]
     return '\n'.join(lines)
 
 

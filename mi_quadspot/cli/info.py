@@ -1,10 +1,12 @@
 """``quadspot info``: the derived values of a profile (tau, angles, flux, shape parameters)."""
 
-import json
+import math
+
+import numpy as np
 
 from .. import fixtures, profiles
 from ..profiles import SHAPE_PARAMETERS
-from .common import CLIError, add_subcommand
+from .common import CLIError, add_subcommand, check_finite, json_text
 
 EPILOG = """\
 examples:
@@ -61,7 +63,21 @@ def profile_from_args(args):
         if not any(k in angles for k in SHAPE_PARAMETERS):
             raise CLIError("give --beam-angle or --field-angle (full angles in degrees), "
                            "or --fixture; e.g. quadspot info --profile soft --field-angle 15")
-    return profiles.make_profile(name, **angles), args.fixture
+    given = ', '.join(f"--{k.replace('_', '-')} {v:g}" for k, v in angles.items())
+    try:
+        with np.errstate(all='raise'):  # NumPy's warnings become errors named below
+            profile = profiles.make_profile(name, **angles)
+            summary = profile.describe()
+    except ArithmeticError as error:
+        # Values check_parameters lets through but float64 cannot carry (a field angle
+        # of 1e-300 degrees: its versine underflows to 0 and the profile divides by it).
+        raise CLIError(f"profile '{name}' with {given}: too narrow to compute in float64 "
+                       f"({error})") from None
+    collapsed = [k for k in ('beam_angle', 'field_angle') if not summary.get(k, 1.0) > 0]
+    if collapsed:
+        raise CLIError(f"profile '{name}' with {given}: too narrow to compute in float64 "
+                       f"(the derived {' and '.join(collapsed)} underflow to 0)")
+    return profile, args.fixture
 
 
 def info_dict(profile, fixture=None):
@@ -70,8 +86,10 @@ def info_dict(profile, fixture=None):
     info.setdefault('tau', None)  # only the quadratic and dual profiles have one
     try:
         warn = profiles.Warn.from_angles(field_angle=info['field_angle'])
-        info['warn_exponent_same_field'] = profiles.to_float(warn.exponent)
-    except (profiles.ProfileError, ValueError, ZeroDivisionError):
+        exponent = profiles.to_float(warn.exponent)
+        # None where no Warn profile has this field angle (at 180 degrees its exponent is 0/0).
+        info['warn_exponent_same_field'] = exponent if math.isfinite(exponent) else None
+    except (profiles.ProfileError, ValueError, ArithmeticError):
         info['warn_exponent_same_field'] = None
     if fixture:
         info['fixture'] = fixture
@@ -95,8 +113,9 @@ def run(args):
     profile, fixture = profile_from_args(args)
     info = info_dict(profile, fixture)
     if args.json:
-        print(json.dumps(info))
+        print(json_text(info))
     else:
+        check_finite(info, f"profile '{info['profile']}'")
         print('\n'.join(text_lines(info)))
     return 0
 
