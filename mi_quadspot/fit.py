@@ -53,7 +53,7 @@ import numpy as np
 from . import measured, photometry, profiles
 
 __all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'snippet_angles', 'minimize',
-           'read_target', 'LOSSES', 'FAST_PROFILES']
+           'read_target', 'fittable_parameters', 'LOSSES', 'FAST_PROFILES']
 
 ANGLE_UNIT = 10.0     # degrees per unit of an angle variable
 ROTATION_UNIT = 10.0  # degrees per unit of a rotation variable
@@ -191,20 +191,63 @@ def _l1(image, target):
 LOSSES = {'relative_l2': _relative_l2, 'l2': _l2, 'l1': _l1}
 
 
+#: Share of a PNG/JPEG target's pixel values that may sit at the largest code value (clipped)
+#: before :func:`read_target` refuses it: a few highlights, not a lit area.
+MAX_CLIPPED_SHARE = 0.01
+
+
 def read_target(target):
-    """A float32 ``(height, width, channels)`` array from an EXR (or other image) path or an array."""
+    """A float32 ``(height, width, channels)`` array of linear values from an image path or an array.
+
+    EXR (and other float formats) are read as they are.  8- and 16-bit images
+    (PNG, JPEG) are read as Mitsuba reads them, sRGB-encoded, and turned into
+    linear values in [0, 1] by Mitsuba's own conversion
+    (``Bitmap.convert(..., Float32, srgb_gamma=False)``): the inverse of what
+    ``quadspot render`` writes as its PNG preview (exposure 1, values above 1
+    clipped).  Because such an image clips at 1, one with more than
+    :data:`MAX_CLIPPED_SHARE` of its values at the largest code is refused:
+    the fit would take every clipped pixel for 1.0.  An alpha channel is dropped.
+
+    Raises ValueError naming the file when it is missing, not an image, clipped
+    or not finite.
+    """
+    name = 'target'
     if isinstance(target, (str, bytes)) or hasattr(target, '__fspath__'):
         import mitsuba as mi
-        bitmap = mi.Bitmap(str(target))
-        if bitmap.pixel_format() not in (mi.Bitmap.PixelFormat.RGB, mi.Bitmap.PixelFormat.Y):
-            bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
+        from pathlib import Path
+        path = Path(target.decode() if isinstance(target, bytes) else target)
+        name = f"target '{path}'"
+        if path.is_dir():
+            raise ValueError(f"{name} is a folder, not an image")
+        if not path.is_file():
+            raise ValueError(f"{name} does not exist")
+        try:
+            bitmap = mi.Bitmap(str(path))
+        except RuntimeError as error:
+            from .scene import one_line_error
+            raise ValueError(f"{name} is not an image Mitsuba can read (EXR, PNG, JPEG, HDR, PFM, "
+                             f"PPM, TGA, BMP): {one_line_error(error)}") from None
+        integer = {mi.Struct.Type.UInt8: 255, mi.Struct.Type.UInt16: 65535}.get(bitmap.component_format())
+        if integer is not None:
+            codes = np.array(bitmap)
+            clipped = float(np.mean(codes >= integer))
+            if clipped > MAX_CLIPPED_SHARE:
+                raise ValueError(f"{name}: {100 * clipped:.1f}% of its values are {integer}, the "
+                                 f"largest {8 if integer == 255 else 16}-bit value: the image is "
+                                 f"clipped and the fit would take those pixels for 1.0; give an EXR "
+                                 f"(quadspot render writes one) or an exposure that clips at most "
+                                 f"{100 * MAX_CLIPPED_SHARE:g}%")
+        Y = mi.Bitmap.PixelFormat.Y
+        pixel_format = Y if bitmap.pixel_format() in (Y, mi.Bitmap.PixelFormat.YA) else mi.Bitmap.PixelFormat.RGB
+        # srgb_gamma=False: linear output; from an sRGB-encoded (8/16-bit) source this linearises.
+        bitmap = bitmap.convert(pixel_format, mi.Struct.Type.Float32, srgb_gamma=False)
         array = np.array(bitmap, dtype=np.float32)
     else:
         array = np.array(target, dtype=np.float32)
     if array.ndim == 2:
         array = array[..., None]
     if array.ndim != 3 or not np.isfinite(array).all():
-        raise ValueError(f'target: expected a finite image of shape (height, width, channels), '
+        raise ValueError(f'{name}: expected a finite image of shape (height, width, channels), '
                          f'got shape {array.shape}')
     return array
 
@@ -240,6 +283,33 @@ def _rotation_matrix(w_deg):
              for j in range(3)] for i in range(3)]
 
 
+def _fittable(scene, key):
+    """Whether ``key`` (as :func:`mitsuba.traverse` names it) is an emitter parameter :func:`fit_scene` fits."""
+    emitter_id, _, leaf = key.partition('.')
+    if not any(e.id() == emitter_id for e in scene.emitters()):
+        return False
+    return (leaf in ANGLE_NAMES or leaf in ('exponent', 'power', 'to_world')
+            or leaf.startswith('intensity'))
+
+
+def fittable_parameters(scene, params=None):
+    """The names :func:`fit_scene` accepts for ``scene``: its emitters' angles, exponent, intensity,
+    power and ``to_world`` (with ``.rotation`` and ``.translation``), as :func:`mitsuba.traverse` names them.
+
+    Parameter ``scene`` (mi.Scene); ``params``: its ``mi.traverse`` (made when None).
+    Returns → list of str.
+    """
+    import mitsuba as mi
+    params = mi.traverse(scene) if params is None else params
+    names = []
+    for key in params.keys():
+        if _fittable(scene, key):
+            names.append(key)
+            if key.endswith('.to_world'):
+                names += [key + '.rotation', key + '.translation']
+    return names
+
+
 class _Parameter:
     """One fitted scene parameter: its variable's start, its scene value from the variable, its report."""
 
@@ -250,12 +320,14 @@ class _Parameter:
         key = name
         if name.endswith('.to_world.rotation') or name.endswith('.to_world.translation'):
             key, part = name.rsplit('.', 1)
-        if key not in params:
-            exposed = [k for k in params.keys() if not (params.flags(k) & mi.ParamFlags.NonDifferentiable)]
-            raise KeyError(f"--param {name}: not a parameter of this scene; differentiable ones: "
-                           f"{', '.join(exposed)}")
-        self.key = key
         self.emitter_id, _, leaf = key.partition('.')
+        if key not in params or not _fittable(scene, key):
+            what = ("is a parameter of this scene, but not one a fit can change" if key in params
+                    else "is not a parameter of this scene")
+            raise KeyError(f"--param {name} {what}; it fits an emitter's angles, exponent, intensity, "
+                           f"power and to_world (.rotation, .translation); in this scene: "
+                           f"{', '.join(fittable_parameters(scene, params)) or 'none'}")
+        self.key = key
         self.leaf = leaf
         value = params[key]
         if leaf in ANGLE_NAMES:

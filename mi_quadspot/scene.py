@@ -5,8 +5,11 @@
 - :func:`render_passes` renders in passes, averaging them, and stops cleanly on Ctrl-C.
 - :func:`emitter_metadata` describes every light of this package in a scene, for EXR headers.
 - :func:`one_line_error` turns Mitsuba's multi-line errors into one line.
+- :func:`check_render_size` refuses a film that cannot be rendered (Dr.Jit's
+  2^32 wavefront, the memory available) before anything is allocated.
 """
 
+import os
 import re
 import signal
 import sys
@@ -14,7 +17,8 @@ import threading
 from pathlib import Path
 
 __all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'render_passes',
-           'emitter_metadata', 'one_line_error']
+           'emitter_metadata', 'one_line_error', 'check_render_size', 'render_bytes',
+           'available_memory']
 
 #: The variant of the command line, the notebooks and batch renders unless told otherwise.
 DEFAULT_VARIANT = 'llvm_ad_rgb'
@@ -40,6 +44,70 @@ def one_line_error(error):
         text = head.rstrip(': \n') + ': ' + last
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     return ' '.join(line.lstrip('- ') if i else line for i, line in enumerate(lines))
+
+
+#: Dr.Jit indexes arrays with 32-bit integers: a render's wavefront (pixels times samples per
+#: pixel of one pass) must stay below 2^32 lanes.
+MAX_WAVEFRONT = 2 ** 32 - 1
+#: Bytes per film channel and pixel held at once: the image block (float32) and its developed
+#: tensor (float32), render_passes' running sum and the pass in float64, and the float32 result.
+BYTES_PER_CHANNEL = 4 + 4 + 8 + 8 + 4
+#: Bytes per pixel besides the channels: the block's alpha and weight channels (float32) and, at
+#: least, the sampler's and the ray's state of the pixel's lane. With the channels, 112 bytes for
+#: an RGB film: the peak resident memory of a 1024x1024 render of scenes/plane.xml grew by
+#: 109 bytes per pixel; richer scenes take more, so this is a lower bound.
+BYTES_PER_PIXEL = 2 * 4 + 20
+
+
+def render_bytes(width, height, channels=3):
+    """A lower bound of the memory (bytes) a ``width`` x ``height`` render with ``channels`` film
+    channels (3 for RGB, plus AOVs) needs at once (:data:`BYTES_PER_CHANNEL`, :data:`BYTES_PER_PIXEL`)."""
+    return int(width) * int(height) * (BYTES_PER_CHANNEL * int(channels) + BYTES_PER_PIXEL)
+
+
+def available_memory():
+    """Bytes of memory available to a new allocation (``MemAvailable`` of /proc/meminfo, else
+    the free physical pages by ``os.sysconf``), or None where neither is known."""
+    try:
+        with open('/proc/meminfo') as meminfo:
+            for line in meminfo:
+                if line.startswith('MemAvailable:'):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf('SC_AVPHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_render_size(width, height, spp_per_pass=1, channels=3, what='the film'):
+    """Raise SceneError, naming the resolution, when a render of this size cannot run.
+
+    Checked before anything is allocated: the wavefront ``width * height *
+    spp_per_pass`` must fit Dr.Jit's 32-bit indices (:data:`MAX_WAVEFRONT`), and
+    :func:`render_bytes` (a lower bound) the memory available now
+    (:func:`available_memory`).  ``what`` names the size in the message
+    (``--resolution 20000x20000``).
+    """
+    pixels = int(width) * int(height)
+    if pixels * max(int(spp_per_pass), 1) > MAX_WAVEFRONT:
+        per_pass = '' if spp_per_pass <= 1 else f' times {spp_per_pass} samples per pixel in a pass'
+        raise SceneError(f"{what} {width}x{height}: {pixels:,} pixels{per_pass} is more than a render "
+                         f"can hold (Dr.Jit indexes at most 2^32 lanes); "
+                         + ("render with more passes" if spp_per_pass > 1 else "render a smaller film"))
+    needed = render_bytes(width, height, channels)
+    available = available_memory()
+    if available is not None and needed > available:
+        raise SceneError(f"{what} {width}x{height}: a render needs at least {needed / 2**30:.1f} GiB "
+                         f"({render_bytes(1, 1, channels)} bytes per pixel for {channels} channels), "
+                         f"{available / 2**30:.1f} GiB of memory is available")
+
+
+def film_channels(scene):
+    """Film channels of a scene's render: the film's own (3 for RGB) plus the integrator's AOVs."""
+    film = scene.sensors()[0].film()
+    return int(film.base_channels_count()) + len(scene.integrator().aov_names())
 
 
 def set_variant(variant):
@@ -68,8 +136,12 @@ def load_scene(path, variant=DEFAULT_VARIANT, parameters=None, resolution=None):
     """
     mi = set_variant(variant)
     path = Path(path)
+    if path.is_dir():
+        raise SceneError(f"scene file '{path}' is a folder; give the scene's .xml file")
     if not path.is_file():
         raise SceneError(f"scene file '{path}' does not exist")
+    if resolution is not None:
+        check_render_size(*resolution, what='--resolution')
     parameters = dict(parameters or {})
     if resolution is not None:
         sized = dict(parameters, resx=str(resolution[0]), resy=str(resolution[1]))
@@ -115,6 +187,8 @@ def render_passes(scene, spp, passes, on_pass=None):
     import numpy as np
     passes = max(1, min(passes, spp))
     counts = [spp // passes + (1 if i < spp % passes else 0) for i in range(passes)]
+    size = scene.sensors()[0].film().crop_size()
+    check_render_size(size[0], size[1], counts[0], film_channels(scene))
     state = {'stop': False}
 
     def on_sigint(signum, frame):

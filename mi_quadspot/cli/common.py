@@ -5,12 +5,14 @@ import json
 import math
 import re
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from ..scene import one_line_error
 
 __all__ = ['CLIError', 'Progress', 'one_line_error', 'parse_defines', 'parse_resolution',
-           'add_subcommand', 'json_text', 'check_finite']
+           'add_subcommand', 'json_text', 'check_finite', 'check_writable']
 
 
 class CLIError(Exception):
@@ -24,10 +26,12 @@ class Progress:
         self.total, self.label, self.unit, self.width, self.enabled = total, label, unit, width, enabled
         self.stream = stream or sys.stderr
         self.start = time.perf_counter()
+        self.drawn = False
 
     def update(self, done, extra=''):
         if not self.enabled:
             return
+        self.drawn = True
         filled = int(self.width * done / max(self.total, 1))
         label = f'{self.label} ' if self.label else ''
         unit = f' {self.unit}' if self.unit else ''
@@ -40,7 +44,7 @@ class Progress:
         return time.perf_counter() - self.start
 
     def finish(self, note=''):
-        if self.enabled:
+        if self.enabled and (self.drawn or note):  # no empty line when nothing was drawn
             self.stream.write(note + '\n')
             self.stream.flush()
 
@@ -72,6 +76,29 @@ def _non_finite(value, name=''):
     if isinstance(value, (list, tuple)):
         return [bad for k, item in enumerate(value) for bad in _non_finite(item, f'{name}[{k}]')]
     return []
+
+
+def check_writable(path, option='-o'):
+    """CLIError unless a file can be written at ``path``: checked before the work that makes it.
+
+    Creates the missing folders (as writing would) and writes and removes a
+    temporary file there: permission bits alone do not tell (root passes them,
+    a read-only file system does not).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise CLIError(f"{option} '{path}' is a folder; give a file name")
+    folder = path.parent
+    blocking = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if blocking is not None and not blocking.is_dir():
+        raise CLIError(f"{option} '{path}' cannot be written: '{blocking}' is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix='.quadspot-check-'):
+            pass
+    except OSError as error:
+        raise CLIError(f"{option} '{path}' cannot be written: folder '{folder}': "
+                       f"{error.strerror or error}") from None
 
 
 def parse_defines(defines):

@@ -7,8 +7,8 @@ import numpy as np
 
 from .. import exr
 from ..fit import LOSSES, fit_scene, read_target
-from ..scene import DEFAULT_VARIANT, load_scene
-from .common import CLIError, Progress, add_subcommand
+from ..scene import DEFAULT_VARIANT, load_scene, set_variant
+from .common import CLIError, Progress, add_subcommand, check_finite, check_writable
 
 EPILOG = """\
 examples:
@@ -33,12 +33,15 @@ def _short(value):
 
 
 def run(args):
-    scene = load_scene(args.scene, args.variant)
-    import mitsuba as mi
+    out = Path(args.output)
+    check_writable(out)
+    check_writable(out.with_suffix('.png'), '-o (its side-by-side PNG)')
+    mi = set_variant(args.variant)
     try:
-        target = read_target(args.target)
-    except Exception as error:
-        raise CLIError(f"target '{args.target}': {error}")
+        target = read_target(args.target)  # before the scene: it is quicker to find a bad target
+    except ValueError as error:
+        raise CLIError(str(error)) from None
+    scene = load_scene(args.scene, args.variant)
     with_start = mi.render(scene, seed=0, spp=args.spp)
     progress = Progress(args.iterations, width=24)
 
@@ -53,11 +56,10 @@ def run(args):
         raise CLIError(str(error.args[0]) if error.args else str(error))
     finally:
         progress.finish()
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
     document = result.to_json()
     document.update({'scene': str(args.scene), 'target': str(args.target), 'spp': args.spp})
-    out.write_text(json.dumps(document, indent=2) + '\n')
+    check_finite(document, 'the fit')
+    out.write_text(json.dumps(document, indent=2, allow_nan=False) + '\n')
     png = out.with_suffix('.png')
     exr.write_side_by_side(png, [np.array(with_start), result.image, target])
     for name, value in result.values.items():
@@ -74,7 +76,8 @@ def add_parser(subparsers):
         description="Fit emitter parameters of a scene to a target image with Adam (mi.ad.Adam), "
                     "rendering with the scene's (differentiable) integrator.")
     parser.add_argument('scene', help='scene file (.xml)')
-    parser.add_argument('target', help="target image (.exr) of the film's size")
+    parser.add_argument('target', help="target image of the film's size: .exr (linear), or an 8/16-bit "
+                                       "sRGB .png/.jpg, linearised (refused when clipped)")
     parser.add_argument('--param', action='append', required=True,
                         help='parameter to fit, as mi.traverse names it (e.g. light.field_angle, '
                              'light.intensity.value, light.to_world.rotation); repeat for several')

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .. import exr
 from ..scene import DEFAULT_VARIANT, emitter_metadata, load_scene, render_passes
-from .common import CLIError, Progress, add_subcommand, parse_defines, parse_resolution
+from .common import CLIError, Progress, add_subcommand, check_writable, parse_defines, parse_resolution
 
 EPILOG = """\
 examples:
@@ -48,6 +48,8 @@ def run(args):
     if output.suffix.lower() != '.exr':
         raise CLIError(f"-o {args.output!r}: the output must be an .exr file (a .png preview is "
                        f"written next to it)")
+    check_writable(output)
+    check_writable(output.with_suffix('.png'), '-o (its PNG preview)')
     parameters = parse_defines(args.define)
     resolution = parse_resolution(args.resolution) if args.resolution else None
     scene = load_scene(args.scene, args.variant, parameters, resolution)
