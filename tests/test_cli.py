@@ -356,3 +356,167 @@ def test_resolution_without_scene_parameters(variant_llvm, tmp_path):
     assert pixels.shape == (10, 20, 3) and header['quadspot:resolution'] == '20x10', pixels.shape
     assert np.array_equal(image, pixels) and metadata['resolution'] == '20x10', metadata
     assert np.all(np.isfinite(pixels)) and pixels.max() > 0, pixels.max()
+
+
+# ---------------------------------------------------------------------------
+# Issue 9: no internal error, no NaN, no late failure reaches the user
+# ---------------------------------------------------------------------------
+
+def strict_json(text):
+    """JSON as the standard has it: ``NaN`` and ``Infinity`` are not JSON (RFC 8259)."""
+    def refuse(constant):
+        raise ValueError(f'{constant} is not JSON')
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.parametrize('argv, words', [
+    (['--profile', 'soft', '--field-angle', '1e-300'], ["profile 'soft'", '--field-angle 1e-300', 'too narrow']),
+    (['--profile', 'hard', '--beam-angle', '1e-300'], ["profile 'hard'", '--beam-angle 1e-300', 'too narrow']),
+    (['--profile', 'linear', '--beam-angle', '1e-300', '--field-angle', '1.1e-300'],
+     ["profile 'linear'", 'too narrow']),
+    (['--profile', 'dual', '--beam-angle', '1e-300', '--field-angle', '2e-300'], ["profile 'dual'", 'too narrow']),
+])
+def test_info_too_narrow_angle_is_a_clear_error(capsys, argv, words):
+    """Reference: float64 cannot carry the versine of a 1e-300 degree angle (it underflows to 0,
+    and the profile divides by it): a one-line error naming the profile and the option,
+    not 'float division by zero' alone, nor a beam angle of 0."""
+    code = cli.main(['info', *argv])
+    assert_one_line_error(code, capsys.readouterr().err, *words)
+
+
+@pytest.mark.parametrize('argv', [
+    ['--profile', 'warn', '--exponent', '1e-300'],
+    ['--profile', 'warn', '--exponent', '1e300'],
+    ['--profile', 'warn', '--field-angle', '179.999'],
+    ['--profile', 'soft', '--beam-angle', '131'],
+    ['--profile', 'linear', '--beam-angle', '100', '--field-angle', '180'],
+])
+def test_info_json_is_valid_json_at_the_edges(capsys, argv):
+    """Reference: RFC 8259 (no NaN or Infinity in JSON): at the edges of every range, the
+    summary is either strict JSON (null where a value does not exist) or a one-line error."""
+    code = cli.main(['info', *argv, '--json'])
+    out, err = capsys.readouterr()
+    if code == 0:
+        document = strict_json(out)
+        assert document['profile'] == argv[1], document
+    else:
+        assert_one_line_error(code, err)
+
+
+def test_info_warn_tiny_exponent_has_no_warn_exponent_of_same_field(capsys):
+    """Reference: eq. 1, cos^C with C = 1e-300 is 1 to float64 precision up to 180 degrees, so
+    no Warn exponent has its field angle: null, not NaN (which ``json.dumps`` wrote)."""
+    assert cli.main(['info', '--profile', 'warn', '--exponent', '1e-300', '--json']) == 0
+    document = strict_json(capsys.readouterr().out)
+    assert document['warn_exponent_same_field'] is None, document
+
+
+def degenerate_ies(path, vertical, candela):
+    path.write_text('IESNA:LM-63-2002\nTILT=NONE\n'
+                    f'1 -1 1 {len(vertical)} 1 1 2 0 0 0\n1 1 0\n'
+                    + ' '.join(map(str, vertical)) + '\n0\n' + ' '.join(map(repr, candela)) + '\n')
+    return path
+
+
+def test_ies_near_constant_table_is_not_a_division_by_zero(tmp_path, capsys):
+    """Reference: a table equal to its axis value to 1e-16 (relative): the two-angle ramps
+    would need a beam and field angle 1e-13 apart, where their ramp divides by zero; the
+    report lists the profiles that fit and says why the others do not."""
+    path = degenerate_ies(tmp_path / 'near.ies', [0, 30, 60, 90], [100.0, 100.0, 100.0, 99.99999999999999])
+    assert cli.main(['ies', str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert 'best:' in out and 'division' not in out + err, out + err
+    assert cli.main(['ies', str(path), '--json']) == 0
+    document = strict_json(capsys.readouterr().out)
+    assert document['best'] in document['fits'], document
+
+
+def test_ies_plot_with_undefined_beam_angle(tmp_path, capsys):
+    """Reference: a flat table never falls to 50%: its measured beam angle is undefined (null);
+    --plot still draws it (the title says 'undefined') and writes the PNG."""
+    path = degenerate_ies(tmp_path / 'flat.ies', [0, 30, 60, 90], [100.0, 100.0, 100.0, 100.0])
+    png = tmp_path / 'fits.png'
+    assert cli.main(['ies', str(path), '--plot', str(png)]) == 0, capsys.readouterr().err
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'n/a' in capsys.readouterr().out
+
+
+def test_ies_report_says_when_no_profile_fits():
+    """Reference: the ``fit_profiles`` document with no valid fit (``best`` None): the report
+    says so instead of printing a snippet."""
+    from mi_quadspot import photometry
+    from mi_quadspot.cli.ies import report
+    table = photometry.Photometry(path='t.ies', format='test', keywords={}, vertical_angles=[0, 45, 90],
+                                  horizontal_angles=[0], candela=[[1, 1, 1]], lumens_per_lamp=None,
+                                  n_lamps=1, candela_multiplier=1.0, tilt=None)
+    text = report(table, {'measured': {'beam_angle': None, 'field_angle': None}, 'fits': {},
+                          'failed': {'soft': 'why not'}, 'best': None})
+    assert 'no fast profile' in text and 'why not' in text and '<emitter' not in text, text
+
+
+@pytest.mark.parametrize('vertical', [[0], [0, 90]])
+def test_ies_one_or_two_vertical_angles_name_the_file(tmp_path, capsys, vertical):
+    """Reference: fitting needs 3 vertical angles; the one-line error names the file."""
+    path = degenerate_ies(tmp_path / 'short.ies', vertical, [100.0, 50.0][:len(vertical)])
+    code = cli.main(['ies', str(path)])
+    assert_one_line_error(code, capsys.readouterr().err, str(path), 'at least 3')
+
+
+def test_ies_huge_values_print_no_runtime_warning(tmp_path):
+    """Reference: a table near float64's largest value (1e300 cd): the real process prints
+    its report and no NumPy RuntimeWarning (they told the user nothing); candela values
+    that overflow with their multiplier are refused with their line."""
+    path = degenerate_ies(tmp_path / 'huge.ies', [0, 30, 60, 90], [1e300, 5e299, 1e299, 0.0])
+    code, out, err = run_module('ies', path)
+    assert code == 0 and 'best:' in out, err
+    assert 'Warning' not in err, err
+    text = path.read_text().replace('1 -1 1 4', '1 -1 1e10 4')
+    path.write_text(text)
+    code, out, err = run_module('ies', path)
+    assert_one_line_error(code, err, str(path), 'line 7', 'inf')
+
+
+def test_render_scene_folder_says_it_is_a_folder(variant_llvm, capsys, tmp_path):
+    """Reference: a folder exists; the message says it is one, not that it 'does not exist'."""
+    code = cli.main(['render', str(SCENES), '-o', str(tmp_path / 'x.exr')])
+    assert_one_line_error(code, capsys.readouterr().err, str(SCENES), 'is a folder')
+
+
+def test_render_output_is_checked_before_the_scene(variant_llvm, capsys, tmp_path, monkeypatch):
+    """Reference: an output below a file cannot be created: the error comes before the scene
+    is loaded or rendered (render_passes is never called) and names the blocking file."""
+    blocking = tmp_path / 'afile'
+    blocking.write_text('')
+    import mi_quadspot.cli.render as render_command
+    monkeypatch.setattr(render_command, 'render_passes',
+                        lambda *a, **k: pytest.fail('rendered before checking the output'))
+    code = cli.main(['render', str(SCENES / 'plane.xml'), '-o', str(blocking / 'x.exr')])
+    assert_one_line_error(code, capsys.readouterr().err, str(blocking / 'x.exr'), 'is a file, not a folder')
+    (tmp_path / 'y.png').mkdir()
+    code = cli.main(['render', str(SCENES / 'plane.xml'), '-o', str(tmp_path / 'y.exr')])
+    assert_one_line_error(code, capsys.readouterr().err, 'y.png', 'is a folder')
+
+
+def test_render_resolution_checked_against_lanes_and_memory(variant_llvm, capsys, tmp_path, monkeypatch):
+    """Reference: Dr.Jit indexes 2^32 lanes at most (100000x100000 = 1e10 pixels), and the
+    film of 20000x20000 needs at least 4e8 * 112 bytes = 41.7 GiB; with 8 GiB available
+    (monkeypatched) both are refused before the scene is loaded, naming the resolution."""
+    import mi_quadspot.scene as scene_module
+    monkeypatch.setattr(scene_module, 'available_memory', lambda: 8 * 2**30)
+    monkeypatch.setattr(scene_module, '_load', lambda *a: pytest.fail('loaded before checking the size'))
+    out = str(tmp_path / 'x.exr')
+    code = cli.main(['render', str(SCENES / 'plane.xml'), '-o', out, '--resolution', '100000x100000'])
+    assert_one_line_error(code, capsys.readouterr().err, '--resolution 100000x100000', '2^32')
+    code = cli.main(['render', str(SCENES / 'plane.xml'), '-o', out, '--resolution', '20000x20000'])
+    assert_one_line_error(code, capsys.readouterr().err, '--resolution 20000x20000', '41.7 GiB', '8.0 GiB')
+    assert scene_module.render_bytes(20000, 20000) == 20000 * 20000 * 112
+
+
+def test_render_passes_checks_the_wavefront(variant_llvm):
+    """Reference: a pass's wavefront is pixels x samples per pixel of the pass; 64 x 64 pixels
+    at 2^20 + 1 samples in one pass exceed 2^32 lanes and are refused before rendering."""
+    import mitsuba as mi
+    from mi_quadspot.scene import SceneError, load_scene
+    scene = load_scene(SCENES / 'plane.xml', 'llvm_ad_rgb')
+    with pytest.raises(SceneError, match='2\\^32'):
+        render_passes(scene, 2**20 + 1, 1)

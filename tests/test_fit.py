@@ -316,3 +316,105 @@ def test_notebook(variant_llvm):
     images = [o for o in outputs if 'image/png' in o.get('data', {})]
     errors = [o for o in outputs if o.get('output_type') == 'error']
     assert not errors and len(images) == 2, (errors, len(images))
+
+
+# --- targets that are not linear EXRs (issue 9) ----------------------------------
+
+def srgb_decode(code, top=255):
+    """IEC 61966-2-1: linear value of an sRGB code, written from the standard."""
+    c = np.asarray(code, dtype=np.float64) / top
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def srgb_encode8(linear):
+    """IEC 61966-2-1 encoding to 8 bits, written from the standard."""
+    c = np.clip(linear, 0, 1)
+    return np.round(255 * np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055))
+
+
+def test_png_target_is_read_as_linear_values(variant_llvm, tmp_path):
+    """Reference: the sRGB standard: a PNG holds sRGB codes 0-255; the target is their linear
+    value, i.e. the EXR's pixels encoded and decoded by IEC 61966-2-1 (within float32),
+    never the codes themselves (read as 0-255 before)."""
+    from mi_quadspot import exr
+    from mi_quadspot.fit import read_target
+    (tmp_path / 'target.xml').write_text(SCENE_XML.replace('$field', '30'))
+    linear = np.array(mi.render(mi.load_file(str(tmp_path / 'target.xml')), seed=7, spp=16))
+    exr.write_png_preview(tmp_path / 'target.png', linear)
+    got = read_target(tmp_path / 'target.png')
+    expected = srgb_decode(srgb_encode8(linear[..., :3]))
+    assert got.shape == expected.shape, (got.shape, expected.shape)
+    assert np.max(np.abs(got - expected)) < 1e-5, np.max(np.abs(got - expected))
+    assert 0.01 < float(got.max()) <= 1.0, got.max()
+
+
+def test_clipped_png_target_is_refused(variant_llvm, tmp_path):
+    """Reference: an 8-bit image cannot hold values above 1: a target where 25% of the values
+    are 255 (clipped) would be fitted as if they were 1.0, so it is refused, naming the file."""
+    from mi_quadspot.fit import read_target
+    codes = np.full((8, 8, 3), 100, dtype=np.uint8)
+    codes[:4, :4] = 255
+    path = tmp_path / 'clipped.png'
+    mi.Bitmap(codes, pixel_format=mi.Bitmap.PixelFormat.RGB).write(str(path))
+    with pytest.raises(ValueError, match='clipped') as info:
+        read_target(path)
+    assert str(path) in str(info.value) and '25.0%' in str(info.value), info.value
+
+
+def test_cli_fit_to_a_png_target_recovers_the_angle(variant_llvm, tmp_path):
+    """Reference: the target's known field angle, 30 degrees: fitted to the PNG preview of its
+    render (8-bit sRGB), the fit lands within 0.5 degrees as it does from the EXR."""
+    from mi_quadspot import cli, exr
+    (tmp_path / 'target.xml').write_text(SCENE_XML.replace('$field', '30'))
+    (tmp_path / 'scene.xml').write_text(SCENE_XML.replace('$field', '42'))
+    exr.write_png_preview(tmp_path / 'target.png',
+                          mi.render(mi.load_file(str(tmp_path / 'target.xml')), seed=7, spp=64))
+    out = tmp_path / 'result.json'
+    code = cli.main(['fit', str(tmp_path / 'scene.xml'), str(tmp_path / 'target.png'),
+                     '--param', 'light.field_angle', '--iterations', '60', '--spp', '4', '-o', str(out)])
+    assert code == 0
+    got = json.loads(out.read_text())['values']['light.field_angle']
+    assert abs(got - 30.0) < 0.5, got
+
+
+def test_target_that_is_not_an_image_is_named(variant_llvm, tmp_path, capsys):
+    """Reference: files that are no image (text named .exr, an EXR cut after its header, the
+    case that reported 'seek to offset 18446744073709551609'): one line naming the file."""
+    from mi_quadspot import cli, exr
+    from mi_quadspot.fit import read_target
+    text = tmp_path / 'text.exr'
+    text.write_text('not an image at all')
+    exr.write_exr(tmp_path / 'whole.exr', np.ones((8, 8, 3), dtype=np.float32))
+    cut = tmp_path / 'cut.exr'
+    cut.write_bytes((tmp_path / 'whole.exr').read_bytes()[:40])
+    for path in (text, cut):
+        with pytest.raises(ValueError, match='is not an image Mitsuba can read') as info:
+            read_target(path)
+        assert str(path) in str(info.value)
+    with pytest.raises(ValueError, match='is a folder'):
+        read_target(tmp_path)
+    (tmp_path / 'scene.xml').write_text(SCENE_XML.replace('$field', '42'))
+    code = cli.main(['fit', str(tmp_path / 'scene.xml'), str(cut), '--param', 'light.field_angle',
+                     '-o', str(tmp_path / 'r.json')])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count('\n') == 1 and str(cut) in err and 'not an image' in err, err
+
+
+def test_param_that_is_not_fittable_lists_the_fittable_ones(variant_llvm):
+    """Reference: Mitsuba's traverse of this scene has ``sensor.near_clip`` (a sensor with an
+    id); it is a parameter, just not one a fit changes: the message says so and lists the
+    emitter parameters that can be fitted."""
+    from mi_quadspot import fit_scene
+    from mi_quadspot.fit import fittable_parameters
+    scene = mi.load_string(SCENE_XML.replace('$field', '30').replace(
+        '<sensor type="perspective">', '<sensor type="perspective" id="sensor">'))
+    assert 'sensor.near_clip' in mi.traverse(scene).keys()
+    target = np.zeros((32, 32, 3), dtype=np.float32)
+    with pytest.raises(KeyError, match='is a parameter of this scene, but not one a fit can change') as info:
+        fit_scene(scene, target, ['sensor.near_clip'], iterations=1)
+    message = str(info.value)
+    for name in ('light.field_angle', 'light.intensity.value', 'light.to_world.rotation'):
+        assert name in message and name in fittable_parameters(scene), (name, message)
+    assert 'sensor.near_clip' not in fittable_parameters(scene)
+    with pytest.raises(KeyError, match='is not a parameter of this scene'):
+        fit_scene(scene, target, ['sensor.nope'], iterations=1)

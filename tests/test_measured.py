@@ -363,10 +363,11 @@ def test_cli_json_has_exactly_the_documented_keys(cli_json):
     for name, (code, text) in cli_json.items():
         assert code == 0, (name, text)
         out = json.loads(text)
-        assert set(out) == {'measured', 'fits', 'best'}, (name, out.keys())
+        assert set(out) == {'measured', 'fits', 'failed', 'best'}, (name, out.keys())
         assert set(out['measured']) == {'beam_angle', 'field_angle'}, name
         assert all(np.isfinite(x) for x in out['measured'].values()), (name, out['measured'])
-        assert set(out['fits']) == set(profiles.PROFILES), (name, out['fits'].keys())
+        assert set(out['fits']) | set(out['failed']) == set(profiles.PROFILES), (name, out.keys())
+        assert not set(out['fits']) & set(out['failed']), (name, out)
         for fit in out['fits'].values():
             assert set(fit) == JSON_FIT_KEYS and all(np.isfinite(x) for x in fit.values()), (name, fit)
         assert out['best'] in out['fits']
@@ -421,8 +422,10 @@ def test_xml_snippet_loads_and_renders(variant_llvm, fits):
 # ---------------------------------------------------------------------------
 
 @needs_files
-def test_notebook_executes():
+@needs_files
+def test_notebook_executes(monkeypatch):
     """notebooks/04_measured.ipynb runs top to bottom without an error (nbclient, ~20 s)."""
+    monkeypatch.setenv('MI_QUADSPOT_PHOTOMETRY', str(SHARED))  # the kernel inherits it
     nbformat = pytest.importorskip('nbformat')
     nbclient = pytest.importorskip('nbclient')
     path = ROOT / 'notebooks' / '04_measured.ipynb'
@@ -495,3 +498,72 @@ def test_derivatives_are_finite_on_the_axis(variant_llvm):
     I = lambda xx: float(table.intensity(math.degrees(math.atan2(xx, 1.0))))
     fd = (I(0.05 + h) - I(0.05 - h)) / (2 * h)
     assert abs(grad[1] / fd - 1) < 1e-2, (grad[1], fd)
+
+
+# ---------------------------------------------------------------------------
+# Every suggested snippet loads (issue 9).
+# ---------------------------------------------------------------------------
+
+def _ies_file(path, vertical, candela):
+    """A rotationally symmetric LM-63-2002 file with one C-plane."""
+    path.write_text('IESNA:LM-63-2002\nTILT=NONE\n'
+                    f'1 -1 1 {len(vertical)} 1 1 2 0 0 0\n1 1 0\n'
+                    + ' '.join(f'{v:g}' for v in vertical) + '\n0\n'
+                    + ' '.join(repr(float(c)) for c in candela) + '\n')
+    return path
+
+
+#: Tables no fast profile matches well: flat to 90 degrees, flat to a rounding error, flat to
+#: 180 degrees, and a table peaked off the axis.
+DEGENERATE_TABLES = {
+    'flat': ([0, 30, 60, 90], [100, 100, 100, 100]),
+    'near_constant': ([0, 30, 60, 90], [100, 100, 100, 100 * (1 - 1e-15)]),
+    'near_constant_mid': ([0, 30, 60, 90], [100, 100 * (1 - 1e-15), 100, 100]),
+    'flat_sphere': ([0, 45, 90, 135, 180], [1, 1, 1, 1, 1]),
+    'off_axis_peak': ([0, 10, 20, 30, 40], [1, 50, 100, 50, 0]),
+}
+
+
+def _assert_every_fit_loads(mi, result, where):
+    """Every fit of a ``fit_profiles`` result: finite numbers, and its snippet loads in Mitsuba."""
+    text = json.dumps(result, allow_nan=False)  # raises on NaN / Infinity
+    assert json.loads(text) == result, where
+    if result['best'] is not None:
+        assert result['best'] in result['fits'], (where, result)
+    for profile, fit in result['fits'].items():
+        assert all(math.isfinite(v) for v in fit.values()), (where, profile, fit)
+        snippet = emitter_xml(profile, fit)
+        emitter = mi.load_string(f'<scene version="3.0.0">{snippet}</scene>').emitters()[0]
+        assert emitter.metadata()['profile'] == profile, (where, snippet)
+
+
+@pytest.mark.parametrize('name', sorted(DEGENERATE_TABLES))
+def test_fit_snippets_load_for_flat_and_near_constant_tables(variant_scalar, tmp_path, name):
+    """Reference: Mitsuba's own loader (``mi.load_string``) on the snippet ``quadspot ies``
+    prints. A table no profile fits gives fewer fits (or none, ``best`` None), never a
+    snippet that fails to load, a division by zero or a NaN."""
+    import mitsuba as mi
+    vertical, candela = DEGENERATE_TABLES[name]
+    table = photometry.read(_ies_file(tmp_path / f'{name}.ies', vertical, candela))
+    result = fit_profiles(table)
+    assert set(result['fits']) | set(result['failed']) == set(profiles.PROFILES), result
+    _assert_every_fit_loads(mi, result, name)
+
+
+@needs_files
+@pytest.mark.parametrize('name', FILES)
+def test_fit_snippets_load_for_every_real_file(variant_scalar, fits, name):
+    """Reference: Mitsuba's loader on every fit's snippet of every real file."""
+    import mitsuba as mi
+    _assert_every_fit_loads(mi, fits[name], name)
+    assert fits[name]['best'] is not None, fits[name]
+
+
+@pytest.mark.parametrize('vertical', [[0], [0, 90]])
+def test_fit_needs_three_vertical_angles_and_names_the_file(tmp_path, vertical):
+    """Reference: a table of 1 or 2 vertical angles cannot be fitted (fit_table needs 3 rows);
+    the error names the file, as every error about a file does."""
+    path = _ies_file(tmp_path / 'short.ies', vertical, [100, 50][:len(vertical)])
+    with pytest.raises(measured.MeasuredError, match='at least 3') as info:
+        fit_profiles(photometry.read(path))
+    assert str(path) in str(info.value)

@@ -85,8 +85,9 @@ def info_dict(profile, fixture=None):
     info = profile.describe()
     info.setdefault('tau', None)  # only the quadratic and dual profiles have one
     try:
-        warn = profiles.Warn.from_angles(field_angle=info['field_angle'])
-        exponent = profiles.to_float(warn.exponent)
+        with np.errstate(all='ignore'):  # a NaN here means "no such Warn profile": None below
+            warn = profiles.Warn.from_angles(field_angle=info['field_angle'])
+            exponent = profiles.to_float(warn.exponent)
         # None where no Warn profile has this field angle (at 180 degrees its exponent is 0/0).
         info['warn_exponent_same_field'] = exponent if math.isfinite(exponent) else None
     except (profiles.ProfileError, ValueError, ArithmeticError):
