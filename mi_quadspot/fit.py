@@ -668,7 +668,7 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
 # Fitting the fast profiles to a photometric file.
 # ---------------------------------------------------------------------------
 
-def fit_profiles(table, names=FAST_PROFILES):
+def fit_profiles(table, names=FAST_PROFILES, grid=200, iterations=200):
     """Every fast profile fitted to a table's relative, azimuth-averaged distribution.
 
     The engine is :func:`fit_table`: it minimises the solid-angle-weighted RMS
@@ -683,6 +683,8 @@ def fit_profiles(table, names=FAST_PROFILES):
     least 3 vertical angles, starting at 0 with a positive axis intensity
     (else :class:`measured.MeasuredError` naming the file).
     Parameter ``names``: the profiles to fit (default: all of :data:`FAST_PROFILES`).
+    Parameter ``grid``, ``iterations`` (int): of each :func:`fit_table` (its grid search, its
+    Adam refinement); smaller is quicker and coarser.
 
     Returns → ``{"measured": {"beam_angle", "field_angle"}, "fits": {name:
     {"beam_angle", "field_angle", "tau", "rms"}}, "failed": {name: reason},
@@ -703,7 +705,7 @@ def fit_profiles(table, names=FAST_PROFILES):
     fits, failed = {}, {}
     for name in names:
         try:
-            fits[name] = _fit_entry(name, theta, relative)
+            fits[name] = _fit_entry(name, theta, relative, grid, iterations)
         except (profiles.ProfileError, ValueError, ArithmeticError) as error:
             failed[name] = str(error)
     best = min(fits, key=lambda name: fits[name]['rms']) if fits else None
@@ -711,9 +713,9 @@ def fit_profiles(table, names=FAST_PROFILES):
             'fits': fits, 'failed': failed, 'best': best}
 
 
-def _fit_entry(name, theta, relative):
+def _fit_entry(name, theta, relative, grid, iterations):
     """One profile's entry of :func:`fit_profiles`; ProfileError when its snippet would not load."""
-    result = fit_table(theta, relative, name)
+    result = fit_table(theta, relative, name, grid=grid, iterations=iterations)
     fitted = profiles.make_profile(name, **result.values)
     entry = {'beam_angle': float(fitted.beam_angle()), 'field_angle': float(fitted.field_angle()),
              'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
