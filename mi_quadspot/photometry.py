@@ -303,6 +303,11 @@ def _azimuth_mode(h):
 
 
 def _read_text(path):
+    if not str(path).strip():
+        # Path('') is the current folder: reading it would report "Is a directory: '.'".
+        raise FileNotFoundError("the photometric file name is empty: name an .ies or .ldt file")
+    if Path(path).is_dir():
+        raise IsADirectoryError(f"'{path}' is a folder, not a photometric (.ies or .ldt) file")
     data = Path(path).read_bytes()
     utf16 = _utf16_codec(data)
     if utf16 is not None:
@@ -887,13 +892,18 @@ def _read_ldt(path, lines, encoding):
     flux = lamps[0]["flux_lm"]
     count = lamps[0]["number"]
     conversion = header["conversion_factor"]
-    _check_finite_candela(path, stored, conversion * flux / 1000.0, token_lines[10 + mc + ng:],
+    with np.errstate(over="ignore"):
+        factor = np.float64(conversion) * flux / 1000.0
+    if not np.isfinite(factor):
+        raise PhotometryError(path, 24, "a conversion factor whose product with the lamp flux "
+                              "(line 29) / 1000 is finite", f"{conversion:g} x {flux:g} / 1000 = inf")
+    _check_finite_candela(path, stored, factor, token_lines[10 + mc + ng:],
                           "luminous intensity", "the conversion factor (line 24) times the lamp "
                           "flux (line 29) / 1000")
     return Photometry(
         path=path, format="EULUMDAT", keywords=keywords,
         vertical_angles=gamma, horizontal_angles=c_angles,
-        candela=expanded * conversion * flux / 1000.0,
+        candela=expanded * factor,
         lumens_per_lamp=flux / count if count > 0 else None, n_lamps=abs(count),
         candela_multiplier=conversion, tilt=None, input_watts=lamps[0]["watts"],
         encoding=encoding)

@@ -621,3 +621,25 @@ def test_extra_numbers_stop_at_the_first_extra_one(tmp_path):
     finally:
         tracemalloc.stop()
     assert peak < 5 * size, (peak, size)
+
+
+def test_empty_name_and_folder_are_named_as_such(tmp_path):
+    """Reference: '' is no file name (Path('') is the current folder, which was reported as
+    "Is a directory: '.'"), and a folder is not a photometric file."""
+    with pytest.raises(FileNotFoundError, match="file name is empty"):
+        photometry.read("")
+    with pytest.raises(IsADirectoryError, match="is a folder") as info:
+        photometry.read(tmp_path)
+    assert str(tmp_path) in str(info.value)
+
+
+def test_candela_overflowing_float64_is_refused_at_its_line(tmp_path):
+    """Reference: float64 ends at 1.8e308: a candela value of 1e300 times a multiplier of 1e10
+    (IES) is no number, nor a conversion factor of 1e300 times a lamp flux of 1e300 (EULUMDAT);
+    refused at the value's or the factor's line, not passed on as inf."""
+    path = write(tmp_path, "over.ies", ies_text(header="1 1000 1e10 3 2 1 2 0 0 0\n",
+                                               body="0 45 90\n0 90\n1e300 50 0\n80 40 0\n"))
+    expect_error(path, "line 9", "stays finite", "1e+300", "inf")
+    rows = [[10, 5, 0]] * 4
+    text = ldt_text(intensities=rows, cf="1e300", flux="1e300")
+    expect_error(write(tmp_path, "over.ldt", text), "line 24", "conversion factor", "inf")
