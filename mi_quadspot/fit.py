@@ -676,7 +676,7 @@ def fit_profiles(table, names=FAST_PROFILES, grid=200, iterations=200):
     the average over the C-planes (:func:`measured.relative_profile`); each
     profile is fitted by its :meth:`~profiles.Profile.defining_angles`.  A fit
     is kept only if the snippet :func:`emitter_xml` writes for it (its angles
-    to 6 significant digits) passes :func:`profiles.check_parameters` and every
+    as written: 6 significant digits, more where needed) passes :func:`profiles.check_parameters` and every
     figure is finite; the others are listed under ``failed`` with the reason.
 
     Parameter ``table`` (:class:`photometry.Photometry` or a path): it needs at
@@ -719,6 +719,9 @@ def _fit_entry(name, theta, relative, grid, iterations):
     fitted = profiles.make_profile(name, **result.values)
     entry = {'beam_angle': float(fitted.beam_angle()), 'field_angle': float(fitted.field_angle()),
              'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
+    # The defining angles as fitted (and validated), not as derived back from the profile: a
+    # fit on a limit (smoothstep's field = 1.27 beam) derived back may cross it by a rounding.
+    entry.update({n: float(v) for n, v in result.values.items() if n in entry})
     bad = [key for key, value in entry.items() if not math.isfinite(value)]
     if bad:
         raise profiles.ProfileError(f"profile '{name}': the fit gives {', '.join(bad)} = "
@@ -731,17 +734,26 @@ def _fit_entry(name, theta, relative, grid, iterations):
 
 
 def snippet_angles(profile, fit):
-    """The defining angles of a fit as :func:`emitter_xml` writes them (6 significant digits), as floats.
+    """The defining angles of a fit as :func:`emitter_xml` writes them, as floats.
 
     Parameter ``profile`` (str), ``fit`` (dict): as for :func:`emitter_xml`.
     Returns → ``{name: float}``: what a scene loading the snippet gets.
     """
-    return {n: float(_snippet_number(fit[n])) for n in profiles.profile_class(profile).defining_angles()}
+    return {n: float(text) for n, text in _snippet_texts(profile, fit).items()}
 
 
-def _snippet_number(value):
-    """A number as :func:`emitter_xml` writes it."""
-    return f'{value:.6g}'
+def _snippet_texts(profile, fit):
+    """The defining angles as text: 6 significant digits, or more where 6 would round a fit
+    on a profile's limit (smoothstep's field angle at most 1.27 times its beam angle) across it."""
+    names = profiles.profile_class(profile).defining_angles()
+    for digits in (6, 8, 10, 12, 17):
+        texts = {n: f'{fit[n]:.{digits}g}' for n in names}
+        try:
+            profiles.check_parameters(profile, **{n: float(t) for n, t in texts.items()})
+            return texts
+        except profiles.ProfileError:
+            continue
+    return {n: f'{fit[n]:.6g}' for n in names}  # invalid at every precision: fit_profiles drops it
 
 
 def emitter_xml(profile, fit, intensity=None, emitter_id=None):
@@ -751,12 +763,12 @@ def emitter_xml(profile, fit, intensity=None, emitter_id=None):
     Parameter ``fit`` (dict): its entry of ``fit_profiles(...)["fits"]``.
     Parameter ``intensity`` (float): optional radiant intensity on the axis (W/sr).
 
-    The profile is written by its defining angles (the fitted values, full degrees).
+    The profile is written by its defining angles (the fitted values, full degrees), with 6
+    significant digits or as many more as it takes for the snippet to load.
     """
-    names = profiles.profile_class(profile).defining_angles()
     attributes = f' id="{emitter_id}"' if emitter_id else ''
     lines = [f'<emitter type="quadspot"{attributes}>', f'    <string name="profile" value="{profile}"/>']
-    lines += [f'    <float name="{n}" value="{_snippet_number(fit[n])}"/>' for n in names]
+    lines += [f'    <float name="{n}" value="{text}"/>' for n, text in _snippet_texts(profile, fit).items()]
     if intensity is not None:
         lines.append(f'    <rgb name="intensity" value="{float(intensity):.6g}"/>')
     lines.append('</emitter>')
