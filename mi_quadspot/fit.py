@@ -52,8 +52,8 @@ import numpy as np
 
 from . import measured, photometry, profiles
 
-__all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'minimize',
-           'read_target', 'LOSSES', 'FAST_PROFILES']
+__all__ = ['FitResult', 'fit_scene', 'fit_table', 'fit_profiles', 'emitter_xml', 'snippet_angles', 'minimize',
+           'read_target', 'fittable_parameters', 'LOSSES', 'FAST_PROFILES']
 
 ANGLE_UNIT = 10.0     # degrees per unit of an angle variable
 ROTATION_UNIT = 10.0  # degrees per unit of a rotation variable
@@ -191,20 +191,63 @@ def _l1(image, target):
 LOSSES = {'relative_l2': _relative_l2, 'l2': _l2, 'l1': _l1}
 
 
+#: Share of a PNG/JPEG target's pixel values that may sit at the largest code value (clipped)
+#: before :func:`read_target` refuses it: a few highlights, not a lit area.
+MAX_CLIPPED_SHARE = 0.01
+
+
 def read_target(target):
-    """A float32 ``(height, width, channels)`` array from an EXR (or other image) path or an array."""
+    """A float32 ``(height, width, channels)`` array of linear values from an image path or an array.
+
+    EXR (and other float formats) are read as they are.  8- and 16-bit images
+    (PNG, JPEG) are read as Mitsuba reads them, sRGB-encoded, and turned into
+    linear values in [0, 1] by Mitsuba's own conversion
+    (``Bitmap.convert(..., Float32, srgb_gamma=False)``): the inverse of what
+    ``quadspot render`` writes as its PNG preview (exposure 1, values above 1
+    clipped).  Because such an image clips at 1, one with more than
+    :data:`MAX_CLIPPED_SHARE` of its values at the largest code is refused:
+    the fit would take every clipped pixel for 1.0.  An alpha channel is dropped.
+
+    Raises ValueError naming the file when it is missing, not an image, clipped
+    or not finite.
+    """
+    name = 'target'
     if isinstance(target, (str, bytes)) or hasattr(target, '__fspath__'):
         import mitsuba as mi
-        bitmap = mi.Bitmap(str(target))
-        if bitmap.pixel_format() not in (mi.Bitmap.PixelFormat.RGB, mi.Bitmap.PixelFormat.Y):
-            bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
+        from pathlib import Path
+        path = Path(target.decode() if isinstance(target, bytes) else target)
+        name = f"target '{path}'"
+        if path.is_dir():
+            raise ValueError(f"{name} is a folder, not an image")
+        if not path.is_file():
+            raise ValueError(f"{name} does not exist")
+        try:
+            bitmap = mi.Bitmap(str(path))
+        except RuntimeError as error:
+            from .scene import one_line_error
+            raise ValueError(f"{name} is not an image Mitsuba can read (EXR, PNG, JPEG, HDR, PFM, "
+                             f"PPM, TGA, BMP): {one_line_error(error)}") from None
+        integer = {mi.Struct.Type.UInt8: 255, mi.Struct.Type.UInt16: 65535}.get(bitmap.component_format())
+        if integer is not None:
+            codes = np.array(bitmap)
+            clipped = float(np.mean(codes >= integer))
+            if clipped > MAX_CLIPPED_SHARE:
+                raise ValueError(f"{name}: {100 * clipped:.1f}% of its values are {integer}, the "
+                                 f"largest {8 if integer == 255 else 16}-bit value: the image is "
+                                 f"clipped and the fit would take those pixels for 1.0; give an EXR "
+                                 f"(quadspot render writes one) or an exposure that clips at most "
+                                 f"{100 * MAX_CLIPPED_SHARE:g}%")
+        Y = mi.Bitmap.PixelFormat.Y
+        pixel_format = Y if bitmap.pixel_format() in (Y, mi.Bitmap.PixelFormat.YA) else mi.Bitmap.PixelFormat.RGB
+        # srgb_gamma=False: linear output; from an sRGB-encoded (8/16-bit) source this linearises.
+        bitmap = bitmap.convert(pixel_format, mi.Struct.Type.Float32, srgb_gamma=False)
         array = np.array(bitmap, dtype=np.float32)
     else:
         array = np.array(target, dtype=np.float32)
     if array.ndim == 2:
         array = array[..., None]
     if array.ndim != 3 or not np.isfinite(array).all():
-        raise ValueError(f'target: expected a finite image of shape (height, width, channels), '
+        raise ValueError(f'{name}: expected a finite image of shape (height, width, channels), '
                          f'got shape {array.shape}')
     return array
 
@@ -240,6 +283,33 @@ def _rotation_matrix(w_deg):
              for j in range(3)] for i in range(3)]
 
 
+def _fittable(scene, key):
+    """Whether ``key`` (as :func:`mitsuba.traverse` names it) is an emitter parameter :func:`fit_scene` fits."""
+    emitter_id, _, leaf = key.partition('.')
+    if not any(e.id() == emitter_id for e in scene.emitters()):
+        return False
+    return (leaf in ANGLE_NAMES or leaf in ('exponent', 'power', 'to_world')
+            or leaf.startswith('intensity'))
+
+
+def fittable_parameters(scene, params=None):
+    """The names :func:`fit_scene` accepts for ``scene``: its emitters' angles, exponent, intensity,
+    power and ``to_world`` (with ``.rotation`` and ``.translation``), as :func:`mitsuba.traverse` names them.
+
+    Parameter ``scene`` (mi.Scene); ``params``: its ``mi.traverse`` (made when None).
+    Returns → list of str.
+    """
+    import mitsuba as mi
+    params = mi.traverse(scene) if params is None else params
+    names = []
+    for key in params.keys():
+        if _fittable(scene, key):
+            names.append(key)
+            if key.endswith('.to_world'):
+                names += [key + '.rotation', key + '.translation']
+    return names
+
+
 class _Parameter:
     """One fitted scene parameter: its variable's start, its scene value from the variable, its report."""
 
@@ -250,12 +320,14 @@ class _Parameter:
         key = name
         if name.endswith('.to_world.rotation') or name.endswith('.to_world.translation'):
             key, part = name.rsplit('.', 1)
-        if key not in params:
-            exposed = [k for k in params.keys() if not (params.flags(k) & mi.ParamFlags.NonDifferentiable)]
-            raise KeyError(f"--param {name}: not a parameter of this scene; differentiable ones: "
-                           f"{', '.join(exposed)}")
-        self.key = key
         self.emitter_id, _, leaf = key.partition('.')
+        if key not in params or not _fittable(scene, key):
+            what = ("is a parameter of this scene, but not one a fit can change" if key in params
+                    else "is not a parameter of this scene")
+            raise KeyError(f"--param {name} {what}; it fits an emitter's angles, exponent, intensity, "
+                           f"power and to_world (.rotation, .translation); in this scene: "
+                           f"{', '.join(fittable_parameters(scene, params)) or 'none'}")
+        self.key = key
         self.leaf = leaf
         value = params[key]
         if leaf in ANGLE_NAMES:
@@ -509,7 +581,26 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
     u = profiles.angle_to_u(2 * theta_deg)
 
     def rms_np(values):
-        return math.sqrt(float(np.sum(_table_rms(profile, values, u, relative, weights, cutoff_angle))))
+        # NumPy warnings off: a profile at the edge of its range may give NaN or Inf here,
+        # which `usable` refuses (printing four RuntimeWarnings would tell the user nothing).
+        with np.errstate(all='ignore'):
+            return math.sqrt(float(np.sum(_table_rms(profile, values, u, relative, weights,
+                                                     cutoff_angle))))
+
+    def usable(values):
+        """The RMS of angles the profile accepts and can evaluate in float64, else None.
+
+        ``check_parameters`` lets through pairs whose ramp ends coincide in float64
+        (a beam and field angle 1e-13 apart, as a near-constant table asks for), where
+        the ramp divides by zero.
+        """
+        if not _valid_angles(profile, values, cutoff_angle):
+            return None
+        try:
+            r = rms_np(values)
+        except ArithmeticError:
+            return None
+        return r if math.isfinite(r) else None
 
     # Grid search: every fitted quantity from narrow to wide (exponent on a log scale).
     axes = []
@@ -524,10 +615,8 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
         nonlocal best, best_rms
         for combo in np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(angles)):
             values = dict(zip(angles, (float(v) for v in combo)))
-            if not _valid_angles(profile, values, cutoff_angle):
-                continue
-            r = rms_np(values)
-            if r < best_rms:
+            r = usable(values)
+            if r is not None and r < best_rms:
                 best, best_rms = values, r
 
     search(axes)
@@ -561,7 +650,7 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
         return dr.sum(_table_rms(profile, values, u_ad, rel_ad, w_ad, cutoff_angle))
 
     def valid(x):
-        return _valid_angles(profile, from_x(x), cutoff_angle)
+        return usable(from_x(x)) is not None
 
     started = time.perf_counter()
     x, history = minimize(loss, to_x(best), valid, iterations, lr, Float=ad.Float)
@@ -579,38 +668,92 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
 # Fitting the fast profiles to a photometric file.
 # ---------------------------------------------------------------------------
 
-def fit_profiles(table, names=FAST_PROFILES):
+def fit_profiles(table, names=FAST_PROFILES, grid=200, iterations=200):
     """Every fast profile fitted to a table's relative, azimuth-averaged distribution.
 
     The engine is :func:`fit_table`: it minimises the solid-angle-weighted RMS
     of ``D(rho) - I(theta)/I(0)`` over the file's vertical angles, ``I`` being
     the average over the C-planes (:func:`measured.relative_profile`); each
-    profile is fitted by its :meth:`~profiles.Profile.defining_angles`.
+    profile is fitted by its :meth:`~profiles.Profile.defining_angles`.  A fit
+    is kept only if the snippet :func:`emitter_xml` writes for it (its angles
+    as written: 6 significant digits, more where needed) passes :func:`profiles.check_parameters` and every
+    figure is finite; the others are listed under ``failed`` with the reason.
 
-    Parameter ``table`` (:class:`photometry.Photometry` or a path).
+    Parameter ``table`` (:class:`photometry.Photometry` or a path): it needs at
+    least 3 vertical angles, starting at 0 with a positive axis intensity
+    (else :class:`measured.MeasuredError` naming the file).
     Parameter ``names``: the profiles to fit (default: all of :data:`FAST_PROFILES`).
+    Parameter ``grid``, ``iterations`` (int): of each :func:`fit_table` (its grid search, its
+    Adam refinement); smaller is quicker and coarser.
 
     Returns → ``{"measured": {"beam_angle", "field_angle"}, "fits": {name:
-    {"beam_angle", "field_angle", "tau", "rms"}}, "best": name}``: the
-    ``quadspot ies --json`` document.  Full angles in degrees; ``tau`` is the
-    cosine of half the outer cone, where ``D`` reaches 0 (the paper's ``tau``
-    for ``soft``, ``hard`` and ``dual``; 0 for ``warn``); ``rms`` is the
-    fitted figure; ``best`` has the lowest.
+    {"beam_angle", "field_angle", "tau", "rms"}}, "failed": {name: reason},
+    "best": name or None}``: the ``quadspot ies --json`` document.  Full angles
+    in degrees; ``tau`` is the cosine of half the outer cone, where ``D``
+    reaches 0 (the paper's ``tau`` for ``soft``, ``hard`` and ``dual``; 0 for
+    ``warn``); ``rms`` is the fitted figure; ``best`` has the lowest, None when
+    no profile fits.  Every number is finite or None (valid JSON).
     """
     if not isinstance(table, photometry.Photometry):
         table = photometry.read(table)
     theta, relative = measured.relative_profile(table)
+    if theta.size < 3:
+        raise measured.MeasuredError(
+            f"{table.path}: {theta.size} vertical angle(s) ({', '.join(f'{t:g}' for t in theta)} "
+            f"degrees); fitting a profile needs at least 3")
     angles = measured.measured_angles(table)
-    fits = {}
+    fits, failed = {}, {}
     for name in names:
-        result = fit_table(theta, relative, name)
-        fitted = profiles.make_profile(name, **result.values)
-        fits[name] = {'beam_angle': float(fitted.beam_angle()),
-                      'field_angle': float(fitted.field_angle()),
-                      'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
-    best = min(fits, key=lambda name: fits[name]['rms'])
+        try:
+            fits[name] = _fit_entry(name, theta, relative, grid, iterations)
+        except (profiles.ProfileError, ValueError, ArithmeticError) as error:
+            failed[name] = str(error)
+    best = min(fits, key=lambda name: fits[name]['rms']) if fits else None
     return {'measured': {'beam_angle': angles['beam_angle'], 'field_angle': angles['field_angle']},
-            'fits': fits, 'best': best}
+            'fits': fits, 'failed': failed, 'best': best}
+
+
+def _fit_entry(name, theta, relative, grid, iterations):
+    """One profile's entry of :func:`fit_profiles`; ProfileError when its snippet would not load."""
+    result = fit_table(theta, relative, name, grid=grid, iterations=iterations)
+    fitted = profiles.make_profile(name, **result.values)
+    entry = {'beam_angle': float(fitted.beam_angle()), 'field_angle': float(fitted.field_angle()),
+             'tau': float(1 - fitted.u_end), 'rms': float(result.info['rms'])}
+    # The defining angles as fitted (and validated), not as derived back from the profile: a
+    # fit on a limit (smoothstep's field = 1.27 beam) derived back may cross it by a rounding.
+    entry.update({n: float(v) for n, v in result.values.items() if n in entry})
+    bad = [key for key, value in entry.items() if not math.isfinite(value)]
+    if bad:
+        raise profiles.ProfileError(f"profile '{name}': the fit gives {', '.join(bad)} = "
+                                    f"{', '.join(str(entry[k]) for k in bad)}")
+    # The snippet's values, as emitter_xml writes them, must load.
+    written = snippet_angles(name, entry)
+    profiles.check_parameters(name, **written)
+    profiles.make_profile(name, **written).flux()  # evaluable (no division by zero)
+    return entry
+
+
+def snippet_angles(profile, fit):
+    """The defining angles of a fit as :func:`emitter_xml` writes them, as floats.
+
+    Parameter ``profile`` (str), ``fit`` (dict): as for :func:`emitter_xml`.
+    Returns → ``{name: float}``: what a scene loading the snippet gets.
+    """
+    return {n: float(text) for n, text in _snippet_texts(profile, fit).items()}
+
+
+def _snippet_texts(profile, fit):
+    """The defining angles as text: 6 significant digits, or more where 6 would round a fit
+    on a profile's limit (smoothstep's field angle at most 1.27 times its beam angle) across it."""
+    names = profiles.profile_class(profile).defining_angles()
+    for digits in (6, 8, 10, 12, 17):
+        texts = {n: f'{fit[n]:.{digits}g}' for n in names}
+        try:
+            profiles.check_parameters(profile, **{n: float(t) for n, t in texts.items()})
+            return texts
+        except profiles.ProfileError:
+            continue
+    return {n: f'{fit[n]:.6g}' for n in names}  # invalid at every precision: fit_profiles drops it
 
 
 def emitter_xml(profile, fit, intensity=None, emitter_id=None):
@@ -620,12 +763,12 @@ def emitter_xml(profile, fit, intensity=None, emitter_id=None):
     Parameter ``fit`` (dict): its entry of ``fit_profiles(...)["fits"]``.
     Parameter ``intensity`` (float): optional radiant intensity on the axis (W/sr).
 
-    The profile is written by its defining angles (the fitted values, full degrees).
+    The profile is written by its defining angles (the fitted values, full degrees), with 6
+    significant digits or as many more as it takes for the snippet to load.
     """
-    names = profiles.profile_class(profile).defining_angles()
     attributes = f' id="{emitter_id}"' if emitter_id else ''
     lines = [f'<emitter type="quadspot"{attributes}>', f'    <string name="profile" value="{profile}"/>']
-    lines += [f'    <float name="{n}" value="{fit[n]:.6g}"/>' for n in names]
+    lines += [f'    <float name="{n}" value="{text}"/>' for n, text in _snippet_texts(profile, fit).items()]
     if intensity is not None:
         lines.append(f'    <rgb name="intensity" value="{float(intensity):.6g}"/>')
     lines.append('</emitter>')
