@@ -33,6 +33,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mi_quadspot import measured, photometry
+from mi_quadspot import profiles
 from references import PHOTOMETRY_DIR
 
 REAL_FILES = sorted(p for p in PHOTOMETRY_DIR.glob('*') if p.suffix.lower() in ('.ies', '.ldt')) \
@@ -240,7 +241,8 @@ def check_ies_json(path):
         assert value is None or (math.isfinite(value) and value >= 0), document['measured']
     for profile, fit in document['fits'].items():
         assert all(math.isfinite(v) for v in fit.values()), (profile, fit)
-        assert fit['rms'] >= 0 and 0 < fit['beam_angle'] <= fit['field_angle'] <= 180 + 1e-9, (profile, fit)
+        widest = profiles.profile_class(profile).widest_angle  # 360 for linear: every spot
+        assert fit['rms'] >= 0 and 0 < fit['beam_angle'] <= fit['field_angle'] <= widest + 1e-9, (profile, fit)
         assert -1 <= fit['tau'] <= 1, (profile, fit)
     assert document['best'] is None or document['best'] in document['fits'], document
 
