@@ -1,0 +1,1 @@
+"""Stage plots: MVR scenes with their GDTF fixtures rendered with quadspot (issue 12)."""

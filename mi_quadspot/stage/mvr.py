@@ -1,0 +1,667 @@
+"""MVR stage plots through pymvr: every fixture's beams (placed, focused, zoomed, coloured) and the geometry.
+
+:func:`read_mvr` walks the whole scene tree (layers, groups, scene objects,
+trusses, supports, children of any object), composing the MVR matrices
+(millimetres, Z up; ``{u}{v}{w}{o}`` the rotation's columns and the offset)
+down to each object, resolves every fixture's ``GDTFSpec`` in the archive
+(with or without ``.gdtf``) and makes one :class:`StageBeam` per GDTF Beam
+geometry of its ``GDTFMode``, placed by the MVR matrix composed with the GDTF
+geometry chain (metres) and leaving along the Beam geometry's -Z.
+
+Rules (see also :mod:`.light`):
+
+* Focus: a fixture with a ``Focus`` FocusPoint is aimed at it. One whose beams
+  hang below Pan/Tilt axes of its mode (a moving head) turns them, within the
+  channels' physical ranges (``aim = 'pan/tilt'``; a focus out of reach is a
+  warning with the error left); a fixed unit is turned as a whole about its
+  MVR origin (``aim = 'unit turned'``). Without a focus the fixture keeps its
+  stored ``Pan``/``Tilt`` CustomCommands (``aim = 'as placed'``).
+* Zoom: a ``..._Zoom.Zoom...,f VALUE`` CustomCommand is the beam angle of every
+  beam of the fixture, the field angle keeping the GDTF's field/beam ratio.
+* Colour: the ``ColorTemperature`` blackbody times the fixture's gel ``Color``.
+* Bad input never loses the rest: a fixture with a malformed matrix, no GDTF
+  in the archive, an unreadable GDTF or no Beam geometry (Capture's stubs) is
+  listed in ``skipped`` with the reason (with ``default_beam=True`` the last
+  three get one default beam instead, with a warning); an unknown mode takes
+  the GDTF's first mode, a dangling focus uuid keeps the fixture as placed,
+  both with a warning; a beam of BeamType None or Glow is listed as skipped.
+"""
+
+import math
+import re
+import xml.etree.ElementTree as ElementTree
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pymvr
+
+from .. import profiles
+from . import gdtf as gdtf_module
+from . import geometry as geo
+from . import light
+
+__all__ = ['read_mvr', 'MVRError', 'StagePlot', 'StageBeam', 'Skipped', 'StageObject',
+           'mvr_matrix', 'parse_custom_commands', 'DEFAULT_BEAM']
+
+#: The beam given to a fixture without a usable GDTF Beam when ``default_beam=True``: the GDTF
+#: format's own defaults (pygdtf fills them in the same way).
+DEFAULT_BEAM = {'beam_type': 'Wash', 'beam_angle': 25.0, 'field_angle': 25.0,
+                'luminous_flux': 10000.0, 'color_temperature': 6000.0}
+
+#: A focus counts as reached when the beam axis passes within this angle of it (degrees).
+FOCUS_TOLERANCE = 0.5
+
+_NUMBER = r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?'
+_MATRIX = re.compile(r'^\s*' + r'\s*'.join([r'\{\s*' + r'\s*,\s*'.join([f'({_NUMBER})'] * 3) + r'\s*\}'] * 4)
+                     + r'\s*$')
+
+
+class MVRError(ValueError):
+    """A file that is not a readable MVR stage plot."""
+
+
+@dataclass
+class StageBeam:
+    """One light of the plot: a GDTF Beam geometry of one fixture, as rendered."""
+    fixture: str
+    uuid: str
+    fixture_id: str
+    gdtf: str
+    mode: str
+    beam: str
+    beam_type: str
+    profile: str
+    angles: dict                 # what sets the profile (make_profile keywords)
+    beam_angle: float            # full degrees, of the profile as built
+    field_angle: float
+    flux_lm: float
+    power_W: float
+    cct_K: float
+    color: list                  # linear sRGB, luminance 1 before the gel
+    gel: list                    # linear sRGB transmittance of the MVR Color
+    intensity: list              # axis intensity, W/sr, linear sRGB
+    position_m: list
+    direction: list
+    up: list
+    aim: str                     # 'pan/tilt', 'unit turned', 'as placed'
+    pan: float = 0.0
+    tilt: float = 0.0
+    focus: list = None           # the focus point (m) when there is one
+    warnings: list = field(default_factory=list)
+
+    def listing(self):
+        """The ``--list --json`` entry: the issue's keys and a few more."""
+        keys = ('fixture', 'uuid', 'fixture_id', 'gdtf', 'mode', 'beam', 'profile', 'beam_angle',
+                'field_angle', 'flux_lm', 'power_W', 'cct_K', 'position_m', 'direction', 'warnings',
+                'beam_type', 'aim', 'pan', 'tilt', 'focus', 'intensity', 'gel')
+        return {k: getattr(self, k) for k in keys}
+
+
+@dataclass
+class Skipped:
+    """A fixture (or one beam of it) that emits nothing, and why."""
+    fixture: str
+    uuid: str
+    reason: str
+
+    def listing(self):
+        return {'fixture': self.fixture, 'uuid': self.uuid, 'reason': self.reason}
+
+
+@dataclass
+class StageObject:
+    """A loaded model in world metres: what it is (``kind``: SceneObject, Truss, Fixture, ...)."""
+    name: str
+    kind: str
+    uuid: str
+    mesh: object
+    source: str
+
+
+@dataclass
+class StagePlot:
+    """Everything :func:`read_mvr` found: beams, skipped fixtures, models, focus points, warnings."""
+    path: str
+    beams: list
+    skipped: list
+    objects: list
+    focus_points: dict
+    named: dict                   # object name -> list of world 4x4 matrices (cameras by name)
+    warnings: list
+    fixtures: int = 0
+    geometry_seconds: float = 0.0
+
+    def listing(self):
+        return {'beams': [b.listing() for b in self.beams],
+                'skipped': [s.listing() for s in self.skipped]}
+
+
+# ---------------------------------------------------------------------------
+# Matrices and commands.
+# ---------------------------------------------------------------------------
+
+def mvr_matrix(rows):
+    """4x4 (metres) from a pymvr matrix: rows ``[u, v, w, o]`` (u, v, w the rotation's columns, o in mm).
+
+    Raises ValueError when it is not four rows of three finite numbers or
+    its rotation is singular.
+    """
+    try:
+        m = np.array([list(r)[:3] for r in rows], dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'Matrix {rows} is not four rows of numbers') from error
+    if m.shape != (4, 3) or not np.all(np.isfinite(m)):
+        raise ValueError(f'Matrix {rows} is not four rows of three finite numbers')
+    out = np.eye(4)
+    out[:3, :3] = m[:3].T
+    out[:3, 3] = m[3] / 1000.0
+    if abs(np.linalg.det(out[:3, :3])) < 1e-9:
+        raise ValueError(f'Matrix {rows} has a singular rotation (u, v, w)')
+    return out
+
+
+def _orthonormal(r):
+    """The rotation nearest to ``r`` (polar decomposition): MVR matrices may carry a scale."""
+    u, _, vt = np.linalg.svd(r)
+    q = u @ vt
+    if np.linalg.det(q) < 0:
+        u[:, -1] *= -1
+        q = u @ vt
+    return q
+
+
+_COMMAND = re.compile(r'^\s*([^,]+?)\s*,\s*f\s+(' + _NUMBER + r')\s*$')
+
+
+def parse_custom_commands(commands):
+    """``{attribute: (geometry, value)}`` from Vectorworks CustomCommands.
+
+    ``Base_Zoom.Zoom.Zoom 1,f 44.000000`` is the channel ``Base_Zoom``
+    (geometry ``Base``), attribute ``Zoom``, channel function ``Zoom 1``, set to
+    the physical value 44 (degrees); ``Body_Pan,f 50`` the attribute ``Pan`` of
+    geometry ``Body``. Commands of another form are ignored.
+    """
+    found = {}
+    for command in commands:
+        text = getattr(command, 'custom_command', None) or getattr(command, 'text', None) or str(command)
+        match = _COMMAND.match(text or '')
+        if not match:
+            continue
+        left, value = match.groups()
+        parts = left.split('.')
+        channel = parts[0].strip()
+        # 'Body_Pan,f 50' (no attribute part) names the attribute after the last '_'.
+        attribute = parts[1].strip() if len(parts) > 1 else channel.rsplit('_', 1)[-1]
+        geometry = channel[:-len(attribute) - 1] if channel.endswith('_' + attribute) else channel
+        found[attribute] = (geometry, float(value))
+    return found
+
+
+# ---------------------------------------------------------------------------
+# Opening the archive.
+# ---------------------------------------------------------------------------
+
+class _Scene(pymvr.GeneralSceneDescription):
+    """pymvr's reader on an archive and an already parsed (and repaired) root element."""
+
+    def __init__(self, package, root):  # pylint: disable=super-init-not-called
+        self._package, self._root = package, root
+        self._read_xml()
+
+
+def _open(path):
+    """``(zip archive, pymvr scene, {uuid: bad matrix text})``; MVRError if it is not an MVR."""
+    path = Path(path)
+    if not path.is_file():
+        raise MVRError(f"'{path}' does not exist")
+    try:
+        package = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as error:
+        raise MVRError(f"'{path}' is not an MVR file (not a zip archive: {error})") from error
+    if 'GeneralSceneDescription.xml' not in package.namelist():
+        raise MVRError(f"'{path}' is not an MVR file (no GeneralSceneDescription.xml in the archive)")
+    try:
+        text = package.read('GeneralSceneDescription.xml').decode('utf-8').rstrip('\x00')
+        root = ElementTree.fromstring(text)
+    except (UnicodeDecodeError, ElementTree.ParseError) as error:
+        raise MVRError(f"'{path}': GeneralSceneDescription.xml is not readable XML ({error})") from error
+    if root.tag != 'GeneralSceneDescription':
+        raise MVRError(f"'{path}' is not an MVR file (root element <{root.tag}>)")
+    bad = {}
+    # pymvr parses every Matrix with float() and would lose the whole file on one bad one:
+    # a malformed matrix is recorded for its object and replaced by the identity here.
+    for parent in root.iter():
+        for child in list(parent):
+            if child.tag == 'Matrix' and not _MATRIX.match(child.text or ''):
+                bad[parent.get('uuid', '')] = (child.text or '').strip()
+                child.text = '{1,0,0}{0,1,0}{0,0,1}{0,0,0}'
+    try:
+        scene = _Scene(package, root)
+    except (ValueError, TypeError, AttributeError, IndexError) as error:
+        raise MVRError(f"'{path}': the MVR scene cannot be read ({type(error).__name__}: {error})") from error
+    if getattr(scene, 'scene', None) is None:
+        raise MVRError(f"'{path}' has no <Scene>")
+    return package, scene, bad
+
+
+# ---------------------------------------------------------------------------
+# Walking the tree.
+# ---------------------------------------------------------------------------
+
+_CHILD_KINDS = (('scene_objects', 'SceneObject'), ('group_objects', 'GroupObject'),
+                ('focus_points', 'FocusPoint'), ('fixtures', 'Fixture'), ('supports', 'Support'),
+                ('trusses', 'Truss'), ('video_screens', 'VideoScreen'), ('projectors', 'Projector'))
+
+
+def _walk(child_list, parent, out, bad, warnings):
+    """Append ``(kind, node, world 4x4 or None, bad matrix text or None)`` for every object below."""
+    if child_list is None:
+        return
+    for attribute, kind in _CHILD_KINDS:
+        for node in getattr(child_list, attribute, None) or []:
+            uuid = getattr(node, 'uuid', '') or ''
+            text = bad.get(uuid)
+            world = None
+            if text is None:
+                try:
+                    world = parent @ mvr_matrix(node.matrix.matrix)
+                except ValueError as error:
+                    text = str(error)
+            out.append((kind, node, world, text))
+            # Children of an object whose own placement is unknown cannot be placed either.
+            _walk(getattr(node, 'child_list', None), world if world is not None else parent,
+                  out, bad, warnings)
+
+
+def _identity_if_default(matrix):
+    try:
+        return mvr_matrix(matrix.matrix)
+    except ValueError:
+        return np.eye(4)
+
+
+# ---------------------------------------------------------------------------
+# The reader.
+# ---------------------------------------------------------------------------
+
+class _Reader:
+    def __init__(self, path, load_geometry, default_beam):
+        self.path = str(path)
+        self.package, self.scene, self.bad = _open(path)
+        self.load_geometry, self.default_beam = load_geometry, default_beam
+        self.names = {n.lower(): n for n in self.package.namelist()}
+        self.types = {}
+        self.meshes = {}
+        self.warnings = []
+        self.warned = set()
+        self.beams, self.skipped, self.objects = [], [], []
+        self.geometry_seconds = 0.0
+
+    def warn_once(self, key, text):
+        if key not in self.warned:
+            self.warned.add(key)
+            self.warnings.append(text)
+
+    # -- files ------------------------------------------------------------
+    def find(self, name):
+        """The archive member for ``name`` (exact, then case-insensitive, with or without .gdtf)."""
+        if not name:
+            return None
+        candidates = [name, name + '.gdtf', name[:-5] if name.lower().endswith('.gdtf') else None]
+        for c in candidates:
+            if c and c in self.names.values():
+                return c
+        for c in candidates:
+            if c and c.lower() in self.names:
+                return self.names[c.lower()]
+        return None
+
+    def fixture_type(self, spec):
+        """``(FixtureType, None)`` or ``(None, reason)`` for a GDTFSpec."""
+        if spec in self.types:
+            return self.types[spec]
+        member = self.find(spec)
+        if member is None:
+            result = (None, f"GDTFSpec {spec!r} is not in the archive" if spec else 'no GDTFSpec')
+        else:
+            try:
+                result = (gdtf_module.load_fixture_type(self.package.read(member)), None)
+            except gdtf_module.GDTFError as error:
+                result = (None, f"GDTF {member!r}: {error}")
+        self.types[spec] = result
+        return result
+
+    def mesh(self, key, loader):
+        """A cached :class:`geometry.Mesh` from ``loader()`` or None (warned once per kind of failure)."""
+        if key in self.meshes:
+            return self.meshes[key]
+        import time
+        start = time.perf_counter()
+        try:
+            mesh = loader()
+        except geo.MeshError as error:
+            mesh = None
+            if '3ds' in str(error):
+                self.warn_once('3ds', '3DS models are skipped: no maintained 3DS reader is among the '
+                                      'dependencies (trimesh reads glTF/glb)')
+            else:
+                self.warnings.append(f'{key}: {error}')
+        self.geometry_seconds += time.perf_counter() - start
+        self.meshes[key] = mesh
+        return mesh
+
+    # -- geometry -----------------------------------------------------------
+    def object_geometry(self, kind, node, world):
+        geometries = getattr(node, 'geometries', None)
+        if geometries is None or not self.load_geometry:
+            return
+        self._geometries(kind, node, geometries, world, depth=0)
+
+    def _geometries(self, kind, node, geometries, world, depth):
+        for g3d in getattr(geometries, 'geometry3d', None) or []:
+            name = g3d.file_name or ''
+            member = self.find(name)
+            if member is None:
+                self.warnings.append(f'{kind} {node.name!r}: model file {name!r} is not in the archive')
+                continue
+            ext = member.rsplit('.', 1)[-1].lower()
+            mesh = self.mesh(member, lambda m=member, e=ext: geo.load_mesh(self.package.read(m), e))
+            if mesh is not None:
+                self.objects.append(StageObject(node.name, kind, node.uuid,
+                                                mesh.transformed(world @ _identity_if_default(g3d.matrix)),
+                                                member))
+        symdefs = {s.uuid: s for s in getattr(self.scene.scene.aux_data, 'symdefs', None) or []}
+        for symbol in getattr(geometries, 'symbol', None) or []:
+            symdef = symdefs.get(symbol.symdef)
+            if symdef is None or symdef.child_list is None or depth > 8:
+                continue
+            self._geometries(kind, node, symdef.child_list, world @ _identity_if_default(symbol.matrix),
+                             depth + 1)
+
+    def fixture_models(self, node, ft, models, world, pan, tilt):
+        if not self.load_geometry:
+            return
+        for model in models:
+            m = model.model
+            found = ft.model_file(m)
+            mesh = None
+            key = f'{ft.name}/{m.name}'
+            if found is not None:
+                mesh = self.mesh(key, lambda f=found: geo.load_mesh(*f))
+                size = np.array([m.length, m.width, m.height], dtype=np.float64)
+                if mesh is not None and np.all(size > 0):
+                    # GDTF: the model's Length, Width, Height (x, y, z) are its size; a mesh made to
+                    # another scale is fitted to them.
+                    extent = mesh.bounds[1] - mesh.bounds[0]
+                    if np.all(extent > 0) and np.any(np.abs(extent / size - 1) > 0.05):
+                        centre = 0.5 * (mesh.bounds[0] + mesh.bounds[1])
+                        mesh = geo.Mesh((mesh.vertices - centre) * (size / extent) + centre, mesh.faces)
+            elif str(getattr(m, 'primitive_type', '')) in ('Cube', 'Cylinder') and m.length > 0 \
+                    and m.height > 0:
+                mesh = geo.box((m.length, m.width, m.height)) if str(m.primitive_type) == 'Cube' \
+                    else geo.cylinder(m.length, m.height)
+            if mesh is not None:
+                self.objects.append(StageObject(node.name, 'Fixture', node.uuid,
+                                                mesh.transformed(world @ model.transform(pan, tilt)), key))
+
+    # -- fixtures -------------------------------------------------------------
+    def fixture(self, node, world, bad_text, focus_points):
+        name, uuid = node.name or '', node.uuid or ''
+        if bad_text is not None:
+            self.skipped.append(Skipped(name, uuid, f'malformed Matrix {bad_text!r}: the fixture '
+                                                    f'cannot be placed'))
+            return
+        spec = node.gdtf_spec or ''
+        ft, reason = self.fixture_type(spec)
+        warnings = []
+        mode = node.gdtf_mode or ''
+        chains, models = [], []
+        if ft is not None:
+            if mode not in ft.modes:
+                if not ft.modes:
+                    reason = f"GDTF {spec!r} has no DMX mode"
+                else:
+                    warnings.append(f"GDTFMode {mode!r} is not in {spec!r}; using its first mode "
+                                    f"{ft.modes[0]!r}")
+                    mode = ft.modes[0]
+            if reason is None:
+                chains, models = ft.walk(mode)
+                if not chains:
+                    reason = f"GDTF {spec!r} has no Beam geometry in mode {mode!r}"
+        if reason is not None:
+            if not self.default_beam:
+                self.skipped.append(Skipped(name, uuid, reason))
+                return
+            warnings.append(f'{reason}: a default beam (GDTF defaults: Wash 25 degrees, 10000 lm, '
+                            f'6000 K) from the fixture origin along its -Z')
+            chains, models = [gdtf_module.BeamChain(None, [gdtf_module.Link('default', np.eye(4))],
+                                                    'default')], []
+        commands = parse_custom_commands(getattr(node, 'custom_commands', None) or [])
+        pan = commands.get('Pan', (None, 0.0))[1]
+        tilt = commands.get('Tilt', (None, 0.0))[1]
+        aim, focus = 'as placed', None
+        if node.focus:
+            focus = focus_points.get(node.focus)
+            if focus is None:
+                warnings.append(f'Focus {node.focus} is not a FocusPoint of this file: aimed as placed')
+        if focus is not None:
+            axes = {}
+            for chain in chains:
+                axes.update(chain.axes())
+            if axes:
+                aim = 'pan/tilt'
+                pan, tilt, miss = _solve_pan_tilt(world, chains, axes, focus, pan, tilt)
+                if miss > FOCUS_TOLERANCE:
+                    warnings.append(f'focus out of reach of the pan/tilt ranges '
+                                    f'{ {k: list(v) for k, v in axes.items()} }: the beam misses it '
+                                    f'by {miss:.3g} degrees')
+            else:
+                aim = 'unit turned'
+                world = _turn_unit(world, chains, focus)
+        zoom = commands.get('Zoom')
+        gel, gel_warning = np.ones(3), None
+        color = getattr(node, 'color', None)
+        if color is not None:
+            try:
+                gel, gel_warning = light.xyY_to_rgb(float(color.x), float(color.y), float(color.Y))
+            except (TypeError, ValueError) as error:
+                warnings.append(f'{error}: no gel')
+        if gel_warning:
+            warnings.append(gel_warning)
+        fixture_id = str(node.fixture_id or (node.fixture_id_numeric or ''))
+        for chain in chains:
+            self.beam(node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
+                      fixture_id, list(warnings))
+        if ft is not None:
+            self.fixture_models(node, ft, models, world, pan, tilt)
+
+    def beam(self, node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
+             fixture_id, warnings):
+        name, uuid = node.name or '', node.uuid or ''
+        if chain.beam is not None:
+            b = chain.beam
+            raw = ft.raw(b)
+            values = {'beam_type': str(b.beam_type), 'beam_angle': b.beam_angle,
+                      'field_angle': b.field_angle, 'luminous_flux': b.luminous_flux,
+                      'color_temperature': b.color_temperature}
+            for key, attribute in (('beam_angle', 'BeamAngle'), ('field_angle', 'FieldAngle'),
+                                   ('luminous_flux', 'LuminousFlux'),
+                                   ('color_temperature', 'ColorTemperature')):
+                if attribute not in raw:
+                    warnings.append(f'{attribute} not given: the GDTF default {DEFAULT_BEAM[key]:g}')
+        else:
+            values = dict(DEFAULT_BEAM)
+        try:
+            beam_angle, field_angle = values['beam_angle'], values['field_angle']
+            if zoom is not None:
+                beam_angle, field_angle = light.zoomed_angles(zoom[1], beam_angle, field_angle)
+            profile, angles, notes = light.choose_profile(values['beam_type'], beam_angle, field_angle)
+            warnings += notes
+        except profiles.ProfileError as error:
+            self.skipped.append(Skipped(name, uuid, f'beam {chain.label!r}: {error}'))
+            return
+        if profile is None:
+            self.skipped.append(Skipped(name, uuid, f"beam {chain.label!r}: BeamType "
+                                                    f"{values['beam_type']} emits no beam"))
+            return
+        built = profiles.make_profile(profile, **angles)
+        flux = float(values['luminous_flux'])
+        if not (math.isfinite(flux) and flux >= 0):
+            warnings.append(f'LuminousFlux {flux} is not a flux: 0 lm')
+            flux = 0.0
+        cct = float(values['color_temperature'])
+        try:
+            color, note = light.blackbody_rgb(cct)
+        except ValueError as error:
+            warnings.append(f'{error}: 6000 K used')
+            cct = 6000.0
+            color, note = light.blackbody_rgb(cct)
+        if note:
+            warnings.append(note)
+        power = light.power_from_flux(flux)
+        intensity = power / profiles.to_float(built.flux()) * color * gel
+        frame = world @ chain.transform(pan, tilt)
+        r = _orthonormal(frame[:3, :3])
+        direction = -r[:, 2]
+        self.beams.append(StageBeam(
+            fixture=name, uuid=uuid, fixture_id=fixture_id, gdtf=spec, mode=mode, beam=chain.label,
+            beam_type=values['beam_type'], profile=profile, angles=angles,
+            beam_angle=profiles.to_float(built.beam_angle()),
+            field_angle=profiles.to_float(built.field_angle()),
+            flux_lm=flux, power_W=power, cct_K=cct, color=color.tolist(), gel=np.asarray(gel).tolist(),
+            intensity=intensity.tolist(), position_m=frame[:3, 3].tolist(),
+            direction=direction.tolist(), up=r[:, 1].tolist(), aim=aim, pan=float(pan),
+            tilt=float(tilt), focus=None if focus is None else list(map(float, focus)),
+            warnings=warnings))
+
+    def read(self):
+        root = self.scene.scene
+        entries = []
+        for layer in root.layers:
+            if layer.uuid in self.bad:
+                self.warnings.append(f"layer {layer.name!r}: malformed Matrix "
+                                     f"{self.bad[layer.uuid]!r}: identity used")
+            _walk(layer.child_list, _identity_if_default(layer.matrix), entries, self.bad,
+                  self.warnings)
+        focus_points, named = {}, {}
+        for kind, node, world, bad_text in entries:
+            if world is not None and node.name:
+                named.setdefault(node.name, []).append(world)
+            if kind == 'FocusPoint':
+                if world is None:
+                    self.warnings.append(f'FocusPoint {node.name!r}: malformed Matrix {bad_text!r}')
+                else:
+                    focus_points[node.uuid] = world[:3, 3].copy()
+        fixtures = 0
+        for kind, node, world, bad_text in entries:
+            if kind == 'Fixture':
+                fixtures += 1
+                self.fixture(node, world, bad_text, focus_points)
+            elif world is None:
+                self.warnings.append(f'{kind} {node.name!r}: malformed Matrix {bad_text!r}: not placed')
+            else:
+                self.object_geometry(kind, node, world)
+        return StagePlot(self.path, self.beams, self.skipped, self.objects, focus_points, named,
+                         self.warnings, fixtures, self.geometry_seconds)
+
+
+def _beam_axis(world, chains, pan, tilt):
+    """Mean origin and unit axis of a fixture's beams with ``world`` and pan/tilt."""
+    frames = [world @ c.transform(pan, tilt) for c in chains]
+    origin = np.mean([f[:3, 3] for f in frames], axis=0)
+    axis = np.sum([-_orthonormal(f[:3, :3])[:, 2] for f in frames], axis=0)
+    return origin, axis / np.linalg.norm(axis)
+
+
+def _miss(world, chains, pan, tilt, focus):
+    origin, axis = _beam_axis(world, chains, pan, tilt)
+    to = focus - origin
+    norm = np.linalg.norm(to)
+    if norm == 0:
+        return 0.0
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(axis @ to) / norm))))
+
+
+def _solve_pan_tilt(world, chains, axes, focus, pan0, tilt0):
+    """Pan and tilt (degrees, within the GDTF ranges) aiming the beams at ``focus``: a grid search
+    over the ranges refined three times; among equal misses the one nearest the stored pan/tilt.
+
+    Returns → ``(pan, tilt, miss in degrees)``.
+    """
+    ranges = {k: axes.get(k, (0.0, 0.0)) for k in ('pan', 'tilt')}
+    p_lo, p_hi = ranges['pan']
+    t_lo, t_hi = ranges['tilt']
+
+    def cost(p, t):
+        return _miss(world, chains, p, t, focus) + 1e-4 * (abs(p - pan0) + abs(t - tilt0))
+
+    def grid(lo, hi, step):
+        n = max(1, int(math.ceil((hi - lo) / step)))
+        return np.linspace(lo, hi, n + 1) if hi > lo else np.array([lo])
+
+    best = (cost(min(max(pan0, p_lo), p_hi), min(max(tilt0, t_lo), t_hi)),
+            min(max(pan0, p_lo), p_hi), min(max(tilt0, t_lo), t_hi))
+    for p in grid(p_lo, p_hi, 5.0):
+        for t in grid(t_lo, t_hi, 5.0):
+            c = cost(p, t)
+            if c < best[0]:
+                best = (c, p, t)
+    step = 5.0
+    for _ in range(4):
+        _, pc, tc = best
+        for p in np.clip(pc + step * np.linspace(-1, 1, 11), p_lo, p_hi):
+            for t in np.clip(tc + step * np.linspace(-1, 1, 11), t_lo, t_hi):
+                c = cost(p, t)
+                if c < best[0]:
+                    best = (c, float(p), float(t))
+        step /= 5.0
+    _, pan, tilt = best
+    return float(pan), float(tilt), _miss(world, chains, pan, tilt, focus)
+
+
+def _rotation_between(a, b):
+    """The smallest rotation (3x3) taking unit vector ``a`` to unit vector ``b`` (Rodrigues)."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1 + 1e-12:  # opposite: half a turn about any axis normal to a
+        n = np.cross(a, [1.0, 0, 0])
+        if np.linalg.norm(n) < 1e-6:
+            n = np.cross(a, [0, 1.0, 0])
+        n /= np.linalg.norm(n)
+        return 2 * np.outer(n, n) - np.eye(3)
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1 + c)
+
+
+def _turn_unit(world, chains, focus):
+    """``world`` turned about the fixture's MVR origin so that its beams point at ``focus``.
+
+    The beams' origin moves as the unit turns: a few fixed-point steps.
+    """
+    pivot = world[:3, 3].copy()
+    for _ in range(6):
+        origin, axis = _beam_axis(world, chains, 0.0, 0.0)
+        target = focus - origin
+        if np.linalg.norm(target) == 0:
+            break
+        turn = np.eye(4)
+        turn[:3, :3] = _rotation_between(axis, target / np.linalg.norm(target))
+        turn[:3, 3] = pivot - turn[:3, :3] @ pivot
+        world = turn @ world
+    return world
+
+
+def read_mvr(path, load_geometry=True, default_beam=False):
+    """Read an MVR stage plot.
+
+    Parameter ``path`` (str or Path): the ``.mvr`` archive.
+    Parameter ``load_geometry`` (bool): load the models (SceneObjects,
+    Trusses, Supports, fixture models; glTF/glb through trimesh).
+    Parameter ``default_beam`` (bool): give a fixture without a usable GDTF
+    Beam one default beam (:data:`DEFAULT_BEAM`) instead of skipping it.
+
+    Returns → :class:`StagePlot`. Raises MVRError when the file is not an MVR.
+    """
+    return _Reader(path, load_geometry, default_beam).read()
