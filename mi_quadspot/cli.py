@@ -19,7 +19,8 @@ DEFAULT_VARIANT = 'llvm_ad_rgb'
 
 #: Optional subcommands of other modules: (module, function); ``function(subparsers)``
 #: adds a parser whose ``func(args)`` runs it (returns an exit code or None).
-PLUGIN_COMMANDS = (('mi_quadspot.fit', 'add_cli'), ('mi_quadspot.photometry_cli', 'add_cli'))
+PLUGIN_COMMANDS = (('mi_quadspot.fit', 'add_cli'), ('mi_quadspot.photometry_cli', 'add_cli'),
+                   ('mi_quadspot.stage.command', 'add_cli'))
 
 DESCRIPTION = """\
 Spotlights with the soft and hard edged profiles of Hast, Barrera and

@@ -1,0 +1,167 @@
+"""``quadspot mvr``: list, render or export an MVR stage plot with its GDTF fixtures."""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+# Today's homes of the shared CLI pieces (issue 10 moves them): imported here only.
+from mi_quadspot.cli import (CLIError, DEFAULT_VARIANT, Progress, _parse_resolution, _set_variant,
+                             render_passes)
+from mi_quadspot import exr
+
+__all__ = ['add_cli', 'cmd_mvr']
+
+EPILOG = """\
+examples:
+  quadspot mvr ../shared/stage/scene_objects.mvr --list
+  quadspot mvr ../shared/stage/basic_fixture.mvr --list --json
+  quadspot mvr ../shared/stage/scene_objects.mvr -o out/theatre.exr --spp 64 --resolution 640x480
+  quadspot mvr ../shared/stage/scene_objects.mvr -o out/haze.exr --haze 0.05
+  quadspot mvr ../shared/stage/scene_objects.mvr --xml out/theatre/scene.xml
+      then: quadspot render out/theatre/scene.xml -o out/theatre.exr
+
+Every fixture gets one light per GDTF Beam geometry of its mode; fixtures
+that cannot emit (no GDTF in the archive, no Beam geometry, malformed matrix)
+are listed as skipped with the reason, and the rest still render.
+"""
+
+
+def _read(args):
+    from .mvr import MVRError, read_mvr
+    try:
+        return read_mvr(args.plot, load_geometry=not args.list, default_beam=args.default_beams)
+    except MVRError as error:
+        raise CLIError(str(error)) from error
+
+
+def _print_listing(plot, stream):
+    rows = [('fixture', 'id', 'beam', 'profile', 'beam', 'field', 'lm', 'W', 'K', 'aim', 'position m',
+             'direction')]
+    for b in plot.beams:
+        rows.append((b.fixture[:28], b.fixture_id or '-', b.beam[:18], b.profile, f'{b.beam_angle:.1f}',
+                     f'{b.field_angle:.1f}', f'{b.flux_lm:.0f}', f'{b.power_W:.3g}', f'{b.cct_K:.0f}',
+                     b.aim, ' '.join(f'{c:.2f}' for c in b.position_m),
+                     ' '.join(f'{c:+.2f}' for c in b.direction)))
+    widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        stream.write('  '.join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip() + '\n')
+    for b in plot.beams:
+        for w in b.warnings:
+            stream.write(f'warning: {b.fixture} ({b.uuid}) {b.beam}: {w}\n')
+    for s in plot.skipped:
+        stream.write(f'skipped: {s.fixture} ({s.uuid}): {s.reason}\n')
+    for w in plot.warnings:
+        stream.write(f'warning: {w}\n')
+    stream.write(f'{len(plot.beams)} beams from {plot.fixtures} fixtures, {len(plot.skipped)} skipped\n')
+
+
+def _options(args):
+    resolution = _parse_resolution(args.resolution) if args.resolution else (640, 480)
+    if args.spp < 1:
+        raise CLIError(f'--spp {args.spp}: must be at least 1')
+    if args.haze is not None and not args.haze > 0:
+        raise CLIError(f'--haze {args.haze}: sigma_t is an extinction per metre and must be positive')
+    return {'camera': args.camera, 'resolution': resolution, 'spp': args.spp, 'haze': args.haze,
+            'rig': args.rig}
+
+
+def cmd_mvr(args):
+    if not (args.list or args.output or args.xml):
+        raise CLIError('give --list, -o OUT.exr or --xml OUT/scene.xml')
+    if args.output and Path(args.output).suffix.lower() != '.exr':
+        raise CLIError(f"-o {args.output!r}: the output must be an .exr file (a .png preview is "
+                       f"written next to it)")
+    if args.list:
+        plot = _read(args)
+        if args.json:
+            json.dump(plot.listing(), sys.stdout, indent=1)
+            sys.stdout.write('\n')
+        else:
+            _print_listing(plot, sys.stdout)
+        return 0
+    options = _options(args)
+    plot = _read(args)
+    for w in plot.warnings:
+        print(f'quadspot: warning: {w}', file=sys.stderr)
+    if plot.skipped and not args.quiet:
+        print(f'quadspot: {len(plot.skipped)} fixture(s) or beam(s) skipped (see --list)', file=sys.stderr)
+    mi = _set_variant(args.variant)
+    from . import scene as stage_scene
+    if args.xml:
+        try:
+            path = stage_scene.write_xml(plot, args.xml, **options)
+        except ValueError as error:
+            raise CLIError(str(error)) from error
+        if not args.quiet:
+            print(f'wrote {path} ({len(plot.beams)} beams)', file=sys.stderr)
+    if args.output:
+        try:
+            scene = stage_scene.load_stage(plot, **options)
+        except ValueError as error:
+            raise CLIError(str(error)) from error
+        import mi_quadspot
+        passes = min(args.spp, 16)
+        progress = Progress(args.spp, enabled=not args.quiet)
+        start = time.perf_counter()
+        image, done, interrupted = render_passes(scene, args.spp, passes, progress)
+        seconds = time.perf_counter() - start
+        progress.finish(' (interrupted)' if interrupted else '')
+        if image is None:
+            print('quadspot: interrupted before the first pass finished; nothing written', file=sys.stderr)
+            return 130
+        width, height = options['resolution']
+        metadata = {
+            'scene': str(Path(args.plot).resolve()),
+            'variant': args.variant,
+            'spp': done,
+            'spp_requested': args.spp,
+            'passes': passes,
+            'resolution': f'{width}x{height}',
+            'parameters': json.dumps({k: v for k, v in options.items()}, sort_keys=True),
+            'render_seconds': f'{seconds:.3f}',
+            'interrupted': 'true' if interrupted else 'false',
+            'mitsuba_version': mi.__version__,
+            'mi_quadspot_version': mi_quadspot.__version__,
+            'mvr_beams': len(plot.beams),
+            'mvr_skipped': len(plot.skipped),
+        }
+        metadata.update(exr.quadspot_metadata(scene))
+        output = Path(args.output)
+        exr.write_exr(output, image, metadata)
+        preview = exr.write_png_preview(output.with_suffix('.png'), image)
+        if not args.quiet:
+            print(f'wrote {output} and {preview} ({done} spp, {seconds:.1f} s)', file=sys.stderr)
+        return 130 if interrupted else 0
+    return 0
+
+
+def add_cli(subparsers):
+    """Add ``quadspot mvr`` to the CLI's ``subparsers``."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
+                        help='show the Python traceback of errors')
+    p = subparsers.add_parser('mvr', parents=[common], help='list or render an MVR stage plot',
+                              description='An MVR stage plot (GDTF fixtures, models) rendered with '
+                                          'quadspot: one light per GDTF Beam geometry, beam and '
+                                          'field angles honoured.',
+                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('plot', help='the .mvr file')
+    p.add_argument('--list', action='store_true', help='list the beams and the skipped fixtures')
+    p.add_argument('--json', action='store_true', help='with --list: one JSON object '
+                                                       '{"beams": [...], "skipped": [...]}')
+    p.add_argument('-o', '--output', help='render to this .exr (a .png preview goes next to it)')
+    p.add_argument('--xml', metavar='OUT/scene.xml', help='write a Mitsuba scene (PLY meshes beside it)')
+    p.add_argument('--spp', type=int, default=64, help='samples per pixel (default 64)')
+    p.add_argument('--resolution', metavar='WxH', help='film size (default 640x480)')
+    p.add_argument('--camera', default='auto', help="'auto' (front of house) or an MVR object's name")
+    p.add_argument('--haze', type=float, metavar='SIGMA_T',
+                   help='a homogeneous medium of this extinction (1/m) so the beams show (volpath)')
+    p.add_argument('--variant', default=DEFAULT_VARIANT, help=f'Mitsuba variant (default {DEFAULT_VARIANT})')
+    p.add_argument('--rig', action='store_true',
+                   help='put the lights in one quadrig emitter (needs mi_quadspot.emitters.quadrig)')
+    p.add_argument('--default-beams', action='store_true',
+                   help='give fixtures without a usable GDTF Beam one default beam instead of skipping them')
+    p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=cmd_mvr)

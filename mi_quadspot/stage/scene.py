@@ -1,0 +1,355 @@
+"""Mitsuba scenes of a stage plot: a ``mi.load_dict`` dictionary and the same scene as XML with PLY meshes.
+
+:func:`fixture_dicts` is the plot's lights in the rig's constructor format
+(``mi_quadspot.emitters.quadrig.rig_dict``); :func:`scene_dict` builds the
+scene with each light as its own ``quadspot`` (``rig=False``) or all of them in
+one ``quadrig`` (``rig=True``); :func:`write_xml` writes the same scene as a
+Mitsuba XML file that ``quadspot render`` renders to the same image.
+
+Camera: ``'auto'`` stands at front of house, on the -Y side of the lit area
+(Vectorworks and MVR plots have the audience looking along +Y), 1.7 m above
+the floor or higher for a wide plot (a quarter of its distance, at most 60% of
+the way up to the lowest beam), inside the venue's walls, looking at a point
+1 m above the lit area's centre; or the name of an MVR object, which is placed at that
+object's origin looking along its local +Y with its local +Z up.
+Floor: a 0.5-grey plane is added at z = 0 (MVR's ground level) when no
+upward-facing surface of the plot lies under the centre of the lit area.
+Haze: a homogeneous medium (``sigma_t`` per metre, albedo 0.9, Henyey-Greenstein
+g = 0.4) fills a box around everything, camera included (``volpath``).
+"""
+
+import math
+import re
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from . import geometry as geo
+
+__all__ = ['fixture_dicts', 'scene_dict', 'write_xml', 'load_stage', 'auto_camera', 'lit_points',
+           'floor_needed', 'MATERIAL_REFLECTANCE']
+
+#: Reflectance of the plain diffuse material every model gets.
+MATERIAL_REFLECTANCE = 0.5
+
+#: Horizontal field of view of the camera, degrees.
+CAMERA_FOV = 60.0
+
+
+def _name(beam, index):
+    """A unique emitter id: ``<fixture>_<uuid start>_<beam>``, Mitsuba-safe."""
+    raw = f'{beam.fixture}_{beam.uuid[:8]}_{beam.beam}'
+    return f'b{index:03d}_' + re.sub(r'[^A-Za-z0-9_]+', '_', raw).strip('_')
+
+
+def fixture_dicts(plot):
+    """The plot's lights as the rig's fixture dicts (``quadrig.rig_dict``'s input).
+
+    Each has ``name`` (unique), ``position``, ``direction`` and ``up`` ([x, y, z]
+    metres / unit, MVR axes), ``profile``, the angles that set it (full
+    degrees) and ``intensity`` ([r, g, b] W/sr on the axis).
+    """
+    out = []
+    for index, beam in enumerate(plot.beams):
+        entry = {'name': _name(beam, index), 'position': list(beam.position_m),
+                 'direction': list(beam.direction), 'up': list(beam.up), 'profile': beam.profile,
+                 'intensity': list(beam.intensity)}
+        entry.update({k: float(v) for k, v in beam.angles.items()})
+        out.append(entry)
+    return out
+
+
+def _look_at(position, direction, up):
+    import mitsuba as mi
+    p = np.asarray(position, dtype=np.float64)
+    return mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + np.asarray(direction)).tolist(),
+                                          up=list(up))
+
+
+def _quadspot(fixture):
+    angles = {k: fixture[k] for k in ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
+              if k in fixture}
+    return {'type': 'quadspot', 'profile': fixture['profile'], **angles,
+            'intensity': {'type': 'rgb', 'value': [float(c) for c in fixture['intensity']]},
+            'to_world': _look_at(fixture['position'], fixture['direction'], fixture['up'])}
+
+
+def lit_points(plot, floor_z=0.0):
+    """Where the beams land: the beam axis on the plane ``z = floor_z`` when it points down
+    (within 60 m), else 5 m along it. Returns an (N, 3) array (empty without beams)."""
+    points = []
+    for beam in plot.beams:
+        p, d = np.asarray(beam.position_m), np.asarray(beam.direction)
+        t = (floor_z - p[2]) / d[2] if d[2] < -1e-3 else -1
+        points.append(p + d * (t if 0 < t < 60 else 5.0))
+    return np.array(points).reshape(-1, 3)
+
+
+def _meshes(plot, markers=False):
+    """The plot's models merged in one mesh (FocusPoint markers only with ``markers``)."""
+    return geo.merge([o.mesh for o in plot.objects if markers or o.kind != 'FocusPoint'])
+
+
+def floor_needed(mesh, centre, below):
+    """Whether no upward-facing triangle (normal z > 0.9) of ``mesh`` lies under ``centre`` (x, y)
+    below the height ``below``."""
+    if not len(mesh.faces):
+        return True
+    tri = mesh.vertices[mesh.faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    ok = length > 0
+    up = np.zeros(len(tri), dtype=bool)
+    up[ok] = np.abs(n[ok, 2] / length[ok]) > 0.9
+    tri = tri[up & (tri[:, :, 2].max(axis=1) < below)]
+    if not len(tri):
+        return True
+    x, y = centre
+    # Point in triangle in the xy plane: the three edge functions share a sign.
+    a, b, c = tri[:, 0, :2], tri[:, 1, :2], tri[:, 2, :2]
+
+    def edge(p, q):
+        return (q[:, 0] - p[:, 0]) * (y - p[:, 1]) - (q[:, 1] - p[:, 1]) * (x - p[:, 0])
+    e1, e2, e3 = edge(a, b), edge(b, c), edge(c, a)
+    inside = ((e1 >= 0) & (e2 >= 0) & (e3 >= 0)) | ((e1 <= 0) & (e2 <= 0) & (e3 <= 0))
+    return not bool(inside.any())
+
+
+def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
+    """``(origin, target, up)`` of the front-of-house camera (see the module docstring).
+
+    ``mesh``: the venue (models other than fixtures and markers), whose
+    bounding box the camera stays inside when the lit area is inside it.
+    """
+    points = lit_points(plot, floor_z)
+    if not len(points):
+        points = mesh.vertices if len(mesh.faces) else np.zeros((1, 3))
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    target = np.array([centre[0], centre[1], floor_z + 1.0])
+    half_width = 0.5 * (hi[0] - lo[0]) + 2.0
+    half_depth = 0.5 * (hi[1] - lo[1])
+    distance = half_width / math.tan(math.radians(0.5 * CAMERA_FOV)) + half_depth
+    # Eye height, higher for a wide plot, but below the rig (the lowest beam origin) by a third.
+    rig = min([b.position_m[2] for b in plot.beams], default=floor_z + 10.0)
+    eye = min(max(1.7, 0.25 * distance), max(1.7, floor_z + 0.6 * (rig - floor_z)))
+    origin = np.array([centre[0], centre[1] - distance, floor_z + eye])
+    if len(mesh.faces):
+        # Inside the venue's walls: a camera behind the back wall would film the wall.
+        vlo, vhi = mesh.bounds
+        inside = np.all(points.mean(axis=0)[:2] > vlo[:2]) and np.all(points.mean(axis=0)[:2] < vhi[:2])
+        if inside:
+            origin[:2] = np.clip(origin[:2], vlo[:2] + 0.3, vhi[:2] - 0.3)
+            origin[2] = min(origin[2], vhi[2] - 0.3)
+    return origin, target, np.array([0.0, 0.0, 1.0])
+
+
+def _camera(plot, mesh, camera, floor_z, aspect):
+    if camera in (None, 'auto'):
+        return auto_camera(plot, mesh, floor_z, aspect)
+    found = plot.named.get(camera)
+    if not found:
+        names = sorted(plot.named)
+        raise ValueError(f"camera {camera!r}: no object of that name in the plot; use 'auto' or one "
+                         f"of {', '.join(repr(n) for n in names[:20])}{' ...' if len(names) > 20 else ''}")
+    m = found[0]
+    origin = m[:3, 3]
+    r = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0)
+    return origin, origin + r[:, 1], r[:, 2]
+
+
+def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), spp=64,
+               haze=None, max_depth=None, markers=False):
+    """The plot as a ``mi.load_dict`` dictionary; meshes are written as PLY into ``mesh_dir``.
+
+    Parameter ``plot`` (:class:`.mvr.StagePlot`): from :func:`.mvr.read_mvr`.
+    Parameter ``mesh_dir`` (str or Path): folder for ``stage.ply`` (and
+    ``floor.ply``), created if missing; the dictionary names them by their
+    full paths (:func:`write_xml` writes them relative to the XML file).
+    Parameter ``rig`` (bool): ``False``: one ``quadspot`` per beam; ``True``:
+    one ``quadrig`` from ``mi_quadspot.emitters.quadrig.rig_dict``.
+    Parameter ``camera`` (str): ``'auto'`` or an MVR object's name.
+    Parameter ``resolution`` ((int, int)), ``spp`` (int): film and sampler.
+    Parameter ``haze`` (float or None): ``sigma_t`` (1/m) of a homogeneous
+    medium around everything (``volpath``); None: no medium (``path``).
+    Parameter ``markers`` (bool): also render the FocusPoints' marker models.
+
+    Returns → dict. Needs a Mitsuba variant to be set.
+    """
+    mesh_dir = Path(mesh_dir)
+    mesh_dir.mkdir(parents=True, exist_ok=True)
+    mesh = _meshes(plot, markers)
+    floor_z = 0.0
+    points = lit_points(plot, floor_z)
+    centre = points.mean(axis=0) if len(points) else np.zeros(3)
+    below = min([b.position_m[2] for b in plot.beams], default=10.0)
+    width, height = resolution
+    scene = {'type': 'scene'}
+    if haze is None:
+        scene['integrator'] = {'type': 'path', 'max_depth': max_depth or 4}
+    else:
+        if not (math.isfinite(haze) and haze > 0):
+            raise ValueError(f'haze sigma_t = {haze}: must be a positive extinction (1/m)')
+        scene['integrator'] = {'type': 'volpath', 'max_depth': max_depth or 3}
+        scene['haze'] = {'type': 'homogeneous', 'sigma_t': float(haze),
+                         'albedo': {'type': 'rgb', 'value': [0.9, 0.9, 0.9]},
+                         'phase': {'type': 'hg', 'g': 0.4}}
+    venue = geo.merge([o.mesh for o in plot.objects if o.kind not in ('Fixture', 'FocusPoint')])
+    origin, target, up = _camera(plot, venue, camera, floor_z, width / height)
+    import mitsuba as mi
+    sensor = {'type': 'perspective', 'fov': CAMERA_FOV, 'fov_axis': 'x',
+              'to_world': mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=target.tolist(),
+                                                         up=up.tolist()),
+              'sampler': {'type': 'independent', 'sample_count': int(spp)},
+              'film': {'type': 'hdrfilm', 'width': int(width), 'height': int(height),
+                       'rfilter': {'type': 'gaussian'}}}
+    if haze is not None:
+        sensor['medium'] = {'type': 'ref', 'id': 'haze'}
+    scene['camera'] = sensor
+    scene['plain'] = {'type': 'diffuse', 'reflectance': {'type': 'rgb', 'value': [MATERIAL_REFLECTANCE] * 3}}
+    extent = [mesh.bounds] if len(mesh.faces) else []
+    if len(mesh.faces):
+        geo.write_ply(mesh_dir / 'stage.ply', mesh)
+        scene['stage'] = {'type': 'ply', 'filename': str(mesh_dir / 'stage.ply'), 'face_normals': True,
+                          'bsdf': {'type': 'ref', 'id': 'plain'}}
+    if floor_needed(mesh, centre[:2], below):
+        lo = np.min([points.min(axis=0)] + [e[0] for e in extent], axis=0) if len(points) else -np.ones(3)
+        hi = np.max([points.max(axis=0)] + [e[1] for e in extent], axis=0) if len(points) else np.ones(3)
+        half = 0.5 * (hi[:2] - lo[:2]) + 5.0
+        mid = 0.5 * (hi[:2] + lo[:2])
+        floor = geo.Mesh(np.array([[mid[0] - half[0], mid[1] - half[1], floor_z],
+                                   [mid[0] + half[0], mid[1] - half[1], floor_z],
+                                   [mid[0] + half[0], mid[1] + half[1], floor_z],
+                                   [mid[0] - half[0], mid[1] + half[1], floor_z]]),
+                         np.array([[0, 1, 2], [0, 2, 3]]))
+        geo.write_ply(mesh_dir / 'floor.ply', floor)
+        scene['floor'] = {'type': 'ply', 'filename': str(mesh_dir / 'floor.ply'), 'face_normals': True,
+                          'bsdf': {'type': 'ref', 'id': 'plain'}}
+        extent.append(floor.bounds)
+    if haze is not None:
+        pts = np.concatenate([np.array(e) for e in extent] + [origin[None], np.array(
+            [b.position_m for b in plot.beams]).reshape(-1, 3)])
+        lo, hi = pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0
+        box = mi.ScalarTransform4f().translate(((lo + hi) / 2).tolist()).scale(((hi - lo) / 2).tolist())
+        scene['haze_volume'] = {'type': 'cube', 'to_world': box, 'bsdf': {'type': 'null'},
+                                'interior': {'type': 'ref', 'id': 'haze'}}
+    fixtures = fixture_dicts(plot)
+    if rig and fixtures:
+        from mi_quadspot.emitters.quadrig import rig_dict  # the rig emitter (issue 11), lazily
+        scene['rig'] = rig_dict(fixtures)
+    else:
+        for fixture in fixtures:
+            scene[fixture['name']] = _quadspot(fixture)
+    return scene
+
+
+def load_stage(plot, **options):
+    """``mi.Scene`` of the plot: :func:`scene_dict` with its meshes in a temporary folder."""
+    import tempfile
+    import mitsuba as mi
+    with tempfile.TemporaryDirectory(prefix='quadspot_stage_') as folder:
+        scene = scene_dict(plot, folder, **options)
+        return mi.load_dict(scene)  # reads the PLY files now
+
+
+# ---------------------------------------------------------------------------
+# XML
+# ---------------------------------------------------------------------------
+
+_TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
+         'independent': 'sampler', 'hdrfilm': 'film', 'gaussian': 'rfilter', 'box': 'rfilter',
+         'diffuse': 'bsdf', 'null': 'bsdf', 'ply': 'shape', 'cube': 'shape',
+         'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter'}
+
+#: Parameters the scene XML takes from the command line (quadspot render -D, --spp, --resolution).
+_DEFAULTS = ('spp', 'resx', 'resy')
+
+
+def _value_xml(name, value, indent):
+    import mitsuba as mi
+    pad = ' ' * indent
+    if isinstance(value, bool):
+        return f'{pad}<boolean name="{name}" value="{str(value).lower()}"/>'
+    if isinstance(value, int):
+        return f'{pad}<integer name="{name}" value="{value}"/>'
+    if isinstance(value, float):
+        return f'{pad}<float name="{name}" value="{value!r}"/>'
+    if isinstance(value, str):
+        return f'{pad}<string name="{name}" value={quoteattr(value)}/>'
+    if isinstance(value, mi.ScalarTransform4f):
+        m = np.array(value.matrix, dtype=np.float64).reshape(4, 4)
+        numbers = ' '.join(repr(float(x)) for x in m.ravel())
+        return f'{pad}<transform name="{name}">\n{pad}    <matrix value="{numbers}"/>\n{pad}</transform>'
+    if isinstance(value, dict):
+        return _object_xml(name, value, indent)
+    raise TypeError(f'cannot write {name} = {value!r} to XML')
+
+
+def _object_xml(name, obj, indent, key_as_id=False):
+    pad = ' ' * indent
+    kind = obj['type']
+    if kind == 'ref':
+        return f'{pad}<ref name="{name}" id="{obj["id"]}"/>' if not key_as_id else \
+            f'{pad}<ref id="{obj["id"]}"/>'
+    if kind == 'rgb':
+        value = ', '.join(repr(float(c)) for c in obj['value'])
+        return f'{pad}<rgb name="{name}" value="{value}"/>'
+    tag = _TAGS.get(kind)
+    if tag is None:
+        raise TypeError(f'no XML tag known for plugin type {kind!r}')
+    attribute = f' id="{name}"' if key_as_id else (f' name="{name}"' if name else '')
+    lines = [f'{pad}<{tag} type="{kind}"{attribute}>']
+    for key, value in obj.items():
+        if key == 'type':
+            continue
+        if kind == 'quadrig' and isinstance(value, dict) and value.get('type') == 'quadspot':
+            lines.append(_object_xml(key, value, indent + 4, key_as_id=False))
+            continue
+        lines.append(_value_xml(key, value, indent + 4))
+    lines.append(f'{pad}</{tag}>')
+    return '\n'.join(lines)
+
+
+def _parametrise(scene):
+    """The sampler's count and the film size as $spp, $resx, $resy (``quadspot render --spp``)."""
+    camera = scene['camera']
+    defaults = {'spp': camera['sampler']['sample_count'], 'resx': camera['film']['width'],
+                'resy': camera['film']['height']}
+    return defaults
+
+
+def write_xml(plot, path, **options):
+    """Write the plot as a Mitsuba XML scene at ``path``, its meshes as PLY beside it.
+
+    Takes :func:`scene_dict`'s options; the scene declares ``$spp``, ``$resx``
+    and ``$resy`` (defaults: the options'), so ``quadspot render PATH --spp N
+    --resolution WxH`` sets them. Rendered with the same options it is the
+    image of ``mi.load_dict(scene_dict(...))``. Returns the path.
+    """
+    path = Path(path)
+    scene = scene_dict(plot, path.parent, **options)
+    for value in scene.values():
+        if isinstance(value, dict) and value.get('type') == 'ply':
+            value['filename'] = Path(value['filename']).name  # beside the XML file
+    defaults = _parametrise(scene)
+    lines = ['<?xml version="1.0" encoding="utf-8"?>',
+             f'<!-- Stage plot {Path(plot.path).name}: {len(plot.beams)} beams, '
+             f'{len(plot.skipped)} skipped (quadspot mvr) -->',
+             '<scene version="3.0.0">']
+    lines += [f'    <default name="{k}" value="{v}"/>' for k, v in defaults.items()]
+    for key, value in scene.items():
+        if key == 'type':
+            continue
+        text = _object_xml(key, value, 4, key_as_id=True)
+        if key == 'camera':
+            text = text.replace(f'<integer name="sample_count" value="{defaults["spp"]}"/>',
+                                '<integer name="sample_count" value="$spp"/>')
+            text = text.replace(f'<integer name="width" value="{defaults["resx"]}"/>',
+                                '<integer name="width" value="$resx"/>')
+            text = text.replace(f'<integer name="height" value="{defaults["resy"]}"/>',
+                                '<integer name="height" value="$resy"/>')
+        lines.append(text)
+    lines.append('</scene>')
+    path.write_text('\n'.join(lines) + '\n')
+    return path
