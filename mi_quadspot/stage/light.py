@@ -177,8 +177,8 @@ XYZ_TO_SRGB = np.array([[3.2404542, -1.5371385, -0.4985314],
                         [-0.9692660, 1.8760108, 0.0415560],
                         [0.0556434, -0.2040259, 1.0572252]])
 
-#: Rec. 709 luminance weights (the second row of the inverse of XYZ_TO_SRGB).
-LUMINANCE = np.array([0.2126729, 0.7151522, 0.0721750])
+#: Rec. 709 luminance weights (0.2126, 0.7152, 0.0722): the Y row of the inverse of XYZ_TO_SRGB.
+LUMINANCE = np.linalg.inv(XYZ_TO_SRGB)[1]
 
 
 def xyz_to_linear_srgb(xyz):
