@@ -328,3 +328,25 @@ def test_rig_switch_wraps_the_lights_in_one_quadrig():
     plot = mvr.read_mvr(real('basic_fixture.mvr'), load_geometry=False)
     d = scene.scene_dict(plot, '/tmp', rig=True, resolution=(8, 8), spp=1)
     assert d['rig'] == quadrig.rig_dict(scene.fixture_dicts(plot))
+
+
+def test_spectral_blackbody_renders_the_luminance_of_the_rgb_render():
+    """Reference: the same plot in llvm_ad_rgb (blackbody as linear sRGB) and llvm_ad_spectral
+    (Planck spectrum through Mitsuba's CIE functions): mean luminance equal within 1%."""
+    import mitsuba as mi
+    import mi_quadspot  # noqa: F401  registers quadspot for each variant
+    from mi_quadspot.stage import scene
+    for variant in ('llvm_ad_rgb', 'llvm_ad_spectral'):
+        if variant not in mi.variants():
+            pytest.skip(f'{variant} is not in this Mitsuba build')
+    plot = mvr.read_mvr(real('basic_fixture.mvr'))
+    weights = np.linalg.inv(light.XYZ_TO_SRGB)[1]
+    means = []
+    try:
+        for variant in ('llvm_ad_rgb', 'llvm_ad_spectral'):
+            mi.set_variant(variant)
+            image = np.array(mi.render(scene.load_stage(plot, resolution=(32, 24), spp=64)))
+            means.append(float((image[..., :3] @ weights).mean()))
+    finally:
+        mi.set_variant('llvm_ad_rgb')
+    assert means[0] > 0 and abs(means[1] / means[0] - 1) < 0.01, means

@@ -13,7 +13,8 @@ The rules a stage plot is rendered by, one function each:
   times 683 is in cd/m^2).
 * :func:`blackbody_rgb`, :func:`xyY_to_rgb` -- ``ColorTemperature`` (K) and the
   MVR gel ``Color`` (CIE xyY) to linear sRGB (Rec. 709 primaries, D65 white),
-  from the Planck spectrum and Mitsuba's CIE 1931 colour matching functions.
+  from the Planck spectrum and Mitsuba's CIE 1931 colour matching functions;
+  :func:`intensity_spectrum` the same light as a spectrum for spectral variants.
 """
 
 import math
@@ -25,7 +26,7 @@ from ..measured import DEFAULT_EFFICACY
 
 __all__ = ['EFFICACY', 'HARD_TYPES', 'SOFT_TYPES', 'DARK_TYPES', 'choose_profile',
            'zoomed_angles', 'power_from_flux', 'planck', 'blackbody_xyz', 'blackbody_rgb',
-           'xyY_to_rgb', 'xyz_to_linear_srgb', 'luminance']
+           'xyY_to_rgb', 'xyz_to_linear_srgb', 'luminance', 'intensity_spectrum']
 
 #: lm/W turning a GDTF ``LuminousFlux`` into the watts quadspot renders (the project's
 #: ``measured`` default): a render's luminance Y times 683 is then in cd/m^2.
@@ -230,3 +231,41 @@ def _clip_gamut(rgb, what, target_luminance):
         clipped *= target_luminance / y
     return clipped, f'{what} lies outside the sRGB gamut (rgb {np.round(rgb, 4).tolist()}): ' \
                     f'negative components set to 0'
+
+
+#: Wavelength step (nm) of the tabulated spectra handed to spectral variants.
+SPECTRUM_STEP = 5.0
+
+
+def intensity_spectrum(temperature, gel_rgb, target_luminance):
+    """A Mitsuba ``regular`` spectrum dict for spectral variants: the Planck spectrum at
+    ``temperature`` (the law of Mitsuba's ``blackbody``) times the gel, scaled to ``target_luminance``.
+
+    The gel's linear sRGB is upsampled to a reflectance spectrum with Mitsuba's
+    own sRGB model (``srgb_model_fetch``/``srgb_model_eval``; a gel above 1 in a
+    channel is upsampled at its maximum's scale). The scale makes the
+    spectrum's luminance ``integral S y-bar d lambda * MI_CIE_Y_NORMALIZATION``
+    (what Mitsuba's film records as Y) equal ``target_luminance``, the
+    luminance of the RGB intensity, so both kinds of variant render the same
+    photometric amount.
+    """
+    import mitsuba.scalar_spectral as mi_spectral
+    global _CIE
+    if _CIE is None:
+        _CIE = _cie_table()
+    lam, cmf = _CIE
+    gel = np.asarray(gel_rgb, dtype=np.float64)
+    peak = float(gel.max()) if gel.max() > 0 else 0.0
+    if peak > 0:
+        coefficients = mi_spectral.srgb_model_fetch(mi_spectral.Color3f(*(gel / peak)))
+        gel_spectrum = peak * np.array([float(mi_spectral.srgb_model_eval(coefficients, float(w))[0])
+                                        for w in lam])
+    else:
+        gel_spectrum = np.zeros_like(lam)
+    shape = planck(lam, temperature) * gel_spectrum
+    y = float((shape * cmf[:, 1]).sum()) * mi_spectral.MI_CIE_Y_NORMALIZATION  # 1 nm steps
+    scale = target_luminance / y if y > 0 else 0.0
+    grid = np.arange(lam[0], lam[-1] + 0.5 * SPECTRUM_STEP, SPECTRUM_STEP)
+    values = np.interp(grid, lam, shape * scale)
+    return {'type': 'regular', 'wavelength_min': float(grid[0]), 'wavelength_max': float(grid[-1]),
+            'values': ', '.join(f'{v:.9g}' for v in values)}

@@ -26,6 +26,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from . import geometry as geo
+from . import light
 
 __all__ = ['fixture_dicts', 'scene_dict', 'write_xml', 'load_stage', 'auto_camera', 'lit_points',
            'floor_needed', 'MATERIAL_REFLECTANCE']
@@ -67,11 +68,16 @@ def _look_at(position, direction, up):
                                           up=list(up))
 
 
-def _quadspot(fixture):
+def _quadspot(fixture, beam):
+    """A ``quadspot`` dict: RGB intensity, or in spectral variants the blackbody-times-gel spectrum."""
+    import mitsuba as mi
     angles = {k: fixture[k] for k in ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
               if k in fixture}
-    return {'type': 'quadspot', 'profile': fixture['profile'], **angles,
-            'intensity': {'type': 'rgb', 'value': [float(c) for c in fixture['intensity']]},
+    if mi.is_spectral:
+        intensity = light.intensity_spectrum(beam.cct_K, beam.gel, light.luminance(beam.intensity))
+    else:
+        intensity = {'type': 'rgb', 'value': [float(c) for c in fixture['intensity']]}
+    return {'type': 'quadspot', 'profile': fixture['profile'], **angles, 'intensity': intensity,
             'to_world': _look_at(fixture['position'], fixture['direction'], fixture['up'])}
 
 
@@ -239,8 +245,8 @@ def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), 
         from mi_quadspot.emitters.quadrig import rig_dict  # the rig emitter (issue 11), lazily
         scene['rig'] = rig_dict(fixtures)
     else:
-        for fixture in fixtures:
-            scene[fixture['name']] = _quadspot(fixture)
+        for fixture, beam in zip(fixtures, plot.beams):
+            scene[fixture['name']] = _quadspot(fixture, beam)
     return scene
 
 
@@ -260,7 +266,8 @@ def load_stage(plot, **options):
 _TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
          'independent': 'sampler', 'hdrfilm': 'film', 'gaussian': 'rfilter', 'box': 'rfilter',
          'diffuse': 'bsdf', 'null': 'bsdf', 'ply': 'shape', 'cube': 'shape',
-         'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter'}
+         'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
+         'regular': 'spectrum'}
 
 #: Parameters the scene XML takes from the command line (quadspot render -D, --spp, --resolution).
 _DEFAULTS = ('spp', 'resx', 'resy')
