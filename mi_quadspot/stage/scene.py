@@ -9,8 +9,9 @@ Mitsuba XML file that ``quadspot render`` renders to the same image.
 Camera: ``'auto'`` stands at front of house, on the -Y side of the lit area
 (Vectorworks and MVR plots have the audience looking along +Y), 1.7 m above
 the floor or higher for a wide plot (a quarter of its distance, at most 60% of
-the way up to the lowest beam), inside the venue's walls, looking at a point
-1 m above the lit area's centre; or the name of an MVR object, which is placed at that
+the way up to the lowest beam), inside the venue's walls (on the side with the
+most room when the -Y wall is too close, see :func:`auto_camera`), looking at
+a point 1 m above the lit area's centre; or the name of an MVR object, which is placed at that
 object's origin looking along its local +Y with its local +Z up.
 Floor: a 0.5-grey plane is added at z = 0 (MVR's ground level) when no
 upward-facing surface of the plot lies under the centre of the lit area.
@@ -125,8 +126,11 @@ def floor_needed(mesh, centre, below):
 def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
     """``(origin, target, up)`` of the front-of-house camera (see the module docstring).
 
-    ``mesh``: the venue (models other than fixtures and markers), whose
-    bounding box the camera stays inside when the lit area is inside it.
+    ``mesh``: the venue (models other than fixtures and markers). The camera
+    stands on the -Y side of the lit area at the distance where the lit area
+    (plus 2 m each side) fills the field of view. Inside a venue, it stays
+    within the walls; when the wall on the -Y side leaves it less than half
+    that distance, it takes the side (+X, -X, +Y) with the most room instead.
     """
     points = lit_points(plot, floor_z)
     if not len(points):
@@ -134,20 +138,33 @@ def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
     lo, hi = points.min(axis=0), points.max(axis=0)
     centre = 0.5 * (lo + hi)
     target = np.array([centre[0], centre[1], floor_z + 1.0])
-    half_width = 0.5 * (hi[0] - lo[0]) + 2.0
-    half_depth = 0.5 * (hi[1] - lo[1])
-    distance = half_width / math.tan(math.radians(0.5 * CAMERA_FOV)) + half_depth
-    # Eye height, higher for a wide plot, but below the rig (the lowest beam origin) by a third.
-    rig = min([b.position_m[2] for b in plot.beams], default=floor_z + 10.0)
-    eye = min(max(1.7, 0.25 * distance), max(1.7, floor_z + 0.6 * (rig - floor_z)))
-    origin = np.array([centre[0], centre[1] - distance, floor_z + eye])
+    sides = [np.array(v, dtype=np.float64) for v in ((0, -1), (1, 0), (-1, 0), (0, 1))]
+
+    def needed(side):
+        across = abs(side[1]) * (hi[0] - lo[0]) + abs(side[0]) * (hi[1] - lo[1])
+        depth = abs(side[0]) * (hi[0] - lo[0]) + abs(side[1]) * (hi[1] - lo[1])
+        return (0.5 * across + 2.0) / math.tan(math.radians(0.5 * CAMERA_FOV)) + 0.5 * depth
+
+    side, distance = sides[0], needed(sides[0])
+    inside = False
     if len(mesh.faces):
-        # Inside the venue's walls: a camera behind the back wall would film the wall.
         vlo, vhi = mesh.bounds
-        inside = np.all(points.mean(axis=0)[:2] > vlo[:2]) and np.all(points.mean(axis=0)[:2] < vhi[:2])
-        if inside:
-            origin[:2] = np.clip(origin[:2], vlo[:2] + 0.3, vhi[:2] - 0.3)
-            origin[2] = min(origin[2], vhi[2] - 0.3)
+        middle = points.mean(axis=0)[:2]
+        inside = bool(np.all(middle > vlo[:2]) and np.all(middle < vhi[:2]))
+    if inside:
+        def room(side):
+            # Distance from the lit area's centre to the venue's wall on that side, less 0.3 m.
+            wall = np.where(side > 0, vhi[:2], vlo[:2])
+            return float(np.sum(np.abs(side) * np.abs(wall - centre[:2]))) - 0.3
+        if room(sides[0]) < 0.5 * needed(sides[0]):
+            side = max(sides, key=lambda s: room(s) / needed(s))
+        distance = min(needed(side), room(side))
+    # Eye height: higher for a wide plot, below the rig (the lowest beam origin) by 40%.
+    rig = min([b.position_m[2] for b in plot.beams], default=floor_z + 10.0)
+    eye = min(max(1.7, 0.25 * distance), max(1.7, 0.6 * (rig - floor_z)))
+    origin = np.array([centre[0] + side[0] * distance, centre[1] + side[1] * distance, floor_z + eye])
+    if inside:
+        origin[2] = min(origin[2], vhi[2] - 0.3)
     return origin, target, np.array([0.0, 0.0, 1.0])
 
 

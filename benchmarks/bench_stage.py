@@ -1,0 +1,126 @@
+"""Stage plots: loading scene_objects.mvr (72 fixtures, 100 glb models) and building its Mitsuba scene.
+
+    .venv/bin/python benchmarks/bench_stage.py [--quick] [--plot PATH]
+
+Times, per round (rounds interleaved with :func:`common.interleave`):
+
+* ``read``: :func:`mi_quadspot.stage.mvr.read_mvr` with the models, of which
+  ``geometry`` is the part spent reading meshes through trimesh (the reader's
+  own clock around each model load);
+* ``read_no_geometry``: the same without models (beams, focus, GDTF only);
+* ``build``: :func:`mi_quadspot.stage.scene.load_stage` on the read plot
+  (PLY writing and ``mi.load_dict`` of 72 quadspots and the meshes);
+* ``build_rig_dict``: ``scene_dict`` alone (no Mitsuba load).
+
+Reports medians [quartiles] in seconds and the share of geometry loading in
+the whole (read + build), and writes benchmarks/RESULTS_stage.md.
+"""
+
+import argparse
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from common import interleave, summary, fmt_ratio  # noqa: E402
+
+DEFAULT_PLOT = HERE.parent.parent / 'shared' / 'stage' / 'scene_objects.mvr'
+
+
+def run(quick=False, log=print, plot_path=None):
+    """Time the stage pipeline on ``plot_path`` (default ../shared/stage/scene_objects.mvr).
+
+    Returns → dict of summaries (seconds) and the geometry share.
+    """
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401  registers quadspot
+    from mi_quadspot.stage import mvr, scene
+    path = Path(plot_path or DEFAULT_PLOT)
+    if not path.exists():
+        log(f'skipped: {path} is absent')
+        return {'skipped': str(path)}
+    reps = 3 if quick else 9
+    state = {'geometry': [], 'plot': None}
+
+    def read():
+        start = time.perf_counter()
+        plot = mvr.read_mvr(path)
+        seconds = time.perf_counter() - start
+        state['geometry'].append(plot.geometry_seconds)
+        state['plot'] = plot
+        return seconds
+
+    def read_no_geometry():
+        start = time.perf_counter()
+        mvr.read_mvr(path, load_geometry=False)
+        return time.perf_counter() - start
+
+    def build():
+        plot = state['plot'] or mvr.read_mvr(path)
+        start = time.perf_counter()
+        scene.load_stage(plot, resolution=(320, 240), spp=4)
+        return time.perf_counter() - start
+
+    def build_dict():
+        plot = state['plot'] or mvr.read_mvr(path)
+        with tempfile.TemporaryDirectory() as folder:
+            start = time.perf_counter()
+            scene.scene_dict(plot, folder, resolution=(320, 240), spp=4)
+            return time.perf_counter() - start
+
+    times = interleave({'read': read, 'read_no_geometry': read_no_geometry, 'build': build,
+                        'build_dict': build_dict}, reps, warmup=1)
+    geometry = state['geometry'][-reps:]
+    totals = [r + b for r, b in zip(times['read'], times['build'])]
+    result = {name: summary(values) for name, values in times.items()}
+    result['geometry'] = summary(geometry)
+    result['total'] = summary(totals)
+    result['geometry_share'] = summary([g / t for g, t in zip(geometry, totals)])
+    plot = state['plot']
+    result['counts'] = {'beams': len(plot.beams), 'skipped': len(plot.skipped),
+                        'objects': len(plot.objects), 'fixtures': plot.fixtures}
+    result['reps'] = reps
+    for name in ('read', 'read_no_geometry', 'geometry', 'build', 'build_dict', 'total'):
+        log(f'{name:18s} {fmt_ratio(result[name], 3)} s')
+    log(f"geometry share     {fmt_ratio(result['geometry_share'], 3)} of read + build")
+    return result
+
+
+def write_results(result, path):
+    counts = result['counts']
+    lines = ['# Stage plot benchmark', '',
+             f'`benchmarks/bench_stage.py` on {platform.processor() or platform.machine()}, '
+             f'Python {platform.python_version()}, {result["reps"]} interleaved rounds after one '
+             f'warm-up; median [quartiles], seconds.', '',
+             f'scene_objects.mvr: {counts["fixtures"]} fixtures, {counts["beams"]} beams, '
+             f'{counts["objects"]} models loaded ({counts["skipped"]} skipped).', '',
+             '| step | seconds |', '|---|---|']
+    labels = {'read': 'read_mvr with models', 'read_no_geometry': 'read_mvr without models',
+              'geometry': 'of which mesh loading (trimesh)', 'build': 'load_stage (PLY + mi.load_dict)',
+              'build_dict': 'scene_dict only', 'total': 'read + build'}
+    for key, label in labels.items():
+        lines.append(f'| {label} | {fmt_ratio(result[key], 3)} |')
+    lines += ['', f"Geometry loading is {fmt_ratio(result['geometry_share'], 3)} of read + build.", '']
+    Path(path).write_text('\n'.join(lines))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--quick', action='store_true')
+    parser.add_argument('--plot', default=None)
+    parser.add_argument('--out', default=str(HERE / 'RESULTS_stage.md'))
+    args = parser.parse_args(argv)
+    result = run(args.quick, print, args.plot)
+    if 'skipped' not in result:
+        write_results(result, args.out)
+        print(f'wrote {args.out}')
+
+
+if __name__ == '__main__':
+    main()
