@@ -372,3 +372,18 @@ def test_stage_plot_notebook_lists_renders_and_plots_the_profile_at_the_gdtf_ang
     assert not errors and len(images) == 2, (errors, len(images))
     assert 'D at 30 degrees = 0.5000, at 45 degrees = 0.1000' in text, text
     assert '1 beams, 0 skipped' in text and 'profile dual' in text, text
+
+
+def test_fixtures_inside_groups_and_trusses_are_placed_by_the_composed_matrices(tmp_path):
+    """Reference: MVR places a child relative to its parent: group at x = 1 m turned 90 degrees about
+    Z, a truss in it 2 m along the group's x, a fixture on the truss 3 m up; the Beam 0.1 m below."""
+    fixture = sf.fixture_xml('Nested', 'A0000000-0000-0000-0000-000000000002', 'Fixed Spot',
+                             matrix='{1,0,0}{0,1,0}{0,0,1}{0,0,3000}')
+    children = ('<GroupObject name="Group" uuid="60000000-0000-0000-0000-000000000001">'
+                '<Matrix>{0,1,0}{-1,0,0}{0,0,1}{1000,0,0}</Matrix><ChildList>'
+                '<Truss name="Truss" uuid="70000000-0000-0000-0000-000000000001">'
+                '<Matrix>{1,0,0}{0,1,0}{0,0,1}{2000,0,0}</Matrix>'
+                f'<ChildList>{fixture}</ChildList></Truss></ChildList></GroupObject>')
+    _, plot = own_plot(tmp_path, children)
+    (b,) = plot.beams
+    assert np.allclose(b.position_m, [1.0, 2.0, 2.9], atol=1e-12), b.position_m
