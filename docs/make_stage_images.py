@@ -5,7 +5,7 @@
 Reads ../shared/stage/scene_objects.mvr, renders it with `quadspot mvr`'s scene
 (auto front-of-house camera, haze) and writes docs/images/theatre.png. The
 image is exposed so that the 99.5th percentile of the luminance is white (the
-factor is printed and written into the PNG's neighbour .txt).
+factor is printed). The README image: --spp 256 --resolution 640x400 --haze 0.015.
 """
 
 import argparse
@@ -23,7 +23,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--spp', type=int, default=256)
     parser.add_argument('--resolution', default='640x400')
-    parser.add_argument('--haze', type=float, default=0.04)
+    parser.add_argument('--haze', type=float, default=0.015, help='sigma_t per metre; 0: no haze')
     parser.add_argument('--plot', default=str(ROOT.parent / 'shared' / 'stage' / 'scene_objects.mvr'))
     parser.add_argument('-o', '--output', default=str(ROOT / 'docs' / 'images' / 'theatre.png'))
     args = parser.parse_args(argv)
@@ -44,7 +44,6 @@ def main(argv=None):
     exr.write_png_preview(args.output, image * exposure)
     note = (f'{Path(args.plot).name}: {len(plot.beams)} beams, {width}x{height}, {done} spp, '
             f'haze sigma_t {args.haze}, exposure x{exposure:.3g}, {seconds:.1f} s')
-    Path(args.output).with_suffix('.txt').write_text(note + '\n')
     print(note)
 
 
