@@ -101,8 +101,8 @@ def write_results(result, path):
              f'scene_objects.mvr: {counts["fixtures"]} fixtures, {counts["beams"]} beams, '
              f'{counts["objects"]} models loaded ({counts["skipped"]} skipped).', '',
              '| step | seconds |', '|---|---|']
-    labels = {'read': 'read_mvr with models', 'read_no_geometry': 'read_mvr without models',
-              'geometry': 'of which mesh loading (trimesh)', 'build': 'load_stage (PLY + mi.load_dict)',
+    labels = {'read': 'read_mvr with models', 'geometry': 'of which mesh loading (trimesh)',
+              'read_no_geometry': 'read_mvr without models', 'build': 'load_stage (PLY + mi.load_dict)',
               'build_dict': 'scene_dict only', 'total': 'read + build'}
     for key, label in labels.items():
         lines.append(f'| {label} | {fmt_ratio(result[key], 3)} |')

@@ -571,7 +571,7 @@ def _beam_axis(world, chains, pan, tilt):
     """Mean origin and unit axis of a fixture's beams with ``world`` and pan/tilt."""
     frames = [world @ c.transform(pan, tilt) for c in chains]
     origin = np.mean([f[:3, 3] for f in frames], axis=0)
-    axis = np.sum([-_orthonormal(f[:3, :3])[:, 2] for f in frames], axis=0)
+    axis = np.sum([-f[:3, 2] / np.linalg.norm(f[:3, 2]) for f in frames], axis=0)
     return origin, axis / np.linalg.norm(axis)
 
 
@@ -611,8 +611,11 @@ def _solve_pan_tilt(world, chains, axes, focus, pan0, tilt0):
     step = 5.0
     for _ in range(4):
         _, pc, tc = best
-        for p in np.clip(pc + step * np.linspace(-1, 1, 11), p_lo, p_hi):
-            for t in np.clip(tc + step * np.linspace(-1, 1, 11), t_lo, t_hi):
+        # An axis without range (a fixture with tilt only, say) is not searched.
+        pans = np.unique(np.clip(pc + step * np.linspace(-1, 1, 11), p_lo, p_hi))
+        tilts = np.unique(np.clip(tc + step * np.linspace(-1, 1, 11), t_lo, t_hi))
+        for p in pans:
+            for t in tilts:
                 c = cost(p, t)
                 if c < best[0]:
                     best = (c, float(p), float(t))
