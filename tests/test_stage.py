@@ -143,9 +143,9 @@ def test_robe_descriptions_have_their_beam_count_in_every_mode(name, count):
 FOCUS = 'F0000000-0000-0000-0000-000000000001'
 
 
-def own_plot(tmp_path, children, **options):
+def own_plot(tmp_path, children, extra=None, **options):
     gdtfs = {'Fixed Spot.gdtf': sf.gdtf_bytes(sf.spot_gdtf()),
-             'Mover.gdtf': sf.gdtf_bytes(sf.moving_head_gdtf())}
+             'Mover.gdtf': sf.gdtf_bytes(sf.moving_head_gdtf()), **(extra or {})}
     path = sf.write_mvr(tmp_path / 'own.mvr', children + sf.focus_xml('Centre', FOCUS, (3000, 4000, 0)),
                         gdtfs)
     return path, mvr.read_mvr(path, **options)
@@ -199,12 +199,14 @@ def test_bad_fixtures_are_listed_and_the_rest_still_loads(tmp_path):
                 + sf.fixture_xml('Malformed', 'D0000000-0000-0000-0000-000000000001', 'Mover',
                                  matrix='{1,0,0}{0,1}{oops}')
                 + sf.fixture_xml('Missing', 'E0000000-0000-0000-0000-000000000001', 'Nowhere')
-                + sf.fixture_xml('Mode', 'F1000000-0000-0000-0000-000000000001', 'Mover', mode='Nope'))
-    _, plot = own_plot(tmp_path, children)
+                + sf.fixture_xml('Mode', 'F1000000-0000-0000-0000-000000000001', 'Mover', mode='Nope')
+                + sf.fixture_xml('Broken', 'E1000000-0000-0000-0000-000000000001', 'Broken'))
+    _, plot = own_plot(tmp_path, children, extra={'Broken.gdtf': b'not a zip archive'})
     beams = {b.fixture: b for b in plot.beams}
     skipped = {s.fixture: s.reason for s in plot.skipped}
-    assert set(beams) == {'Good', 'Dangling', 'Mode'} and set(skipped) == {'Malformed', 'Missing'}
+    assert set(beams) == {'Good', 'Dangling', 'Mode'} and set(skipped) == {'Malformed', 'Missing', 'Broken'}
     assert 'malformed Matrix' in skipped['Malformed'] and 'not in the archive' in skipped['Missing']
+    assert 'cannot read the GDTF' in skipped['Broken'], skipped['Broken']
     assert beams['Dangling'].aim == 'as placed' and 'DEADBEEF' in beams['Dangling'].warnings[0]
     assert "GDTFMode 'Nope'" in beams['Mode'].warnings[0]
     assert np.allclose(beams['Good'].position_m, [0, 0, 5.9]) and not beams['Good'].warnings
@@ -387,3 +389,13 @@ def test_fixtures_inside_groups_and_trusses_are_placed_by_the_composed_matrices(
     _, plot = own_plot(tmp_path, children)
     (b,) = plot.beams
     assert np.allclose(b.position_m, [1.0, 2.0, 2.9], atol=1e-12), b.position_m
+
+
+def test_ray_to_a_fixtures_own_model_hits_a_unit_box_at_its_faces():
+    """Reference: a unit cube centred on the origin: from its centre down 0.5 m, from 2 m above 1.5 m."""
+    from mi_quadspot.stage import geometry
+    box = geometry.box((1.0, 1.0, 1.0))
+    assert abs(geometry.first_hit(box, [0, 0, 0], [0, 0, -1]) - 0.5) < 1e-12
+    assert abs(geometry.first_hit(box, [0.2, -0.1, 2], [0, 0, -1]) - 1.5) < 1e-12
+    assert geometry.first_hit(box, [0, 0, 2], [0, 0, 1]) is None
+    assert geometry.first_hit(box, [0, 0, 2], [0, 0, -1], t_max=1.0) is None

@@ -216,8 +216,7 @@ def load_fixture_type(data=None, description=None):
             root = ElementTree.parse(str(description)).getroot()
     except GDTFError:
         raise
-    except (zipfile.BadZipFile, ElementTree.ParseError, KeyError, ValueError, TypeError,
-            AttributeError, IndexError) as error:
+    except Exception as error:  # noqa: BLE001  pygdtf raises whatever a broken file makes it hit
         raise GDTFError(f'cannot read the GDTF: {type(error).__name__}: {error}') from error
     name = ' '.join(x for x in (gdtf.manufacturer, gdtf.long_name or gdtf.name) if x)
     return FixtureType(gdtf, name, archive, _raw_beams(root))

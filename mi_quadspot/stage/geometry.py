@@ -101,3 +101,24 @@ def write_ply(path, mesh):
         out.write(v.tobytes())
         out.write(f.tobytes())
     return path
+
+
+def first_hit(mesh, origin, direction, t_max=np.inf):
+    """Distance along the ray ``origin + t direction`` (t > 1e-6) to the nearest triangle of ``mesh``
+    within ``t_max``, or None (Moeller-Trumbore on every triangle at once)."""
+    if not len(mesh.faces):
+        return None
+    tri = mesh.vertices[mesh.faces]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    d = np.asarray(direction, dtype=np.float64)
+    p = np.cross(d, e2)
+    det = np.einsum('ij,ij->i', e1, p)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = np.asarray(origin, dtype=np.float64) - tri[:, 0]
+    u = np.einsum('ij,ij->i', s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ d) * inv
+    t = np.einsum('ij,ij->i', e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-6) & (t < t_max)
+    return float(t[hit].min()) if hit.any() else None

@@ -50,6 +50,9 @@ __all__ = ['read_mvr', 'MVRError', 'StagePlot', 'StageBeam', 'Skipped', 'StageOb
 DEFAULT_BEAM = {'beam_type': 'Wash', 'beam_angle': 25.0, 'field_angle': 25.0,
                 'luminous_flux': 10000.0, 'color_temperature': 6000.0}
 
+#: A fixture's own model crossing its beam within this distance (m) of the beam origin is warned of.
+SHADE_DISTANCE = 1.0
+
 #: A focus counts as reached when the beam axis passes within this angle of it (degrees).
 FOCUS_TOLERANCE = 0.5
 
@@ -471,11 +474,19 @@ class _Reader:
         if gel_warning:
             warnings.append(gel_warning)
         fixture_id = str(node.fixture_id or (node.fixture_id_numeric or ''))
+        first = len(self.beams)
         for chain in chains:
             self.beam(node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
                       fixture_id, list(warnings))
         if ft is not None:
+            start = len(self.objects)
             self.fixture_models(node, ft, models, world, pan, tilt)
+            own = geo.merge([o.mesh for o in self.objects[start:]])
+            for b in self.beams[first:]:
+                t = geo.first_hit(own, b.position_m, b.direction, SHADE_DISTANCE)
+                if t is not None:
+                    b.warnings.append(f"the fixture's own model lies across the beam {t:.3f} m from "
+                                      f"its origin and shades it")
 
     def beam(self, node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
              fixture_id, warnings):
@@ -556,13 +567,25 @@ class _Reader:
                     focus_points[node.uuid] = world[:3, 3].copy()
         fixtures = 0
         for kind, node, world, bad_text in entries:
+            # A fault of one object (whatever pygdtf or trimesh raise on a broken file) is reported
+            # for that object; the rest of the plot still loads.
             if kind == 'Fixture':
                 fixtures += 1
-                self.fixture(node, world, bad_text, focus_points)
+                count = len(self.beams)
+                try:
+                    self.fixture(node, world, bad_text, focus_points)
+                except Exception as error:  # noqa: BLE001
+                    del self.beams[count:]
+                    self.skipped.append(Skipped(node.name or '', node.uuid or '',
+                                                f'cannot be read: {type(error).__name__}: {error}'))
             elif world is None:
                 self.warnings.append(f'{kind} {node.name!r}: malformed Matrix {bad_text!r}: not placed')
             else:
-                self.object_geometry(kind, node, world)
+                try:
+                    self.object_geometry(kind, node, world)
+                except Exception as error:  # noqa: BLE001
+                    self.warnings.append(f'{kind} {node.name!r}: models not loaded: '
+                                         f'{type(error).__name__}: {error}')
         return StagePlot(self.path, self.beams, self.skipped, self.objects, focus_points, named,
                          self.warnings, fixtures, self.geometry_seconds)
 
