@@ -259,7 +259,11 @@ def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), 
                                 'interior': {'type': 'ref', 'id': 'haze'}}
     fixtures = fixture_dicts(plot)
     if rig and fixtures:
-        from mi_quadspot.emitters.quadrig import rig_dict  # the rig emitter (issue 11), lazily
+        try:
+            from mi_quadspot.emitters.quadrig import rig_dict  # the rig emitter (issue 11), lazily
+        except ImportError as error:
+            raise ValueError(f'rig=True needs the quadrig emitter (mi_quadspot.emitters.quadrig): '
+                             f'{error}') from error
         scene['rig'] = rig_dict(fixtures)
     else:
         for fixture, beam in zip(fixtures, plot.beams):
