@@ -399,3 +399,48 @@ def test_ray_to_a_fixtures_own_model_hits_a_unit_box_at_its_faces():
     assert abs(geometry.first_hit(box, [0.2, -0.1, 2], [0, 0, -1]) - 1.5) < 1e-12
     assert geometry.first_hit(box, [0, 0, 2], [0, 0, 1]) is None
     assert geometry.first_hit(box, [0, 0, 2], [0, 0, -1], t_max=1.0) is None
+
+
+def test_floor_under_the_par_has_the_luminance_of_7000_lm_through_its_profile(tmp_path, variant_llvm):
+    """Reference: the inverse-square law on the 0.5-grey floor straight below the beam, L = rho / pi *
+    I / h^2, with I = (7000 lm / 683 lm/W) / Phi and Phi = 2 pi int D sin(theta) d theta of the 60/90
+    profile integrated here numerically (Simpson), h the GDTF beam height 4.866 m."""
+    import mitsuba as mi
+    from mi_quadspot.stage import scene
+    plot = mvr.read_mvr(real('basic_fixture.mvr'))
+    (b,) = plot.beams
+    d = scene.scene_dict(plot, tmp_path, resolution=(8, 8), spp=16)
+    d['integrator'] = {'type': 'direct'}
+    d['camera'] = {'type': 'orthographic', 'to_world': mi.ScalarTransform4f().look_at(
+        origin=[5, 5, 3], target=[5, 5, 0], up=[0, 1, 0]) @ mi.ScalarTransform4f().scale([0.05, 0.05, 1]),
+        'film': {'type': 'hdrfilm', 'width': 8, 'height': 8, 'rfilter': {'type': 'box'}},
+        'sampler': {'type': 'independent', 'sample_count': 16}}
+    image = np.array(mi.render(mi.load_dict(d)))
+    theta = np.linspace(0, math.pi, 20001)
+    p = profile_of(b)
+    D = np.array(p.value(1 - np.cos(theta)), dtype=np.float64)
+    f = D * np.sin(theta)
+    h = theta[1] - theta[0]
+    flux_sr = 2 * math.pi * h / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
+    height = b.position_m[2]
+    expected = 0.5 / math.pi * (7000 / 683) / flux_sr / height ** 2
+    luminance = float((image[..., :3] @ np.linalg.inv(light.XYZ_TO_SRGB)[1]).mean())
+    assert abs(luminance / expected - 1) < 0.005, (luminance, expected)
+
+
+def test_robe_ispiiderx_in_a_plot_is_20_lights_panned_and_tilted_onto_the_focus(tmp_path):
+    """Reference: the iSpiiderX GDTF (20 beams through GeometryReferences, Pan +-270 on the Yoke,
+    Tilt +-110 on the Head) hung at 6 m and focused on (3, 4, 0) m, written into the plot here."""
+    description = real('robe_ispiiderx_description.xml').read_text(encoding='utf-8')
+    mode = ElementTree.fromstring(description.encode('utf-8')).find('.//DMXMode').get('Name')
+    children = (sf.fixture_xml('Spiider', 'A0000000-0000-0000-0000-000000000003', 'Robe',
+                               mode=mode, focus=FOCUS)
+                + sf.focus_xml('Centre', FOCUS, (3000, 4000, 0)))
+    plot = mvr.read_mvr(sf.write_mvr(tmp_path / 'robe.mvr', children,
+                                     {'Robe.gdtf': sf.gdtf_bytes(description)}))
+    assert len(plot.beams) == 20 and len({b.beam for b in plot.beams}) == 20, [b.beam for b in plot.beams]
+    for b in plot.beams:
+        to_focus = np.array([3.0, 4.0, 0.0]) - b.position_m
+        angle = math.degrees(math.acos(np.dot(b.direction, to_focus / np.linalg.norm(to_focus))))
+        assert b.aim == 'pan/tilt' and angle < 2.0, (b.beam, angle)
+        assert -270 <= b.pan <= 270 and -110 <= b.tilt <= 110 and b.flux_lm == 579 and b.cct_K == 8000

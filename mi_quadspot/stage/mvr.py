@@ -455,7 +455,11 @@ class _Reader:
                 axes.update(chain.axes())
             if axes:
                 aim = 'pan/tilt'
-                pan, tilt, miss = _solve_pan_tilt(world, chains, axes, focus, pan, tilt)
+                # The search follows the beam nearest the beams' mean origin (the head's centre):
+                # a 20-cell head costs as much as a single beam.
+                origins = np.array([c.transform(pan, tilt)[:3, 3] for c in chains])
+                centre = chains[int(np.argmin(np.linalg.norm(origins - origins.mean(axis=0), axis=1)))]
+                pan, tilt, miss = _solve_pan_tilt(world, [centre], axes, focus, pan, tilt)
                 if miss > FOCUS_TOLERANCE:
                     warnings.append(f'focus out of reach of the pan/tilt ranges '
                                     f'{ {k: list(v) for k, v in axes.items()} }: the beam misses it '
