@@ -318,19 +318,23 @@ def test_theatre_renders_finite_with_haze_and_every_beam_a_quadspot(tmp_path, va
     assert len(named.sensors()) == 1
 
 
-def test_rig_switch_wraps_the_lights_in_one_quadrig():
-    """Reference: the rig's authoring format, built by its own rig_dict (skipped until it is merged)."""
+def test_rig_switch_renders_what_the_separate_quadspots_render(tmp_path, variant_llvm):
+    """Reference: the same plot with each beam its own quadspot (rig=False): with rig=True the
+    lights are one quadrig built by its own rig_dict, and the mean image agrees within 2%
+    (skipped until the quadrig emitter of issue 11 is merged)."""
     try:
-        from mi_quadspot.emitters import quadrig
+        from mi_quadspot.emitters import quadrig  # noqa: F401
     except ImportError as error:
         pytest.skip(f'the quadrig rig (issue 11) is not on this branch: {error}')
     import mitsuba as mi
-    mi.set_variant('llvm_ad_rgb')
     from mi_quadspot.stage import scene
-    plot = mvr.read_mvr(real('basic_fixture.mvr'), load_geometry=False)
-    d = scene.scene_dict(plot, '/tmp', rig=True, resolution=(8, 8), spp=1)
-    assert d['rig'] == quadrig.rig_dict(scene.fixture_dicts(plot))
-
+    plot = mvr.read_mvr(real('basic_fixture.mvr'))
+    d = scene.scene_dict(plot, tmp_path / 'rig', rig=True, resolution=(32, 24), spp=64)
+    assert d['rig']['type'] == 'quadrig' and not any(
+        isinstance(v, dict) and v.get('type') == 'quadspot' for v in d.values())
+    means = [np.array(mi.render(scene.load_stage(plot, rig=rig, resolution=(32, 24), spp=64))).mean()
+             for rig in (False, True)]
+    assert means[0] > 0 and abs(means[1] / means[0] - 1) < 0.02, means
 
 def test_spectral_blackbody_renders_the_luminance_of_the_rgb_render():
     """Reference: the same plot in llvm_ad_rgb (blackbody as linear sRGB) and llvm_ad_spectral

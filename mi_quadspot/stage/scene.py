@@ -196,6 +196,8 @@ def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), 
     Parameter ``resolution`` ((int, int)), ``spp`` (int): film and sampler.
     Parameter ``haze`` (float or None): ``sigma_t`` (1/m) of a homogeneous
     medium around everything (``volpath``); None: no medium (``path``).
+    Parameter ``max_depth`` (int or None): the integrator's path depth (default 4
+    with ``path``, 3 with ``volpath``).
     Parameter ``markers`` (bool): also render the FocusPoints' marker models.
 
     Returns → dict. Needs a Mitsuba variant to be set.
