@@ -312,6 +312,12 @@ def test_theatre_renders_finite_with_haze_and_every_beam_a_quadspot(tmp_path, va
     hazy = scene.load_stage(plot, resolution=(64, 48), spp=4, haze=0.05)
     image = np.array(mi.render(hazy, spp=4))
     assert np.all(np.isfinite(image)) and image.mean() > 0, image.mean()
+    xml = scene.write_xml(plot, tmp_path / 'hazy' / 'scene.xml', resolution=(64, 48), spp=4, haze=0.05)
+    from_xml = mi.load_file(str(xml))
+    assert len(from_xml.emitters()) == 72
+    # Equal to float rounding: the XML carries the camera's matrix, whose inverse Mitsuba computes,
+    # where look_at built both (differences of 1e-6 at most).
+    assert np.max(np.abs(np.array(mi.render(from_xml, spp=4)) - image)) <= 1e-5 * float(image.max())
     with pytest.raises(ValueError, match='camera'):
         scene.load_stage(plot, camera='No Such Camera', resolution=(8, 8), spp=1)
     named = scene.load_stage(plot, camera='A1', resolution=(8, 8), spp=1)  # a FocusPoint's name
