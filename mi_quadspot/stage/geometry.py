@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['Mesh', 'load_mesh', 'MeshError', 'GLTF_TO_Z_UP', 'merge', 'box', 'write_ply',
+__all__ = ['Mesh', 'load_mesh', 'MeshError', 'UnsupportedFormat', 'first_hit', 'cylinder', 'GLTF_TO_Z_UP', 'merge', 'box', 'write_ply',
            'READABLE']
 
 #: Extensions trimesh reads here.
@@ -23,6 +23,14 @@ GLTF_TO_Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 
 
 class MeshError(ValueError):
     """A model file that cannot be read."""
+
+
+class UnsupportedFormat(MeshError):
+    """A model in a format no reader here reads (``ext``: its extension)."""
+
+    def __init__(self, ext):
+        super().__init__(f'.{ext} models are not read (trimesh reads {", ".join(READABLE)})')
+        self.ext = ext
 
 
 @dataclass
@@ -48,7 +56,7 @@ def load_mesh(data, ext):
     """
     ext = ext.lower().lstrip('.')
     if ext not in READABLE:
-        raise MeshError(f'.{ext} models are not read (trimesh reads {", ".join(READABLE)})')
+        raise UnsupportedFormat(ext)
     import trimesh
     try:
         scene = trimesh.load(io.BytesIO(data), file_type=ext, force='scene')

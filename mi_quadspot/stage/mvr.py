@@ -29,6 +29,7 @@ Rules (see also :mod:`.light`):
 
 import math
 import re
+import time
 import xml.etree.ElementTree as ElementTree
 import zipfile
 from dataclasses import dataclass, field
@@ -258,7 +259,7 @@ _CHILD_KINDS = (('scene_objects', 'SceneObject'), ('group_objects', 'GroupObject
                 ('trusses', 'Truss'), ('video_screens', 'VideoScreen'), ('projectors', 'Projector'))
 
 
-def _walk(child_list, parent, out, bad, warnings):
+def _walk(child_list, parent, out, bad):
     """Append ``(kind, node, world 4x4 or None, bad matrix text or None)`` for every object below."""
     if child_list is None:
         return
@@ -274,11 +275,11 @@ def _walk(child_list, parent, out, bad, warnings):
                     text = str(error)
             out.append((kind, node, world, text))
             # Children of an object whose own placement is unknown cannot be placed either.
-            _walk(getattr(node, 'child_list', None), world if world is not None else parent,
-                  out, bad, warnings)
+            _walk(getattr(node, 'child_list', None), world if world is not None else parent, out, bad)
 
 
-def _identity_if_default(matrix):
+def _matrix_or_identity(matrix):
+    """:func:`mvr_matrix` of a pymvr Matrix, or the identity where it is unusable (already reported)."""
     try:
         return mvr_matrix(matrix.matrix)
     except ValueError:
@@ -340,17 +341,19 @@ class _Reader:
         """A cached :class:`geometry.Mesh` from ``loader()`` or None (warned once per kind of failure)."""
         if key in self.meshes:
             return self.meshes[key]
-        import time
         start = time.perf_counter()
         try:
             mesh = loader()
-        except geo.MeshError as error:
+        except geo.UnsupportedFormat as error:
             mesh = None
-            if '3ds' in str(error):
+            if error.ext == '3ds':
                 self.warn_once('3ds', '3DS models are skipped: no maintained 3DS reader is among the '
                                       'dependencies (trimesh reads glTF/glb)')
             else:
-                self.warnings.append(f'{key}: {error}')
+                self.warn_once(error.ext, f'{error}: skipped')
+        except geo.MeshError as error:
+            mesh = None
+            self.warnings.append(f'{key}: {error}')
         self.geometry_seconds += time.perf_counter() - start
         self.meshes[key] = mesh
         return mesh
@@ -373,14 +376,14 @@ class _Reader:
             mesh = self.mesh(member, lambda m=member, e=ext: geo.load_mesh(self.package.read(m), e))
             if mesh is not None:
                 self.objects.append(StageObject(node.name, kind, node.uuid,
-                                                mesh.transformed(world @ _identity_if_default(g3d.matrix)),
+                                                mesh.transformed(world @ _matrix_or_identity(g3d.matrix)),
                                                 member))
         symdefs = {s.uuid: s for s in getattr(self.scene.scene.aux_data, 'symdefs', None) or []}
         for symbol in getattr(geometries, 'symbol', None) or []:
             symdef = symdefs.get(symbol.symdef)
             if symdef is None or symdef.child_list is None or depth > 8:
                 continue
-            self._geometries(kind, node, symdef.child_list, world @ _identity_if_default(symbol.matrix),
+            self._geometries(kind, node, symdef.child_list, world @ _matrix_or_identity(symbol.matrix),
                              depth + 1)
 
     def fixture_models(self, node, ft, models, world, pan, tilt):
@@ -558,8 +561,7 @@ class _Reader:
             if layer.uuid in self.bad:
                 self.warnings.append(f"layer {layer.name!r}: malformed Matrix "
                                      f"{self.bad[layer.uuid]!r}: identity used")
-            _walk(layer.child_list, _identity_if_default(layer.matrix), entries, self.bad,
-                  self.warnings)
+            _walk(layer.child_list, _matrix_or_identity(layer.matrix), entries, self.bad)
         focus_points, named = {}, {}
         for kind, node, world, bad_text in entries:
             if world is not None and node.name:
