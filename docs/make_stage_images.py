@@ -5,7 +5,7 @@
 Reads ../shared/stage/scene_objects.mvr, renders it with `quadspot mvr`'s scene
 (auto front-of-house camera, haze) and writes docs/images/theatre.png. The
 image is exposed so that the 99.5th percentile of the luminance is white (the
-factor is printed). The README image: --spp 256 --resolution 640x400 --haze 0.015.
+factor is printed). The README image: --spp 512 --resolution 640x400 --haze 0.015.
 """
 
 import argparse
