@@ -1,4 +1,4 @@
-"""Execute notebooks/01_profiles.ipynb and notebooks/02_stage.ipynb and check what they show.
+"""Execute notebooks/01_profiles.ipynb, 02_stage.ipynb and 05_stage_plot.ipynb and check what they show.
 
 References: the paper's worked example (a 15 degree field angle gives a
 9.8 degree beam angle, Discussion), printed by notebook 01; the number of
@@ -54,3 +54,21 @@ def test02_stage_notebook():
     images = [o for o in outputs(notebook) if 'image/png' in o.get('data', {})]
     errors = [o for o in outputs(notebook) if o.get('output_type') == 'error']
     assert not errors and len(images) == 4, (len(errors), len(images))
+
+
+def test05_stage_plot_notebook():
+    """Notebook 05 lists basic_fixture.mvr, renders it and draws its beam's profile (two figures).
+
+    Reference: the GDTF's 60/90 angles: it prints D = 0.5 at 30 and 0.1 at 45 degrees from the axis.
+    """
+    from stage_files import SHARED_STAGE
+    if not (SHARED_STAGE / 'basic_fixture.mvr').exists():
+        pytest.skip(f'{SHARED_STAGE} is absent (the shared stage-plot test files)')
+    notebook = execute('05_stage_plot.ipynb')
+    found = outputs(notebook)
+    text = ''.join(o.get('text', '') for o in found)
+    images = [o for o in found if 'image/png' in o.get('data', {})]
+    errors = [o for o in found if o.get('output_type') == 'error']
+    assert not errors and len(images) == 2, (errors, len(images))
+    assert 'D at 30 degrees = 0.5000, at 45 degrees = 0.1000' in text, text
+    assert '1 beams, 0 skipped' in text and 'profile dual' in text, text

@@ -364,28 +364,6 @@ def test_spectral_blackbody_renders_the_luminance_of_the_rgb_render():
     assert means[0] > 0 and abs(means[1] / means[0] - 1) < 0.01, means
 
 
-def test_stage_plot_notebook_lists_renders_and_plots_the_profile_at_the_gdtf_angles():
-    """Reference: the GDTF's 60/90 angles: the notebook prints D = 0.5 at 30 and 0.1 at 45 degrees
-    from the axis, and draws its two figures (the render, the profile)."""
-    nbformat = pytest.importorskip('nbformat')
-    nbclient = pytest.importorskip('nbclient')
-    real('basic_fixture.mvr')
-    notebooks = ROOT / 'notebooks'
-    notebook = nbformat.read(notebooks / '05_stage_plot.ipynb', as_version=4)
-    for cell in notebook.cells:
-        if cell.cell_type == 'code':
-            cell.outputs = []
-    nbclient.NotebookClient(notebook, timeout=240, kernel_name='python3',
-                            resources={'metadata': {'path': str(notebooks)}}).execute()
-    found = [o for c in notebook.cells if c.cell_type == 'code' for o in c.get('outputs', [])]
-    text = ''.join(o.get('text', '') for o in found)
-    images = [o for o in found if 'image/png' in o.get('data', {})]
-    errors = [o for o in found if o.get('output_type') == 'error']
-    assert not errors and len(images) == 2, (errors, len(images))
-    assert 'D at 30 degrees = 0.5000, at 45 degrees = 0.1000' in text, text
-    assert '1 beams, 0 skipped' in text and 'profile dual' in text, text
-
-
 def test_fixtures_inside_groups_and_trusses_are_placed_by_the_composed_matrices(tmp_path):
     """Reference: MVR places a child relative to its parent: group at x = 1 m turned 90 degrees about
     Z, a truss in it 2 m along the group's x, a fixture on the truss 3 m up; the Beam 0.1 m below."""
