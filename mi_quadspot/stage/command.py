@@ -42,7 +42,8 @@ def _print_listing(plot, stream):
     for b in plot.beams:
         rows.append((b.fixture[:28], b.fixture_id or '-', b.beam[:18], b.profile, f'{b.beam_angle:.1f}',
                      f'{b.field_angle:.1f}', f'{b.flux_lm:.0f}', f'{b.power_W:.3g}', f'{b.cct_K:.0f}',
-                     b.aim, ' '.join(f'{c:.2f}' for c in b.position_m),
+                     f'pan/tilt {b.pan:.1f}/{b.tilt:.1f}' if b.aim == 'pan/tilt' else b.aim,
+                     ' '.join(f'{c:.2f}' for c in b.position_m),
                      ' '.join(f'{c:+.2f}' for c in b.direction)))
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
     for r in rows:

@@ -542,7 +542,7 @@ class _Reader:
         intensity = power / profiles.to_float(built.flux()) * color * gel
         frame = world @ chain.transform(pan, tilt)
         r = _orthonormal(frame[:3, :3])
-        direction = -r[:, 2]
+        direction = -r[:, 2] + 0.0  # + 0.0: no negative zeros in the listing
         self.beams.append(StageBeam(
             fixture=name, uuid=uuid, fixture_id=fixture_id, gdtf=spec, mode=mode, beam=chain.label,
             beam_type=values['beam_type'], profile=profile, angles=angles,
