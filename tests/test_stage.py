@@ -432,3 +432,18 @@ def test_robe_ispiiderx_in_a_plot_is_20_lights_panned_and_tilted_onto_the_focus(
         angle = math.degrees(math.acos(np.dot(b.direction, to_focus / np.linalg.norm(to_focus))))
         assert b.aim == 'pan/tilt' and angle < 2.0, (b.beam, angle)
         assert -270 <= b.pan <= 270 and -110 <= b.tilt <= 110 and b.flux_lm == 579 and b.cct_K == 8000
+
+
+def test_truss_described_by_a_gdtf_gets_its_gdtf_model(tmp_path):
+    """Reference: a truss whose GDTF has a 2 x 0.3 x 0.3 m Cube model, placed 4 m up in the plot."""
+    description = sf.gdtf_description(
+        'Truss', '<Geometry Name="Base" Model="Cube" Position="{1,0,0,0}{0,1,0,0}{0,0,1,0}{0,0,0,1}"/>')
+    description = description.replace('<Models/>', '<Models><Model Name="Cube" File="" Length="2" '
+                                                   'Width="0.3" Height="0.3" PrimitiveType="Cube"/></Models>')
+    children = ('<Truss name="Truss" uuid="70000000-0000-0000-0000-000000000002">'
+                '<Matrix>{1,0,0}{0,1,0}{0,0,1}{0,0,4000}</Matrix><GDTFSpec>Truss.gdtf</GDTFSpec>'
+                '<GDTFMode>Default</GDTFMode></Truss>')
+    plot = mvr.read_mvr(sf.write_mvr(tmp_path / 'truss.mvr', children,
+                                     {'Truss.gdtf': sf.gdtf_bytes(description)}))
+    (truss,) = [o for o in plot.objects if o.kind == 'Truss']
+    assert np.allclose(truss.mesh.bounds, [[-1, -0.15, 3.85], [1, 0.15, 4.15]]), truss.mesh.bounds

@@ -360,10 +360,21 @@ class _Reader:
 
     # -- geometry -----------------------------------------------------------
     def object_geometry(self, kind, node, world):
-        geometries = getattr(node, 'geometries', None)
-        if geometries is None or not self.load_geometry:
+        """The models of a non-fixture object: its Geometry3D files and Symbols, and the models of
+        its GDTF (MVR 1.5 trusses, supports and scene objects may be GDTF-described)."""
+        if not self.load_geometry:
             return
-        self._geometries(kind, node, geometries, world, depth=0)
+        geometries = getattr(node, 'geometries', None)
+        if geometries is not None:
+            self._geometries(kind, node, geometries, world, depth=0)
+        spec = getattr(node, 'gdtf_spec', None)
+        if spec:
+            ft, reason = self.fixture_type(spec)
+            if ft is None:
+                self.warnings.append(f'{kind} {node.name!r}: {reason}: its GDTF models not loaded')
+            elif ft.modes:
+                mode = node.gdtf_mode if node.gdtf_mode in ft.modes else ft.modes[0]
+                self.fixture_models(node, ft, ft.walk(mode)[1], world, 0.0, 0.0, kind=kind)
 
     def _geometries(self, kind, node, geometries, world, depth):
         for g3d in getattr(geometries, 'geometry3d', None) or []:
@@ -386,7 +397,7 @@ class _Reader:
             self._geometries(kind, node, symdef.child_list, world @ _matrix_or_identity(symbol.matrix),
                              depth + 1)
 
-    def fixture_models(self, node, ft, models, world, pan, tilt):
+    def fixture_models(self, node, ft, models, world, pan, tilt, kind='Fixture'):
         if not self.load_geometry:
             return
         for model in models:
@@ -409,7 +420,7 @@ class _Reader:
                 mesh = geo.box((m.length, m.width, m.height)) if str(m.primitive_type) == 'Cube' \
                     else geo.cylinder(m.length, m.height)
             if mesh is not None:
-                self.objects.append(StageObject(node.name, 'Fixture', node.uuid,
+                self.objects.append(StageObject(node.name, kind, node.uuid,
                                                 mesh.transformed(world @ model.transform(pan, tilt)), key))
 
     # -- fixtures -------------------------------------------------------------
