@@ -53,10 +53,20 @@ def register(variant=None):
     cls = make_emitter_class()
     mi.register_emitter('quadspot', lambda props: cls(props))
     _registered[variant] = cls
+    _register_rig()
     return cls
 
 
 _registered = {}
+
+
+def _register_rig():
+    """Register ``quadrig`` (issue 11) for the active variant where it runs (JIT RGB/mono variants)."""
+    import drjit as dr
+    if dr.is_jit_v(mi.Float) and not mi.is_spectral:
+        from .emitters.quadrig import make_rig_class
+        rig = make_rig_class()
+        mi.register_emitter('quadrig', lambda props: rig(props))
 
 
 def _on_variant_change(old, new):

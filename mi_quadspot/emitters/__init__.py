@@ -1,0 +1,1 @@
+"""Mitsuba emitter plugins of mi_quadspot: ``quadrig`` (a lighting rig of many fixtures in one emitter)."""

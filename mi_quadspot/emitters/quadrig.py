@@ -1,0 +1,895 @@
+"""The ``quadrig`` emitter: a lighting rig of many quadspot fixtures in one Mitsuba emitter, with many-light sampling.
+
+Every fixture's parameters are entries of Dr.Jit arrays gathered by the
+fixture's index, so the traced kernels do not grow with the number of
+fixtures, and ``params.update()`` of any array reruns the same kernels.
+``sample_direction`` chooses one fixture per shadow ray by its importance
+at the lit point, with a light tree (Conty Estevez and Kulla, "Importance
+Sampling of Many Lights with Adaptive Tree Splitting", HPG 2018; pbrt-v4's
+``BVHLightSampler``) or exactly over all fixtures; ``sample_ray`` chooses
+one in proportion to its flux.  See :func:`make_rig_class` for the user
+documentation and :func:`rig_dict` for building a rig from a table.
+"""
+
+import difflib
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+# The package's names this module uses, imported in one place (they move in issue 10).
+from .. import profiles
+from ..profiles import ProfileError
+
+ANGLE_PARAMETERS = ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
+#: The plain-valued properties a quadrig reads (its fixtures are nested quadspot objects).
+KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
+SAMPLERS = ('auto', 'tree', 'exact')
+#: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above.
+EXACT_MAX_FIXTURES = 8
+#: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
+#: (the result is selected away): valid for every family, so no NaN reaches a derivative there.
+SAFE_ANGLES = {'beam_angle': 20.0, 'field_angle': 30.0, 'exponent': 10.0, 'cutoff_angle': 60.0}
+#: Widening of each fixture's outer cone in the light tree (radians: relative, absolute), so that
+#: float32 rounding of the cone test never gives zero importance where a beam still lights.
+CONE_MARGIN = (1e-3, 1e-3)
+#: Floor of pbrt's cos(theta') factor inside a cone: pbrt's factor turns negative past 90 degrees
+#: from the axis, which would zero the importance of a fixture whose beam is wider than that.
+COS_FLOOR = 0.02
+
+
+# ---------------------------------------------------------------------------
+# Reading the fixtures: the one place that knows a quadspot's attributes.
+# ---------------------------------------------------------------------------
+
+def read_quadspot(child, name):
+    """The state of one constructed ``quadspot`` child as plain Python values.
+
+    Parameter ``child``: the object Mitsuba built for a nested emitter.
+    Parameter ``name`` (str): its name in the rig (the XML ``name``/dict key), for messages.
+
+    Returns → dict with ``name``, ``profile`` (str), ``angles`` (dict of floats,
+    as given), ``color`` (list of floats: ``intensity``, W/sr or a factor with
+    ``power``), ``power`` (float or None), ``matrix`` (4x4 NumPy, to_world),
+    ``measured`` (:class:`measured.Measured` or None), ``texture`` (or None)
+    and ``fixture`` (preset name or None).
+    """
+    if not (hasattr(child, 'm_profile') and hasattr(child, 'm_angles') and hasattr(child, 'm_to_world')):
+        kind = child.class_name() if hasattr(child, 'class_name') else type(child).__name__
+        raise ProfileError(f"quadrig: child '{name}' is a {kind}, not a quadspot; a rig holds "
+                           f"quadspot fixtures only")
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    color = child.m_intensity.eval(si)
+    color = [profiles.to_float(color[k]) for k in range(len(color))]
+    matrix = child.m_to_world.matrix
+    matrix = np.array([[profiles.to_float(matrix[r, c]) for c in range(4)] for r in range(4)])
+    return {'name': name, 'profile': child.m_profile,
+            'angles': {k: profiles.to_float(v) for k, v in child.m_angles.items()},
+            'color': color,
+            'power': None if child.m_power is None else profiles.to_float(child.m_power),
+            'matrix': matrix, 'measured': child.m_measured, 'texture': child.m_texture,
+            'fixture': getattr(child, 'm_fixture', None)}
+
+
+# ---------------------------------------------------------------------------
+# Building a rig from a table (the stage-plot import uses this).
+# ---------------------------------------------------------------------------
+
+_TABLE_KEYS = ('name', 'position', 'direction', 'target', 'up', 'profile', 'fixture') + \
+    ANGLE_PARAMETERS + ('intensity', 'power', 'filename', 'efficacy', 'texture')
+
+
+def _rows(fixtures):
+    """A list of per-fixture dicts from a list of dicts or a dict of equal-length columns."""
+    if isinstance(fixtures, dict):
+        lengths = {k: len(v) for k, v in fixtures.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"rig_dict: the columns differ in length: {lengths}")
+        n = next(iter(lengths.values()), 0)
+        return [{k: fixtures[k][i] for k in fixtures} for i in range(n)]
+    return [dict(row) for row in fixtures]
+
+
+def _vector(row, key):
+    value = np.asarray(row[key], dtype=np.float64).ravel()
+    if value.shape != (3,) or not np.all(np.isfinite(value)):
+        raise ValueError(f"rig_dict: fixture '{row.get('name')}': {key} = {row[key]!r} must be three "
+                         f"finite numbers [x, y, z]")
+    return value
+
+
+def rig_dict(fixtures, rig_id=None):
+    """A ``quadrig`` dict for :func:`mitsuba.load_dict` from a table of fixtures.
+
+    Parameter ``fixtures``: a list of dicts, one per fixture, or a dict of
+    equal-length columns (lists or arrays) with the same keys:
+    ``name`` (str, unique), ``position`` ([x, y, z], world), ``direction``
+    ([x, y, z], need not be normalised) or ``target`` ([x, y, z], a point the
+    beam axis passes through), optional ``up`` (the fixture's local +y
+    towards it; default world +z, or +y for a vertical beam), ``profile``,
+    ``fixture`` (preset), ``beam_angle``/``field_angle``/``exponent``/
+    ``cutoff_angle`` (full angles in degrees, as quadspot), ``intensity``
+    (float or [r, g, b], W/sr on the axis) or ``power`` (W), and for
+    ``profile="measured"`` ``filename`` and optional ``efficacy``;
+    ``texture`` a Mitsuba texture dict (gobo). Missing or None entries are
+    left to quadspot's defaults.
+    Parameter ``rig_id`` (str or None): the rig's id in a scene.
+
+    Returns → dict ``{'type': 'quadrig', <name>: {'type': 'quadspot', ...}, ...}``.
+    """
+    rows = _rows(fixtures)
+    out = {'type': 'quadrig'}
+    if rig_id is not None:
+        out['id'] = str(rig_id)
+    for index, row in enumerate(rows):
+        unknown = [k for k in row if k not in _TABLE_KEYS]
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], _TABLE_KEYS, n=1)
+            raise ValueError(f"rig_dict: fixture {row.get('name', index)!r}: unknown key "
+                             f"{unknown[0]!r}{f' (did you mean {close[0]!r}?)' if close else ''}; "
+                             f"known keys: {', '.join(_TABLE_KEYS)}")
+        name = row.get('name')
+        if not isinstance(name, str) or not name or name in out or name in ('type', 'id'):
+            raise ValueError(f"rig_dict: fixture {index}: name = {name!r} must be a unique, "
+                             f"non-empty string other than 'type' and 'id'")
+        position = _vector(row, 'position')
+        if (row.get('direction') is None) == (row.get('target') is None):
+            raise ValueError(f"rig_dict: fixture '{name}': give exactly one of direction and target")
+        target = position + _vector(row, 'direction') if row.get('direction') is not None \
+            else _vector(row, 'target')
+        axis = target - position
+        if not np.linalg.norm(axis) > 0:
+            raise ValueError(f"rig_dict: fixture '{name}': the beam axis has zero length "
+                             f"(target equals position)")
+        axis = axis / np.linalg.norm(axis)
+        if row.get('up') is not None:
+            up = _vector(row, 'up')
+        else:
+            up = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.999 else np.array([0.0, 1.0, 0.0])
+        if not np.linalg.norm(np.cross(axis, up)) > 1e-9:
+            raise ValueError(f"rig_dict: fixture '{name}': up = {up.tolist()} is parallel to the beam axis")
+        spot = {'type': 'quadspot',
+                'to_world': mi.ScalarTransform4f().look_at(origin=position.tolist(),
+                                                           target=target.tolist(), up=up.tolist())}
+        for key in ('profile', 'fixture', 'filename'):
+            if row.get(key) is not None:
+                spot[key] = str(row[key])
+        for key in ANGLE_PARAMETERS + ('power', 'efficacy'):
+            if row.get(key) is not None:
+                spot[key] = float(row[key])
+        if row.get('intensity') is not None:
+            value = np.asarray(row['intensity'], dtype=np.float64).ravel()
+            spot['intensity'] = {'type': 'rgb', 'value': value.tolist() if value.size == 3
+                                 else [float(value[0])] * 3}
+        if row.get('texture') is not None:
+            spot['texture'] = row['texture']
+        out[name] = spot
+    if not rows:
+        raise ValueError("rig_dict: no fixtures; a rig holds at least one")
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The light tree, built with NumPy (flattened arrays), traversed in Dr.Jit.
+# ---------------------------------------------------------------------------
+
+def build_light_tree(positions, axes, theta_e, phi):
+    """A binary BVH over point fixtures whose nodes bound position and emission directions.
+
+    Parameter ``positions`` (N x 3), ``axes`` (N x 3, unit beam axes),
+    ``theta_e`` (N, the outer cone half-angles in radians), ``phi`` (N, the
+    largest radiant intensity of each fixture, W/sr; a node's is the sum).
+
+    Each node stores an axis-aligned box of its fixtures' positions and a
+    cone (pbrt-v4's ``LightBounds``): ``axis`` with spread ``theta_o``
+    around which all beam axes lie, and ``theta_e``, the widest outer cone;
+    every emitted direction lies within ``theta_o + theta_e`` of ``axis``.
+    Fixtures are split at the median along the widest extent of their
+    positions or (scaled by half the box diagonal) their axes, so the tree
+    is balanced: depth ``ceil(log2 N)``; leaves hold one fixture each.
+
+    Returns → dict of NumPy arrays per node (``bmin``, ``bmax``, ``axis``,
+    ``cos_o``, ``sin_o``, ``cos_e``, ``phi``, ``left``, ``right``,
+    ``fixture`` (-1 for inner nodes), ``parent``), ``leaf_of`` (N) and ``depth``.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    axes = np.asarray(axes, dtype=np.float64)
+    n = len(positions)
+    count = 2 * n - 1
+    tree = {'bmin': np.zeros((count, 3)), 'bmax': np.zeros((count, 3)), 'axis': np.zeros((count, 3)),
+            'cos_o': np.zeros(count), 'sin_o': np.zeros(count), 'cos_e': np.zeros(count),
+            'phi': np.zeros(count), 'left': np.zeros(count, np.int64), 'right': np.zeros(count, np.int64),
+            'fixture': np.full(count, -1, np.int64), 'parent': np.zeros(count, np.int64),
+            'leaf_of': np.zeros(n, np.int64)}
+    extent = positions.max(axis=0) - positions.min(axis=0)
+    direction_scale = 0.5 * float(np.linalg.norm(extent)) or 1.0
+    features = np.concatenate([positions, direction_scale * axes], axis=1)
+    next_free = [1]
+    depth = 0
+    stack = [(0, np.arange(n), 0)]
+    while stack:
+        node, members, level = stack.pop()
+        depth = max(depth, level)
+        p, a = positions[members], axes[members]
+        tree['bmin'][node], tree['bmax'][node] = p.min(axis=0), p.max(axis=0)
+        mean = a.sum(axis=0)
+        norm = np.linalg.norm(mean)
+        if norm > 1e-6 * len(members):
+            w = mean / norm
+            theta_o = float(np.arccos(np.clip(a @ w, -1, 1)).max())
+        else:
+            w, theta_o = np.array([0.0, 0.0, 1.0]), math.pi
+        if len(members) == 1:
+            w, theta_o = a[0], 0.0
+        te = float(theta_e[members].max())
+        tree['axis'][node] = w
+        tree['cos_o'][node], tree['sin_o'][node] = math.cos(theta_o), math.sin(theta_o)
+        # cos_e = -2 marks a node that emits in every direction (the cone test never zeroes it).
+        tree['cos_e'][node] = math.cos(te) if theta_o + te < math.pi else -2.0
+        tree['phi'][node] = float(phi[members].sum())
+        if len(members) == 1:
+            tree['fixture'][node] = members[0]
+            tree['leaf_of'][members[0]] = node
+            continue
+        f = features[members]
+        dim = int(np.argmax(f.max(axis=0) - f.min(axis=0)))
+        order = members[np.argsort(f[:, dim], kind='stable')]
+        half = len(order) // 2
+        left, right = next_free[0], next_free[0] + 1
+        next_free[0] += 2
+        tree['left'][node], tree['right'][node] = left, right
+        tree['parent'][left] = tree['parent'][right] = node
+        stack.append((left, order[:half], level + 1))
+        stack.append((right, order[half:], level + 1))
+    tree['depth'] = depth
+    return tree
+
+
+def _cos_minus(cos_a, sin_a, cos_b, sin_b):
+    """``cos(max(0, a - b))`` and its sine from the cosines and sines of ``a`` and ``b`` in [0, pi]."""
+    inside = cos_a > cos_b  # a < b
+    return (dr.select(inside, 1.0, cos_a * cos_b + sin_a * sin_b),
+            dr.select(inside, 0.0, sin_a * cos_b - cos_a * sin_b))
+
+
+# ---------------------------------------------------------------------------
+# Profile families: one table of what differs between fixtures' profiles.
+# ---------------------------------------------------------------------------
+
+class _Family:
+    """Fixtures that share a profile, the names of the angles that set it, a measured table and a gobo.
+
+    The table row every per-profile evaluation goes through: ``make`` gives
+    the :mod:`profiles` (or :class:`measured.Measured`) object for the
+    gathered angles of some lanes; ``texture`` is the gobo or None.
+    """
+
+    def __init__(self, profile, names, measured, texture):
+        self.profile, self.names, self.measured, self.texture = profile, names, measured, texture
+
+    def make(self, angles, mask):
+        """The profile for angles ``angles`` (dict name -> Float per lane), valid on ``mask``'s lanes."""
+        if self.measured is not None:
+            return self.measured
+        values = {n: dr.select(mask, angles[n], SAFE_ANGLES[n]) for n in self.names}
+        return profiles.make_profile(self.profile, check=False, **values)
+
+    def describe(self):
+        if self.measured is not None:
+            return f"measured {self.measured.photometry.path}"
+        return f"{self.profile} set by {', '.join(self.names)}"
+
+
+def _family_key(fixture):
+    measured = fixture['measured']
+    mkey = None if measured is None else (str(measured.photometry.path), measured.efficacy)
+    return (fixture['profile'], tuple(n for n in ANGLE_PARAMETERS if n in fixture['angles']),
+            mkey, None if fixture['texture'] is None else id(fixture['texture']))
+
+
+def _luminance(spectrum):
+    """Mean over the colour channels: positive wherever any channel is."""
+    n = len(spectrum)
+    return sum(spectrum[k] for k in range(n)) * (1.0 / n)
+
+
+def make_rig_class():
+    """Build the ``quadrig`` class for the active variant (classes bind to a variant's types)."""
+
+    if not dr.is_jit_v(mi.Float):
+        raise ProfileError(f"quadrig needs a JIT variant (llvm_* or cuda_*), not {mi.variant()!r}")
+    if mi.is_spectral:
+        raise ProfileError(f"quadrig supports RGB and monochrome variants, not {mi.variant()!r}")
+
+    class QuadRig(mi.Emitter):
+        r"""
+        .. _emitter-quadrig:
+
+        Lighting rig (:monosp:`quadrig`)
+        --------------------------------
+
+        Any number of ``quadspot`` fixtures as one emitter. Each fixture is a
+        nested ``quadspot`` with exactly the parameters a standalone one
+        takes (every profile, ``measured`` files, presets, ``power``, gobo
+        textures); the rig holds them as arrays, so rendering costs about
+        the same to trace and compile for 3000 fixtures as for one, and
+        chooses one fixture per shadow ray by where its beam falls.
+
+        .. pluginparameters::
+
+         * - sampler
+           - |string|
+           - How ``sample_direction`` chooses the fixture: ``tree`` (a light
+             tree over position and beam cones, cost ``log N`` per sample),
+             ``exact`` (every fixture's exact contribution, cost ``N``) or
+             ``auto`` (``exact`` up to 8 fixtures, ``tree`` above). (Default: ``auto``)
+
+         * - sampling_weight
+           - |float|
+           - The rig's share of the scene's emitter samples relative to the
+             other emitters' weights (Mitsuba's rule: an emitter is chosen
+             with probability ``weight / sum of weights``, every emitter has
+             weight 1 by default). (Default: 1)
+
+         * - (nested) quadspot
+           - |emitter|
+           - The fixtures, named by their ``name`` (XML) or key (dict).
+
+        Exposed parameters, one array entry per fixture in the order of
+        :attr:`fixture_names` (``<id>.beam_angle`` etc. exist when a fixture
+        gives them; entries of fixtures that do not take an angle hold 0
+        and must stay 0):
+
+        - ``beam_angle``, ``field_angle``, ``exponent``, ``cutoff_angle``
+          (Float, full angles in degrees / the exponent), |differentiable|
+        - ``intensity`` (Color3f, W/sr on the axis; with ``power``, a colour
+          factor), |differentiable|
+        - ``power`` (Float, W; only for fixtures set by power, else 0),
+          |differentiable|
+        - ``to_world`` (AffineTransform4f, one per fixture: position and
+          aim), |differentiable|
+
+        **Sampling.** A delta light has no MIS partner, so any choice of
+        fixture with a probability ``p_i > 0`` wherever fixture ``i`` lights
+        the point is unbiased. ``sample_direction`` returns the weight
+        ``I_i D_i(w) / r^2 / p_i`` and sets ``ds.pdf = p_i`` (0 when no
+        fixture can light the point); ``eval_direction`` returns
+        ``I_i D_i(w) / r^2`` for the fixture whose index ``ds.uv.x`` holds,
+        so that differentiable integrators' ``eval / ds.pdf`` equals the
+        weight. ``exact``: ``p_i`` proportional to ``I_i D_i / r^2 |cos|``
+        (luminance, ``cos`` to the surface normal; none for medium
+        interactions), the exact contribution of an unoccluded point, so
+        the choice adds no variance there. ``tree``: pbrt-v4's bounds
+        importance, zero for any subtree whose cones do not reach the point.
+        ``sample_ray`` chooses fixture ``i`` with probability ``flux_i /
+        total flux`` and weighs each ray by the total flux.
+
+        .. code-block:: xml
+
+            <emitter type="quadrig" id="rig">
+                <emitter type="quadspot" name="front_left">
+                    <float name="field_angle" value="26"/>
+                    <rgb name="intensity" value="400"/>
+                    <transform name="to_world"><lookat origin="-3,-8,6" target="0,0,1"/></transform>
+                </emitter>
+                <emitter type="quadspot" name="back">
+                    <string name="profile" value="hard"/>
+                    <float name="beam_angle" value="30"/>
+                    <float name="power" value="300"/>
+                    <transform name="to_world"><lookat origin="0,6,7" target="0,0,0"/></transform>
+                </emitter>
+            </emitter>
+        """
+
+        def __init__(self, props):
+            super().__init__(props)
+            fixtures = []
+            for key in props.keys():
+                kind = props.type(key)
+                if kind == mi.Properties.Type.Object:
+                    fixtures.append(read_quadspot(props.get(key), key))
+                elif key not in KNOWN_PARAMETERS:
+                    close = difflib.get_close_matches(key, KNOWN_PARAMETERS, n=1)
+                    raise ProfileError(f"quadrig has no parameter '{key}'"
+                                       f"{f'; did you mean {close[0]!r}?' if close else ''}; known "
+                                       f"parameters: {', '.join(KNOWN_PARAMETERS)} and nested quadspot fixtures")
+            if not fixtures:
+                raise ProfileError(f"quadrig '{self.id()}' holds no fixtures; nest at least one "
+                                   f"<emitter type=\"quadspot\"> in it")
+            sampler = props.get('sampler', 'auto')
+            if sampler not in SAMPLERS:
+                raise ProfileError(f"quadrig: sampler = {sampler!r}; choose one of {', '.join(SAMPLERS)}")
+            self.m_sampler = sampler if sampler != 'auto' else \
+                ('exact' if len(fixtures) <= EXACT_MAX_FIXTURES else 'tree')
+            self._init_arrays(fixtures)
+            self.m_flags = mi.EmitterFlags.DeltaPosition
+            if any(f.texture is not None for f in self.m_families):
+                self.m_flags = self.m_flags | mi.EmitterFlags.SpatiallyVarying
+            self.m_needs_sample_2 = True
+            self.m_needs_sample_3 = False
+            self._save()
+            self.parameters_changed()
+
+        def _init_arrays(self, fixtures):
+            """Per-fixture arrays from the children's state, and the family table."""
+            n = len(fixtures)
+            self.fixture_names = [f['name'] for f in fixtures]
+            self.m_count = n
+            keys, self.m_families = {}, []
+            kind = np.zeros(n, np.uint32)
+            for i, f in enumerate(fixtures):
+                key = _family_key(f)
+                if key not in keys:
+                    keys[key] = len(self.m_families)
+                    self.m_families.append(_Family(f['profile'], key[1], f['measured'], f['texture']))
+                kind[i] = keys[key]
+            self.m_kind = mi.UInt32(kind)
+            self.m_fixture_presets = [f['fixture'] for f in fixtures]
+            used = [n_ for n_ in ANGLE_PARAMETERS if any(n_ in f['angles'] for f in fixtures)]
+            self.m_angles = {name: mi.Float([f['angles'].get(name, 0.0) for f in fixtures]) for name in used}
+            channels = dr.size_v(mi.Spectrum)
+            colors = np.array([f['color'] if len(f['color']) == channels else [f['color'][0]] * channels
+                               for f in fixtures], dtype=np.float64)
+            self.m_intensity = mi.Spectrum(*[mi.Float(colors[:, k]) for k in range(channels)])
+            by_power = np.array([f['power'] is not None for f in fixtures])
+            self.m_by_power = mi.Bool(by_power)
+            self.m_power = mi.Float([f['power'] or 0.0 for f in fixtures]) if by_power.any() else None
+            m = np.stack([f['matrix'] for f in fixtures])  # (n, 4, 4)
+            self.m_to_world = mi.AffineTransform4f(mi.Matrix4f(*[mi.Float(m[:, r, c]) for r in range(4)
+                                                                 for c in range(4)]))
+
+        # -- parameters -----------------------------------------------------
+        def _arrays(self):
+            """The exposed arrays by traverse name."""
+            out = dict(self.m_angles)
+            out['intensity'] = self.m_intensity
+            if self.m_power is not None:
+                out['power'] = self.m_power
+            out['to_world'] = self.m_to_world
+            return out
+
+        def traverse(self, callback):
+            for name, value in self._arrays().items():
+                callback.put(name, value, mi.ParamFlags.Differentiable)
+
+        def _save(self):
+            """New references to the current arrays: what a refused update restores."""
+            self.m_saved = {name: type(value)(value) for name, value in self._arrays().items()}
+
+        def parameters_changed(self, keys=None):
+            try:
+                self._validate()
+            except ProfileError:
+                for name, value in self._arrays().items():  # leave the rig as it was
+                    mi.set_property(value, self.m_saved[name])
+                raise
+            self._save()
+            self._derive()
+
+        def _validate(self):
+            """Raise ProfileError naming the fixture and the parameter for any invalid entry."""
+            n = self.m_count
+            for name, value in self._arrays().items():
+                if dr.width(value) != n:
+                    raise ProfileError(f"quadrig: {name} has {dr.width(value)} entries; the rig has "
+                                       f"{n} fixtures ({', '.join(self.fixture_names[:5])}...)")
+            kind = np.array(self.m_kind)
+            angles = {name: np.array(dr.detach(v), dtype=np.float64) for name, v in self.m_angles.items()}
+            for g, fam in enumerate(self.m_families):
+                members = np.nonzero(kind == g)[0]
+                for name, values in angles.items():
+                    if name not in fam.names and np.any(values[members] != 0):
+                        i = members[np.nonzero(values[members] != 0)[0][0]]
+                        raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}' ({fam.describe()}) "
+                                           f"does not take {name}; its entry must stay 0, not {values[i]:g}")
+                if fam.measured is not None:
+                    continue
+                for i in members:
+                    try:
+                        profiles.check_parameters(fam.profile, **{k: float(angles[k][i]) for k in fam.names})
+                    except ProfileError as error:
+                        raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': {error}") from None
+            intensity = np.array(dr.detach(self.m_intensity), dtype=np.float64)
+            bad = ~np.all(np.isfinite(intensity) & (intensity >= 0), axis=0)
+            if bad.any():
+                i = int(np.nonzero(bad)[0][0])
+                raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': intensity = "
+                                   f"{intensity[:, i].tolist()} is not allowed: a radiant intensity "
+                                   f"(W/sr on the beam axis) must be finite and non-negative")
+            if self.m_power is not None:
+                power = np.array(dr.detach(self.m_power), dtype=np.float64)
+                by_power = np.array(self.m_by_power)
+                bad = ~(np.isfinite(power) & (power >= 0)) | (~by_power & (power != 0))
+                if bad.any():
+                    i = int(np.nonzero(bad)[0][0])
+                    raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': power = {power[i]:g} "
+                                       f"is not allowed: " + ("the emitted flux (W) must be finite and "
+                                       "non-negative" if by_power[i] else "this fixture is set by "
+                                       "intensity; its power entry must stay 0"))
+            matrix = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64)
+            if not np.all(np.isfinite(matrix)):
+                raise ProfileError("quadrig: to_world has non-finite entries")
+
+        def _derive(self):
+            """Detached per-fixture values, the emission distribution and the light tree (one place)."""
+            n = self.m_count
+            for value in self._arrays().values():
+                dr.make_opaque(value)
+            index = dr.arange(mi.UInt32, n)
+            det = {name: dr.detach(v) for name, v in self.m_angles.items()}
+            flux = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.flux()), det)
+            u_end = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(
+                profiles.angle_to_u(prof.cutoff_angle()) if fam.measured is not None else prof.u_end), det)
+            d_max = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(
+                float(prof.table.max()) if fam.measured is not None else 1.0), det)
+            intensity = dr.detach(self.m_intensity)
+            scale = mi.Float(1.0) if self.m_power is None else \
+                dr.select(self.m_by_power, dr.detach(self.m_power) / flux, 1.0)
+            lum = _luminance(intensity) * scale
+            # Detached copies for importance: choices never carry derivatives (p_i is a constant of
+            # the estimator I D / r^2 / p_i, whose expectation is the sum over fixtures).
+            self.m_det = {'angles': det, 'matrix': mi.Matrix4f(dr.detach(self.m_to_world.matrix)),
+                          'lum': mi.Float(lum), 'flux': mi.Float(flux)}
+            radiant_flux = lum * flux
+            dr.eval(radiant_flux, u_end, d_max)
+            f_np = np.array(radiant_flux, dtype=np.float64)
+            total = float(f_np.sum())
+            self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
+            self.m_total_flux = total
+            # Light tree.
+            m = np.array(self.m_det['matrix'], dtype=np.float64).reshape(4, 4, n)
+            positions = m[:3, 3, :].T
+            axes = m[:3, 2, :].T
+            axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-30)
+            u = np.array(u_end, dtype=np.float64)
+            theta_e = 2 * np.arcsin(np.sqrt(np.clip(0.5 * u, 0, 1)))
+            theta_e = np.minimum(theta_e * (1 + CONE_MARGIN[0]) + CONE_MARGIN[1], math.pi)
+            phi = np.array(lum, dtype=np.float64) * np.array(d_max, dtype=np.float64)
+            tree = build_light_tree(positions, axes, theta_e, phi)
+            self.m_tree_depth = tree['depth']
+            self.m_tree = {
+                'bmin': mi.Point3f(*[mi.Float(tree['bmin'][:, k]) for k in range(3)]),
+                'bmax': mi.Point3f(*[mi.Float(tree['bmax'][:, k]) for k in range(3)]),
+                'axis': mi.Vector3f(*[mi.Float(tree['axis'][:, k]) for k in range(3)]),
+                'cos_o': mi.Float(tree['cos_o']), 'sin_o': mi.Float(tree['sin_o']),
+                'cos_e': mi.Float(tree['cos_e']), 'phi': mi.Float(tree['phi']),
+                'left': mi.UInt32(tree['left']), 'right': mi.UInt32(tree['right']),
+                'fixture': mi.Int32(tree['fixture']), 'parent': mi.UInt32(tree['parent']),
+                'leaf_of': mi.UInt32(tree['leaf_of'])}
+            # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
+            # same for one fixture as for thousands, and before and after an update.
+            for group in (self.m_det['angles'], self.m_det, self.m_tree):
+                for value in group.values():
+                    if dr.is_array_v(value):
+                        dr.make_opaque(value)
+            dr.make_opaque(self.m_kind, self.m_by_power)
+
+        # -- evaluation per family ----------------------------------------------
+        def _per_family(self, kind, fn, angles, mask=True):
+            """``fn(family, profile, lanes)`` of each lane's family, selected by ``kind`` (the one table)."""
+            result = None
+            for g, fam in enumerate(self.m_families):
+                lanes = (kind == g) & mask
+                value = fn(fam, fam.make(angles, lanes), lanes)
+                if result is None:
+                    result = value
+                elif isinstance(value, tuple):
+                    result = tuple(dr.select(lanes, v, r) for v, r in zip(value, result))
+                else:
+                    result = dr.select(lanes, value, result)
+            return result
+
+        def _gather_angles(self, source, i, active):
+            return {name: dr.gather(mi.Float, v, i, active) for name, v in source.items()}
+
+        def _frame(self, matrix, i, active):
+            return mi.AffineTransform4f(dr.gather(mi.Matrix4f, matrix, i, active))
+
+        def _gobo(self, fam, prof, d, time, active):
+            """The family's gobo at local direction ``d``, uv as Mitsuba's spot (1 without one)."""
+            if fam.texture is None:
+                return 1.0
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.time = time
+            tan_cutoff = dr.tan(dr.deg2rad(0.5 * prof.cutoff_angle()))
+            si.uv = mi.Point2f(0.5 + 0.5 * d.x / (d.z * tan_cutoff), 0.5 + 0.5 * d.y / (d.z * tan_cutoff))
+            return fam.texture.eval(si, active)
+
+        def _flux_of(self, i, angles, active):
+            """Flux per unit intensity of fixture ``i`` (sr; W for measured), attached when angles are."""
+            if any(dr.grad_enabled(v) for v in self.m_angles.values()):
+                return self._per_family(dr.gather(mi.UInt32, self.m_kind, i, active),
+                                        lambda fam, prof, m: mi.Float(prof.flux()), angles, active)
+            return dr.gather(mi.Float, self.m_det['flux'], i, active)
+
+        def _axis_intensity(self, i, angles, active):
+            """``intensity_i`` times ``power_i / flux_i`` for fixtures set by power (Spectrum, W/sr)."""
+            value = dr.gather(mi.Spectrum, self.m_intensity, i, active)
+            if self.m_power is None:
+                return value
+            by_power = dr.gather(mi.Bool, self.m_by_power, i, active)
+            power = dr.gather(mi.Float, self.m_power, i, active)
+            flux = self._flux_of(i, angles, active)
+            return value * dr.select(by_power, power / dr.select(by_power, flux, 1.0), 1.0)
+
+        def _emitted(self, i, to_point, time, active):
+            """Radiant intensity of fixture ``i`` toward world vector ``to_point`` (Spectrum, W/sr), differentiable."""
+            frame = self._frame(self.m_to_world.matrix, i, active)
+            d = dr.normalize(frame.inverse() @ mi.Vector3f(to_point))
+            angles = self._gather_angles(self.m_angles, i, active)
+            kind = dr.gather(mi.UInt32, self.m_kind, i, active)
+
+            def one(fam, prof, lanes):
+                falloff = mi.Float(prof.value_direction(d.x, d.y, d.z))
+                return falloff * self._gobo(fam, prof, d, time, lanes & (falloff > 0))
+            value = self._per_family(kind, one, angles, active)
+            return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
+
+        # -- choosing a fixture ----------------------------------------------------
+        def _exact_importance(self, j, p, n, has_n, active):
+            """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``."""
+            det = self.m_det
+            frame = self._frame(det['matrix'], j, active)
+            to_point = mi.Vector3f(p - frame.translation())
+            r2 = dr.squared_norm(to_point)
+            d = dr.normalize(frame.inverse() @ to_point)
+            angles = self._gather_angles(det['angles'], j, active)
+            kind = dr.gather(mi.UInt32, self.m_kind, j, active)
+            falloff = self._per_family(kind, lambda fam, prof, m: mi.Float(prof.value_direction(d.x, d.y, d.z)),
+                                       angles, active)
+            cos = dr.select(has_n, dr.abs(dr.dot(n, to_point)) * dr.rsqrt(r2), 1.0)
+            value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
+            return dr.select(active & (r2 > 0), value, 0.0)
+
+        def _exact_total(self, p, n, has_n, active):
+            def body(j, total):
+                return j + 1, total + self._exact_importance(j, p, n, has_n, active)
+            _, total = dr.while_loop((mi.UInt32(0), mi.Float(0.0)),
+                                     lambda j, total: active & (j < self.m_count), body,
+                                     label='quadrig_exact_total')
+            return total
+
+        def _select_exact(self, p, n, has_n, sample, active):
+            """Fixture index with probability importance / total (two loops over the fixtures)."""
+            total = self._exact_total(p, n, has_n, active)
+            target = sample * total
+
+            def body(j, acc, chosen, w_chosen, found):
+                w = self._exact_importance(j, p, n, has_n, active)
+                acc = acc + w
+                take = ~found & (w > 0)
+                chosen = dr.select(take, j, chosen)  # the last positive one so far, should rounding
+                w_chosen = dr.select(take, w, w_chosen)  # leave acc below the target
+                found = found | ((w > 0) & (acc > target))
+                return j + 1, acc, chosen, w_chosen, found
+            _, _, chosen, w_chosen, _ = dr.while_loop(
+                (mi.UInt32(0), mi.Float(0.0), mi.UInt32(0), mi.Float(0.0), mi.Bool(False)),
+                lambda j, acc, chosen, w_chosen, found: active & (j < self.m_count) & ~found, body,
+                label='quadrig_exact_select')
+            valid = active & (total > 0) & (w_chosen > 0)
+            return chosen, dr.select(valid, w_chosen / total, 0.0), valid
+
+        def _node_importance(self, node, p, n, has_n, active):
+            """pbrt-v4's ``LightBounds::Importance`` of a tree node at ``p`` (0 where no cone reaches it)."""
+            t = self.m_tree
+            bmin = dr.gather(mi.Point3f, t['bmin'], node, active)
+            bmax = dr.gather(mi.Point3f, t['bmax'], node, active)
+            axis = dr.gather(mi.Vector3f, t['axis'], node, active)
+            cos_o = dr.gather(mi.Float, t['cos_o'], node, active)
+            sin_o = dr.gather(mi.Float, t['sin_o'], node, active)
+            cos_e = dr.gather(mi.Float, t['cos_e'], node, active)
+            phi = dr.gather(mi.Float, t['phi'], node, active)
+            centre = 0.5 * (bmin + bmax)
+            to_point = mi.Vector3f(p - centre)
+            d2_true = dr.squared_norm(to_point)
+            radius2 = 0.25 * dr.squared_norm(bmax - bmin)
+            d2 = dr.maximum(d2_true, dr.sqrt(radius2))  # pbrt: max(d^2, |diagonal| / 2)
+            wi = to_point * dr.rsqrt(dr.maximum(d2_true, 1e-30))
+            # theta_b: the cone from p that holds the bounding sphere (all directions from inside it).
+            outside = d2_true > radius2
+            sin2_b = dr.select(outside, radius2 / dr.maximum(d2_true, 1e-30), 0.0)
+            cos_b = dr.select(outside, dr.safe_sqrt(1 - sin2_b), -1.0)
+            sin_b = dr.select(outside, dr.safe_sqrt(sin2_b), 0.0)
+            cos_w = dr.dot(axis, wi)
+            sin_w = dr.safe_sqrt(1 - cos_w * cos_w)
+            cos_x, sin_x = _cos_minus(cos_w, sin_w, cos_o, sin_o)       # theta_w - theta_o
+            cos_p, _ = _cos_minus(cos_x, sin_x, cos_b, sin_b)           # ... - theta_b
+            lit = cos_p > cos_e
+            importance = phi * dr.maximum(cos_p, COS_FLOOR) / d2
+            cos_i = dr.abs(dr.dot(n, wi))
+            cos_ip, _ = _cos_minus(cos_i, dr.safe_sqrt(1 - cos_i * cos_i), cos_b, sin_b)
+            importance = importance * dr.select(has_n, cos_ip, 1.0)
+            return dr.select(active & lit, importance, 0.0)
+
+        def _select_tree(self, p, n, has_n, sample, active):
+            """Walk the light tree from the root, choosing a child in proportion to its importance."""
+            t = self.m_tree
+
+            def cond(node, prob, u, ok):
+                return ok & (dr.gather(mi.Int32, t['fixture'], node, ok) < 0)
+
+            def body(node, prob, u, ok):
+                left = dr.gather(mi.UInt32, t['left'], node, ok)
+                right = dr.gather(mi.UInt32, t['right'], node, ok)
+                w_left = self._node_importance(left, p, n, has_n, ok)
+                w_right = self._node_importance(right, p, n, has_n, ok)
+                total = w_left + w_right
+                ok = ok & (total > 0)
+                p_left = w_left / dr.select(total > 0, total, 1.0)
+                go_left = u < p_left
+                # Reuse the sample: rescale its part of [0, 1) to [0, 1).
+                u = dr.select(go_left, u / dr.select(p_left > 0, p_left, 1.0),
+                              (u - p_left) / dr.select(p_left < 1, 1 - p_left, 1.0))
+                u = dr.minimum(u, dr.one_minus_epsilon(mi.Float))
+                prob = prob * dr.select(go_left, p_left, 1 - p_left)
+                return dr.select(go_left, left, right), prob, u, ok
+            node, prob, _, ok = dr.while_loop((mi.UInt32(0), mi.Float(1.0), mi.Float(sample), mi.Bool(active)),
+                                              cond, body, label='quadrig_tree_select')
+            fixture = mi.UInt32(dr.gather(mi.Int32, t['fixture'], node, ok))
+            return fixture, dr.select(ok, prob, 0.0), ok
+
+        def _tree_pdf(self, i, p, n, has_n, active):
+            """Probability that :meth:`_select_tree` chooses fixture ``i``: the product up from its leaf."""
+            t = self.m_tree
+            leaf = dr.gather(mi.UInt32, t['leaf_of'], i, active)
+
+            def body(node, prob):
+                parent = dr.gather(mi.UInt32, t['parent'], node, active)
+                left = dr.gather(mi.UInt32, t['left'], parent, active)
+                right = dr.gather(mi.UInt32, t['right'], parent, active)
+                w_left = self._node_importance(left, p, n, has_n, active)
+                w_right = self._node_importance(right, p, n, has_n, active)
+                total = w_left + w_right
+                mine = dr.select(node == left, w_left, w_right)
+                return parent, prob * dr.select(total > 0, mine / total, 0.0)
+            _, prob = dr.while_loop((mi.UInt32(leaf), mi.Float(1.0)),
+                                    lambda node, prob: active & (node != 0), body, label='quadrig_tree_pdf')
+            return dr.select(active, prob, 0.0)
+
+        @staticmethod
+        def _reference_point(it):
+            n = mi.Vector3f(it.n)
+            return it.p, n, dr.squared_norm(n) > 0  # medium interactions carry no normal
+
+        def select_fixture(self, it, sample, active=True):
+            """Choose a fixture for reference interaction ``it`` with the rig's sampler.
+
+            Parameter ``sample`` (Float in [0, 1)). Returns → (index UInt32, probability Float, valid Bool).
+            """
+            p, n, has_n = self._reference_point(it)
+            select = self._select_tree if self.m_sampler == 'tree' else self._select_exact
+            return select(p, n, has_n, mi.Float(sample), mi.Bool(active))
+
+        def selection_pdf(self, it, index, active=True):
+            """Probability that :meth:`select_fixture` chooses fixture ``index`` (UInt32) at ``it``."""
+            p, n, has_n = self._reference_point(it)
+            index, active = mi.UInt32(index), mi.Bool(active)
+            if self.m_sampler == 'tree':
+                return self._tree_pdf(index, p, n, has_n, active)
+            total = self._exact_total(p, n, has_n, active)
+            w = self._exact_importance(index, p, n, has_n, active)
+            return dr.select(total > 0, w / total, 0.0)
+
+        # -- Emitter interface --------------------------------------------------
+        def sample_direction(self, it, sample, active=True):
+            with dr.suspend_grad():
+                i, prob, valid = self.select_fixture(it, sample.x, active)
+            ds = dr.zeros(mi.DirectionSample3f)
+            position = self._frame(self.m_to_world.matrix, i, valid).translation()
+            ds.p = position
+            ds.pdf = prob
+            ds.time = it.time
+            ds.delta = True
+            ds.emitter = mi.EmitterPtr(self)
+            ds.uv = mi.Point2f(mi.Float(i), 0.0)  # the fixture's index, for eval_direction
+            to_point = mi.Vector3f(it.p - position)
+            ds.dist = dr.norm(to_point)
+            ds.d = to_point * -dr.rcp(ds.dist)
+            value = self._emitted(i, to_point, it.time, valid) * dr.rcp(dr.squared_norm(to_point))
+            return ds, dr.select(valid, value / dr.select(valid, prob, 1.0), 0.0)
+
+        def eval_direction(self, it, ds, active=True):
+            # The fixture's own position, not ds.p, which differentiable integrators pass detached.
+            i = mi.UInt32(ds.uv.x)
+            active = mi.Bool(active) & (i < self.m_count)
+            position = self._frame(self.m_to_world.matrix, i, active).translation()
+            to_point = mi.Vector3f(it.p - position)
+            return self._emitted(i, to_point, it.time, active) * dr.rcp(dr.squared_norm(to_point))
+
+        def pdf_direction(self, it, ds, active=True):
+            return mi.Float(0.0)
+
+        def sample_ray(self, time, sample1, sample2, sample3, active=True):
+            i, xi, pmf = self.m_emission.sample_reuse_pmf(sample2.x, active)
+            angles = self._gather_angles(self.m_angles, i, active)
+            kind = dr.gather(mi.UInt32, self.m_kind, i, active)
+
+            def one(fam, prof, lanes):
+                return tuple(mi.Float(c) for c in prof.sample_direction(xi, sample2.y))
+            local = mi.Vector3f(*self._per_family(kind, one, angles, active))
+
+            def gobo(fam, prof, lanes):
+                return mi.Spectrum(self._gobo(fam, prof, local, time, lanes)) * mi.Float(prof.flux())
+            frame = self._frame(self.m_to_world.matrix, i, active)
+            # Sampling proportional to D makes I D / pdf the flux of the fixture for every ray.
+            weight = self._axis_intensity(i, angles, active) * self._per_family(kind, gobo, angles, active)
+            ray = mi.Ray3f(frame.translation(), dr.normalize(frame @ local), time, mi.Color0f())
+            return ray, dr.select(active & (pmf > 0), weight / dr.select(pmf > 0, pmf, 1.0), 0.0)
+
+        def sample_position(self, time, sample, active=True):
+            i, _, pmf = self.m_emission.sample_reuse_pmf(sample.x, active)
+            frame = self._frame(self.m_to_world.matrix, i, active)
+            ps = dr.zeros(mi.PositionSample3f)
+            ps.p = frame.translation()
+            ps.n = mi.Normal3f(dr.normalize(frame @ mi.Vector3f(0, 0, 1)))
+            ps.uv = mi.Point2f(mi.Float(i), 0.0)
+            ps.time = time
+            ps.pdf = pmf
+            ps.delta = True
+            return ps, mi.Float(1.0)
+
+        def pdf_position(self, ps, active=True):
+            return mi.Float(0.0)
+
+        def eval(self, si, active=True):
+            return mi.Spectrum(0.0)
+
+        def sample_wavelengths(self, si, sample, active=True):
+            return mi.Color0f(), mi.Spectrum(1.0)
+
+        def pdf_wavelengths(self, wavelengths, active=True):
+            return mi.Spectrum(1.0)
+
+        def bbox(self):
+            m = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4, -1)
+            lo, hi = m[:3, 3, :].min(axis=1), m[:3, 3, :].max(axis=1)
+            return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(lo), mi.ScalarPoint3f(hi))
+
+        def fixtures(self):
+            """Per-fixture summary for people and EXR headers: list of dicts (name, profile, position, aim)."""
+            m = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4, -1)
+            kind = np.array(self.m_kind)
+            angles = {k: np.array(dr.detach(v), dtype=np.float64) for k, v in self.m_angles.items()}
+            out = []
+            for i, name in enumerate(self.fixture_names):
+                fam = self.m_families[kind[i]]
+                axis = m[:3, 2, i] / np.linalg.norm(m[:3, 2, i])
+                entry = {'name': name, 'profile': fam.profile, 'position': m[:3, 3, i].tolist(),
+                         'direction': axis.tolist()}
+                if self.m_fixture_presets[i]:
+                    entry['fixture'] = self.m_fixture_presets[i]
+                entry.update({k: float(angles[k][i]) for k in fam.names})
+                out.append(entry)
+            return out
+
+        def to_string(self):
+            counts = {}
+            for k in np.array(self.m_kind):
+                counts[self.m_families[k].describe()] = counts.get(self.m_families[k].describe(), 0) + 1
+            lines = [f"QuadRig[", f"  fixtures = {self.m_count},", f"  sampler = {self.m_sampler},",
+                     f"  tree depth = {self.m_tree_depth},", f"  flux = {self.m_total_flux:.6g} W,"]
+            lines += [f"  {count} x {what}," for what, count in counts.items()]
+            lines.append("]")
+            return '\n'.join(lines)
+
+    return QuadRig
+
+
+def exr_metadata(scene):
+    """``{'rig.<id>.<fixture>': 'profile=..., position=..., direction=..., <angles>'}`` for every quadrig.
+
+    For :func:`mi_quadspot.exr.quadspot_metadata` to add to the EXR header.
+    """
+    entries = {}
+    for index, emitter in enumerate(scene.emitters()):
+        if not hasattr(emitter, 'fixture_names') or not hasattr(emitter, 'fixtures'):
+            continue
+        rig = emitter.id() or f'rig{index}'
+        for f in emitter.fixtures():
+            text = [f"profile={f['profile']}"] + ([f"fixture={f['fixture']}"] if 'fixture' in f else [])
+            text.append('position=' + ' '.join(f'{v:.6g}' for v in f['position']))
+            text.append('direction=' + ' '.join(f'{v:.6g}' for v in f['direction']))
+            text += [f'{k}={f[k]:.6g}' for k in ANGLE_PARAMETERS if k in f]
+            entries[f'rig.{rig}.{f["name"]}'] = ', '.join(text)
+    return entries
