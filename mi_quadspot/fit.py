@@ -216,14 +216,21 @@ def _find_emitter(scene, emitter_id):
 
 
 def _rotation_matrix(w_deg):
-    """3x3 rotation by the rotation vector ``w_deg`` (Dr.Jit array of 3, degrees), Rodrigues' formula.
-
-    ``R = I + A [w]x + B [w]x^2`` with ``A = sin(t)/t``, ``B = (1 - cos(t))/t^2``
-    (``t = |w|``), by their series near ``t = 0`` (where fits start).
-    """
+    """3x3 rotation by the rotation vector ``w_deg`` (Dr.Jit array of 3, degrees): :func:`_rodrigues`."""
     import drjit as dr
     import mitsuba as mi
-    w = [dr.deg2rad(dr.gather(mi.Float, w_deg, i)) for i in range(3)]
+    return _rodrigues([dr.gather(mi.Float, w_deg, i) for i in range(3)])
+
+
+def _rodrigues(w_deg):
+    """3x3 rotation (rows of Floats) by the rotation vector ``w_deg`` (three Floats, degrees), Rodrigues' formula.
+
+    ``R = I + A [w]x + B [w]x^2`` with ``A = sin(t)/t``, ``B = (1 - cos(t))/t^2``
+    (``t = |w|``), by their series near ``t = 0`` (where fits start). Each
+    component may be an array: one rotation per entry.
+    """
+    import drjit as dr
+    w = [dr.deg2rad(c) for c in w_deg]
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     small = t2 < 1e-6
     t = dr.sqrt(dr.select(small, 1.0, t2))
@@ -322,6 +329,99 @@ class _Parameter:
                 'direction': (matrix[:3, 2] / np.linalg.norm(matrix[:3, 2])).tolist()}
 
 
+def _make_parameter(scene, params, name):
+    """:class:`_Parameter`, or :class:`_FixtureArrayParameter` for a per-fixture array of a ``quadrig``."""
+    key = name.rsplit('.', 1)[0] if name.endswith(('.to_world.rotation', '.to_world.translation')) else name
+    emitter_id = key.partition('.')[0]
+    rig = next((e for e in scene.emitters() if e.id() == emitter_id and hasattr(e, 'fixture_names')), None)
+    if rig is None or key not in params:
+        return _Parameter(scene, params, name)
+    return _FixtureArrayParameter(scene, params, name, len(rig.fixture_names))
+
+
+class _FixtureArrayParameter:
+    """A per-fixture array of a ``quadrig`` (issue 11): the variables of :class:`_Parameter`, one set per fixture.
+
+    Angles: degrees / 10 per fixture; exponent, power, intensity: log per
+    entry (entries that are 0, of fixtures that do not take the parameter,
+    stay 0); to_world: a rotation vector about each fixture's own position
+    and a translation per fixture, stored component-major (``x[c * n + i]``).
+    """
+
+    def __init__(self, scene, params, name, count):
+        import drjit as dr
+        self.name, self.count = name, count
+        self.key, part = (name.rsplit('.', 1) if name.endswith(('.to_world.rotation', '.to_world.translation'))
+                          else (name, None))
+        self.leaf = self.key.partition('.')[2]
+        value = params[self.key]
+        if self.leaf in ANGLE_NAMES:
+            self.kind = 'angle'
+            self.x0 = (np.array(dr.detach(value), dtype=np.float64) / ANGLE_UNIT).tolist()
+        elif self.leaf in ('exponent', 'power', 'intensity'):
+            self.kind = 'log'
+            start = np.array(dr.detach(value), dtype=np.float64).reshape(-1, count)  # (channels, n)
+            if np.any(start < 0):
+                raise ValueError(f'{name}: a fit starts from non-negative values (fitted as a logarithm)')
+            self.channels, self.mask = start.shape[0], (start > 0).ravel()
+            self.x0 = np.log(np.where(start > 0, start, 1.0)).ravel().tolist()
+        elif self.leaf == 'to_world':
+            self.kind = 'to_world'
+            self.parts = ('rotation', 'translation') if part is None else (part,)
+            self.matrix0 = np.array(dr.detach(value.matrix), dtype=np.float64).reshape(4, 4, count)
+            bbox = scene.bbox()
+            centre = np.array([0.5 * (bbox.min[i] + bbox.max[i]) for i in range(3)])
+            self.length = np.maximum(np.linalg.norm(self.matrix0[:3, 3, :].T - centre, axis=1), 1e-3)
+            self.x0 = [0.0] * (3 * count * len(self.parts))
+        else:
+            raise ValueError(f'{name}: fitting {self.leaf!r} is not supported; fit an angle, exponent, '
+                             f'intensity, power or to_world')
+
+    def _component(self, x, c):
+        import drjit as dr
+        import mitsuba as mi
+        return dr.gather(mi.Float, x, dr.arange(mi.UInt32, self.count) + c * self.count)
+
+    def scene_value(self, x):
+        """The rig's array from the variable ``x`` (Dr.Jit array, attached)."""
+        import drjit as dr
+        import mitsuba as mi
+        if self.kind == 'angle':
+            return x * ANGLE_UNIT
+        if self.kind == 'log':
+            value = dr.select(mi.Bool(self.mask), dr.exp(x), 0.0)
+            if self.channels == 1:
+                return value
+            return mi.Spectrum(*[self._component(value, c) for c in range(self.channels)])
+        m0 = self.matrix0
+        rows = [[mi.Float(m0[i, j]) for j in range(3)] for i in range(3)]
+        position = [mi.Float(m0[i, 3]) for i in range(3)]
+        for k, part in enumerate(self.parts):
+            piece = [self._component(x, 3 * k + c) for c in range(3)]
+            if part == 'rotation':  # about each fixture's own position, in world axes
+                r = _rodrigues([c * ROTATION_UNIT for c in piece])
+                rows = [[sum(r[i][q] * rows[q][j] for q in range(3)) for j in range(3)] for i in range(3)]
+            else:
+                position = [position[i] + piece[i] * mi.Float(self.length) for i in range(3)]
+        return mi.AffineTransform4f(mi.Matrix4f(rows[0][0], rows[0][1], rows[0][2], position[0],
+                                                rows[1][0], rows[1][1], rows[1][2], position[1],
+                                                rows[2][0], rows[2][1], rows[2][2], position[2],
+                                                0, 0, 0, 1))
+
+    def report(self, x):
+        """Per fixture: degrees or values (lists), or ``{'position': [...], 'direction': [...]}`` lists."""
+        import drjit as dr
+        import mitsuba as mi
+        value = self.scene_value(mi.Float(np.asarray(x, dtype=np.float64)))
+        if self.kind == 'angle' or (self.kind == 'log' and self.channels == 1):
+            return np.array(value, dtype=np.float64).ravel().tolist()
+        if self.kind == 'log':
+            return np.array(value, dtype=np.float64).T.tolist()
+        m = np.array(dr.detach(value.matrix), dtype=np.float64).reshape(4, 4, self.count)
+        axis = m[:3, 2, :] / np.linalg.norm(m[:3, 2, :], axis=0)
+        return {'position': m[:3, 3, :].T.tolist(), 'direction': axis.T.tolist()}
+
+
 def fit_scene(scene, target, params, iterations=100, spp=8, loss='relative_l2', lr=0.1,
               callback=None, seed=0, integrator=None):
     """Fit emitter parameters of ``scene`` so that its render matches ``target``.
@@ -360,7 +460,7 @@ def fit_scene(scene, target, params, iterations=100, spp=8, loss='relative_l2', 
     if not (math.isfinite(lr) and lr > 0):
         raise ValueError(f'lr = {lr!r}: must be a positive number')
     scene_params = mi.traverse(scene)
-    fitted = [_Parameter(scene, scene_params, name) for name in params]
+    fitted = [_make_parameter(scene, scene_params, name) for name in params]
     keys = [p.key for p in fitted]
     if len(set(keys)) != len(keys):
         raise ValueError(f'params: {params} name a scene parameter twice (for both parts of '

@@ -37,6 +37,9 @@ CONE_MARGIN = (1e-3, 1e-3)
 #: Floor of pbrt's cos(theta') factor inside a cone: pbrt's factor turns negative past 90 degrees
 #: from the axis, which would zero the importance of a fixture whose beam is wider than that.
 COS_FLOOR = 0.02
+#: Light-tree nodes with at most this many fixtures are weighed by the sum over their fixtures' own
+#: cones (zero exactly where none lights the point) instead of their bound; see _child_importance.
+TREE_EXACT_LEAVES = 8
 
 
 # ---------------------------------------------------------------------------
@@ -201,7 +204,8 @@ def build_light_tree(positions, axes, theta_e, phi):
             'cos_o': np.zeros(count), 'sin_o': np.zeros(count), 'cos_e': np.zeros(count),
             'phi': np.zeros(count), 'left': np.zeros(count, np.int64), 'right': np.zeros(count, np.int64),
             'fixture': np.full(count, -1, np.int64), 'parent': np.zeros(count, np.int64),
-            'leaf_of': np.zeros(n, np.int64)}
+            'leaf_of': np.zeros(n, np.int64), 'first': np.zeros(count, np.int64),
+            'count': np.zeros(count, np.int64), 'leaves': np.zeros(n, np.int64)}
     extent = positions.max(axis=0) - positions.min(axis=0)
     direction_scale = 0.5 * float(np.linalg.norm(extent)) or 1.0
     features = np.concatenate([positions, direction_scale * axes], axis=1)
@@ -242,6 +246,23 @@ def build_light_tree(positions, axes, theta_e, phi):
         tree['parent'][left] = tree['parent'][right] = node
         stack.append((left, order[:half], level + 1))
         stack.append((right, order[half:], level + 1))
+    # Leaves in depth-first order, so that every node's fixtures are the range [first, first + count).
+    order, stack = [], [0]
+    while stack:
+        node = stack.pop()
+        if tree['fixture'][node] >= 0:
+            order.append(node)
+        else:
+            stack += [tree['right'][node], tree['left'][node]]
+    tree['leaves'] = np.array(order, np.int64)
+    position = {node: k for k, node in enumerate(order)}
+    for node in range(count - 1, -1, -1):  # children have higher indices than their parent
+        if tree['fixture'][node] >= 0:
+            tree['first'][node], tree['count'][node] = position[node], 1
+        else:
+            left, right = tree['left'][node], tree['right'][node]
+            tree['first'][node] = min(tree['first'][left], tree['first'][right])
+            tree['count'][node] = tree['count'][left] + tree['count'][right]
     tree['depth'] = depth
     return tree
 
@@ -556,13 +577,16 @@ def make_rig_class():
                 'cos_e': mi.Float(tree['cos_e']), 'phi': mi.Float(tree['phi']),
                 'left': mi.UInt32(tree['left']), 'right': mi.UInt32(tree['right']),
                 'fixture': mi.Int32(tree['fixture']), 'parent': mi.UInt32(tree['parent']),
-                'leaf_of': mi.UInt32(tree['leaf_of'])}
+                'leaf_of': mi.UInt32(tree['leaf_of']), 'first': mi.UInt32(tree['first']),
+                'count': mi.UInt32(tree['count']), 'leaves': mi.UInt32(tree['leaves'])}
             # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
             # same for one fixture as for thousands, and before and after an update.
             for group in (self.m_det['angles'], self.m_det, self.m_tree):
                 for value in group.values():
                     if dr.is_array_v(value):
                         dr.make_opaque(value)
+            # The count too, or the exact loops' bound would be a literal of the kernel.
+            self.m_count_opaque = dr.opaque(mi.UInt32, n)
             dr.make_opaque(self.m_kind, self.m_by_power)
 
         # -- evaluation per family ----------------------------------------------
@@ -646,7 +670,7 @@ def make_rig_class():
             def body(j, total):
                 return j + 1, total + self._exact_importance(j, p, n, has_n, active)
             _, total = dr.while_loop((mi.UInt32(0), mi.Float(0.0)),
-                                     lambda j, total: active & (j < self.m_count), body,
+                                     lambda j, total: active & (j < self.m_count_opaque), body,
                                      label='quadrig_exact_total')
             return total
 
@@ -665,7 +689,7 @@ def make_rig_class():
                 return j + 1, acc, chosen, w_chosen, found
             _, _, chosen, w_chosen, _ = dr.while_loop(
                 (mi.UInt32(0), mi.Float(0.0), mi.UInt32(0), mi.Float(0.0), mi.Bool(False)),
-                lambda j, acc, chosen, w_chosen, found: active & (j < self.m_count) & ~found, body,
+                lambda j, acc, chosen, w_chosen, found: active & (j < self.m_count_opaque) & ~found, body,
                 label='quadrig_exact_select')
             valid = active & (total > 0) & (w_chosen > 0)
             return chosen, dr.select(valid, w_chosen / total, 0.0), valid
@@ -702,6 +726,25 @@ def make_rig_class():
             importance = importance * dr.select(has_n, cos_ip, 1.0)
             return dr.select(active & lit, importance, 0.0)
 
+        def _child_importance(self, node, p, n, has_n, active):
+            """Importance of a node for the walk: its bound's, or the sum of its leaves' for small subtrees.
+
+            A node's cone is the union of its children's, so its bound can reach a point that none of
+            its fixtures' cones reaches; choosing it ends the walk with no fixture (pbrt-v4 returns
+            none there). Below ``TREE_EXACT_LEAVES`` fixtures the sum over its leaves (each the
+            fixture's own outer cone) is zero exactly where no fixture of the node lights ``p``.
+            """
+            t = self.m_tree
+            first = dr.gather(mi.UInt32, t['first'], node, active)
+            count = dr.gather(mi.UInt32, t['count'], node, active)
+            small = count <= TREE_EXACT_LEAVES
+            total = mi.Float(0.0)
+            for k in range(TREE_EXACT_LEAVES):
+                lane = active & small & (k < count)
+                leaf = dr.gather(mi.UInt32, t['leaves'], first + k, lane)
+                total += self._node_importance(leaf, p, n, has_n, lane)
+            return dr.select(small, total, self._node_importance(node, p, n, has_n, active & ~small))
+
         def _select_tree(self, p, n, has_n, sample, active):
             """Walk the light tree from the root, choosing a child in proportion to its importance."""
             t = self.m_tree
@@ -712,8 +755,8 @@ def make_rig_class():
             def body(node, prob, u, ok):
                 left = dr.gather(mi.UInt32, t['left'], node, ok)
                 right = dr.gather(mi.UInt32, t['right'], node, ok)
-                w_left = self._node_importance(left, p, n, has_n, ok)
-                w_right = self._node_importance(right, p, n, has_n, ok)
+                w_left = self._child_importance(left, p, n, has_n, ok)
+                w_right = self._child_importance(right, p, n, has_n, ok)
                 total = w_left + w_right
                 ok = ok & (total > 0)
                 p_left = w_left / dr.select(total > 0, total, 1.0)
@@ -738,8 +781,8 @@ def make_rig_class():
                 parent = dr.gather(mi.UInt32, t['parent'], node, active)
                 left = dr.gather(mi.UInt32, t['left'], parent, active)
                 right = dr.gather(mi.UInt32, t['right'], parent, active)
-                w_left = self._node_importance(left, p, n, has_n, active)
-                w_right = self._node_importance(right, p, n, has_n, active)
+                w_left = self._child_importance(left, p, n, has_n, active)
+                w_right = self._child_importance(right, p, n, has_n, active)
                 total = w_left + w_right
                 mine = dr.select(node == left, w_left, w_right)
                 return parent, prob * dr.select(total > 0, mine / total, 0.0)
@@ -792,7 +835,7 @@ def make_rig_class():
         def eval_direction(self, it, ds, active=True):
             # The fixture's own position, not ds.p, which differentiable integrators pass detached.
             i = mi.UInt32(ds.uv.x)
-            active = mi.Bool(active) & (i < self.m_count)
+            active = mi.Bool(active) & (i < self.m_count_opaque)
             position = self._frame(self.m_to_world.matrix, i, active).translation()
             to_point = mi.Vector3f(it.p - position)
             return self._emitted(i, to_point, it.time, active) * dr.rcp(dr.squared_norm(to_point))

@@ -1,0 +1,489 @@
+"""Validation of the ``quadrig`` emitter: the same images as separate quadspots, selection probabilities, kernels, derivatives.
+
+References: the same fixtures as separate ``quadspot`` emitters in the same
+scene (means of independent renders, compared within their standard errors
+from independent seeds); Mitsuba's integrators (``path``, ``ptracer``,
+``volpath`` in a homogeneous medium) and its ``constant`` and ``area``
+emitters; the exact per-point selection for the light tree's probabilities
+(sums to 1, positive wherever the exact one is) and the frequencies of
+sampled choices; Dr.Jit's kernel history; central finite differences.
+"""
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+Z_MAX = 4.5  # |difference| / standard error allowed: a false alarm is rarer than 1 in 10^5 per value
+
+IES_TEXT = """IESNA:LM-63-2002
+[TEST] synthetic rotationally symmetric spot for the quadrig tests
+TILT=NONE
+1 1000 1 7 1 1 2 0 0 0
+1 1 10
+0 8 16 24 32 40 48
+0
+1000 950 700 400 150 30 0
+"""
+
+
+def look_at(origin, target):
+    up = [0, 1, 0] if origin[:2] == target[:2] else [0, 0, 1]
+    return mi.ScalarTransform4f().look_at(origin=list(origin), target=list(target), up=up)
+
+
+@pytest.fixture
+def ies_file(tmp_path):
+    path = tmp_path / 'spot.ies'
+    path.write_text(IES_TEXT)
+    return str(path)
+
+
+def mixed_fixtures(ies_file):
+    """Every profile, a measured file, a gobo and one set by power, overlapping on a 2 x 2 plane."""
+    T = look_at
+    return {
+        'soft': {'type': 'quadspot', 'field_angle': 50.0, 'intensity': {'type': 'rgb', 'value': [3, 2, 1]},
+                 'to_world': T([0.4, 0.1, 2.0], [0.3, 0.0, 0.0])},
+        'hard': {'type': 'quadspot', 'profile': 'hard', 'beam_angle': 30.0, 'power': 6.0,
+                 'to_world': T([-0.3, 0.2, 1.5], [-0.4, -0.2, 0.0])},
+        'warn': {'type': 'quadspot', 'profile': 'warn', 'exponent': 12.0, 'intensity': 1.5,
+                 'to_world': T([0.0, -0.6, 1.8], [0.1, -0.5, 0.0])},
+        'linear': {'type': 'quadspot', 'profile': 'linear', 'beam_angle': 30.0, 'field_angle': 44.0,
+                   'cutoff_angle': 46.0, 'to_world': T([-0.5, -0.5, 2.0], [-0.5, -0.4, 0.0])},
+        'smooth': {'type': 'quadspot', 'profile': 'smoothstep', 'beam_angle': 34.0, 'field_angle': 40.0,
+                   'intensity': 2.0, 'to_world': T([0.6, 0.6, 1.6], [0.5, 0.5, 0.0])},
+        'dual': {'type': 'quadspot', 'profile': 'dual', 'beam_angle': 20.0, 'field_angle': 40.0,
+                 'to_world': T([0.0, 0.5, 1.5], [0.0, 0.3, 0.0])},
+        'ies': {'type': 'quadspot', 'profile': 'measured', 'filename': ies_file, 'efficacy': 300.0,
+                'to_world': T([0.2, -0.2, 2.5], [0.0, 0.0, 0.0])},
+        'gobo': {'type': 'quadspot', 'field_angle': 40.0, 'intensity': 2.0,
+                 'texture': {'type': 'checkerboard', 'to_uv': mi.ScalarTransform4f().scale([4, 4, 1])},
+                 'to_world': T([-0.6, 0.6, 1.8], [-0.5, 0.5, 0.0])},
+    }
+
+
+def scene_dict(emitters, integrator='path', res=24, spp=16, medium=False, extra=None):
+    """A white diffuse 2 x 2 plane seen by a perspective camera (ptracer needs one) under ``emitters``."""
+    sensor = {'type': 'perspective', 'fov': 45.0,
+              'to_world': mi.ScalarTransform4f().look_at(origin=[0, -0.8, 3.5], target=[0, 0, 0], up=[0, 1, 0]),
+              'film': {'type': 'hdrfilm', 'width': res, 'height': res, 'rfilter': {'type': 'box'},
+                       'pixel_format': 'rgb'},
+              'sampler': {'type': 'independent', 'sample_count': spp}}
+    scene = {'type': 'scene', 'integrator': {'type': integrator}, 'sensor': sensor,
+             'plane': {'type': 'rectangle', 'bsdf': {'type': 'diffuse'}}}
+    if medium:  # the camera inside haze: single scattering shows the beams
+        scene['integrator']['max_depth'] = 3
+        sensor['medium'] = {'type': 'homogeneous', 'sigma_t': 0.4, 'albedo': 0.9}
+    scene.update(emitters)
+    scene.update(extra or {})
+    return scene
+
+
+def rig(fixtures, **params):
+    return {'rig': {'type': 'quadrig', **params, **fixtures}}
+
+
+def render_stats(scene, seeds, spp, block=6):
+    """Means and standard errors (from independent seeds) of the image total and of block means.
+
+    Returns → (means, standard errors), arrays over [total] + blocks x channels.
+    """
+    values = []
+    for seed in seeds:
+        image = np.array(mi.render(scene, seed=seed, spp=spp), dtype=np.float64)
+        h, w, c = image.shape
+        blocks = image.reshape(h // block, block, w // block, block, c).mean(axis=(1, 3)).reshape(-1)
+        values.append(np.concatenate([image.mean(axis=(0, 1)), blocks]))
+    values = np.array(values)
+    return values.mean(axis=0), values.std(axis=0, ddof=1) / math.sqrt(len(seeds))
+
+
+def assert_same_mean(a, b, what):
+    (mean_a, se_a), (mean_b, se_b) = a, b
+    se = np.sqrt(se_a ** 2 + se_b ** 2)
+    z = np.abs(mean_a - mean_b) / np.where(se > 0, se, 1.0)
+    assert np.all(np.isfinite(mean_a)) and np.all(np.abs(mean_a - mean_b) <= Z_MAX * se), (
+        f'{what}: largest z = {z.max():.2f} at value {int(np.argmax(z))} (rig {mean_a[np.argmax(z)]:.5g}, '
+        f'separate {mean_b[np.argmax(z)]:.5g}); totals rig {mean_a[:3]} +- {se_a[:3]}, '
+        f'separate {mean_b[:3]} +- {se_b[:3]}')
+    assert mean_b[:3].min() > 0, 'the reference image is black'
+
+
+@pytest.mark.parametrize('integrator, sampler, medium', [
+    ('path', 'tree', False), ('path', 'exact', False), ('ptracer', 'tree', False), ('volpath', 'tree', True)])
+def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, integrator, sampler, medium):
+    """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
+
+    Reference: the same fixtures (every profile, a measured file, a gobo, power) as separate
+    ``quadspot`` emitters; standard errors from 8 independent seeds each.
+    """
+    fixtures = mixed_fixtures(ies_file)
+    spp = 64 if integrator == 'ptracer' else 16
+    a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampler=sampler), integrator, medium=medium)),
+                     range(8), spp)
+    b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), 2 * spp)
+    assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}')
+
+
+@pytest.mark.parametrize('other', ['constant', 'area'])
+def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
+    """A rig next to a constant environment or an area light: same means as separate quadspots and that emitter.
+
+    Reference: the separate quadspots plus the same ``constant``/``area`` emitter.
+    """
+    extra = {'env': {'type': 'constant', 'radiance': {'type': 'rgb', 'value': 0.05}}} if other == 'constant' else \
+        {'lamp': {'type': 'rectangle', 'to_world': mi.ScalarTransform4f().translate([0.5, 0, 1.2]).scale(0.3)
+                                                    @ mi.ScalarTransform4f().rotate([1, 0, 0], 180),
+                  'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': 2.0}}}}
+    fixtures = mixed_fixtures(ies_file)
+    a = render_stats(mi.load_dict(scene_dict(rig(fixtures), extra=extra)), range(8), 16)
+    b = render_stats(mi.load_dict(scene_dict(fixtures, extra=extra)), range(100, 108), 32)
+    assert_same_mean(a, b, f'rig with {other}')
+
+
+def _reference_points(count, seed):
+    """Interactions at random points in the rig's space: half with a random normal, half without (a medium)."""
+    rng = np.random.default_rng(seed)
+    it = dr.zeros(mi.Interaction3f, count)
+    p = rng.uniform([-2.5, -2.5, -0.2], [2.5, 2.5, 3.0], (count, 3))
+    n = rng.normal(size=(count, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n[count // 2:] = 0
+    it.p = mi.Point3f(*[mi.Float(p[:, k]) for k in range(3)])
+    it.n = mi.Normal3f(*[mi.Float(n[:, k]) for k in range(3)])
+    return it
+
+
+def _selection_table(emitter, it):
+    """(count x fixtures) NumPy table of ``selection_pdf``."""
+    n = len(emitter.fixture_names)
+    return np.stack([np.array(emitter.selection_pdf(it, mi.UInt32(dr.full(mi.UInt32, i, dr.width(it.p)))),
+                              dtype=np.float64) for i in range(n)], axis=1)
+
+
+def _random_rig(count, seed, sampler):
+    """``count`` fixtures of mixed profiles and widths at 1.5-2.5 above the plane, aimed into [-1, 1]^2."""
+    from mi_quadspot.emitters.quadrig import rig_dict
+    rng = np.random.default_rng(seed)
+    kinds = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle=40.0),
+             dict(profile='dual', beam_angle=12.0, field_angle=25.0), dict(profile='warn', exponent=30.0, cutoff_angle=60.0)]
+    rows = []
+    for i in range(count):
+        rows.append(dict(name=f'f{i}', position=rng.uniform([-1, -1, 1.5], [1, 1, 2.5]).tolist(),
+                         target=rng.uniform([-1, -1, 0], [1, 1, 0]).tolist(),
+                         intensity=float(rng.uniform(0.5, 2)), **kinds[i % len(kinds)]))
+    out = rig_dict(rows)
+    out['sampler'] = sampler
+    return out
+
+
+def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
+    """Exact: sum of p_i = 1 where any beam reaches; tree: p_i > 0 wherever the exact p_i > 0, sum at most 1.
+
+    Reference: the exact per-point selection, whose p_i is the fixture's contribution.
+    """
+    tree = mi.load_dict(_random_rig(40, 1, 'tree'))
+    exact = mi.load_dict(_random_rig(40, 1, 'exact'))
+    it = _reference_points(400, 2)
+    p_tree, p_exact = _selection_table(tree, it), _selection_table(exact, it)
+    lit = p_exact.sum(axis=1) > 0
+    assert lit.sum() > 100 and (~lit).sum() > 10, f'{lit.sum()} of 400 points lit: a poor test'
+    assert np.all(np.abs(p_exact[lit].sum(axis=1) - 1) < 1e-4)
+    # The tree's walk may end where a node's bound reaches the point but none of its fixtures does
+    # (pbrt-v4's BVHLightSampler returns no light there): its probabilities sum to at most 1.
+    sums = p_tree[lit].sum(axis=1)
+    assert np.all(sums <= 1 + 1e-4) and np.all(sums > 0), (sums.min(), sums.max())
+    assert np.all(p_tree[p_exact > 0] > 0), 'the tree gives zero probability to a fixture that lights the point'
+    # Outside every beam the tree gives most fixtures no samples at all.
+    assert np.mean(p_tree[p_exact == 0] == 0) > 0.5
+
+
+@pytest.mark.parametrize('sampler', ['tree', 'exact'])
+def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
+    """Frequencies of ``select_fixture`` at one point over 200000 samples match ``selection_pdf`` (binomial errors).
+
+    Reference: the probabilities computed independently (the tree from its leaf up, exact from the totals).
+    """
+    emitter = mi.load_dict(_random_rig(40, 1, sampler))
+    count = 200000
+    it = dr.zeros(mi.Interaction3f, count)
+    it.p = mi.Point3f(0.1, -0.05, 0.0)
+    it.n = mi.Normal3f(0, 0, 1)
+    index, prob, valid = emitter.select_fixture(it, dr.arange(mi.Float, count) / count + 0.5 / count)
+    index = np.array(index)[np.array(valid)]
+    freq = np.bincount(index, minlength=40) / count
+    pdf = _selection_table(emitter, _one_point(0.1, -0.05, 0.0))[0]
+    assert (pdf > 0).sum() >= 2, f'only {(pdf > 0).sum()} fixtures reach the point: a poor test'
+    se = np.sqrt(pdf * (1 - pdf) / count) + 1e-12
+    assert np.all(np.abs(freq - pdf) <= Z_MAX * se + 2.0 / count), (freq, pdf)
+    chosen = np.array(prob)[np.array(valid)]
+    assert np.allclose(chosen, pdf[index], rtol=1e-4), 'the probability returned with a choice differs from its pdf'
+
+
+def _one_point(x, y, z):
+    it = dr.zeros(mi.Interaction3f, 1)
+    it.p = mi.Point3f(x, y, z)
+    it.n = mi.Normal3f(0, 0, 1)
+    return it
+
+
+def _kernel_hashes():
+    return sorted(e['hash'] for e in dr.kernel_history([dr.KernelType.JIT]))
+
+
+def _render_kernels(scene, **kwargs):
+    dr.kernel_history()
+    image = np.array(mi.render(scene, seed=1, **kwargs))
+    return image, _kernel_hashes()
+
+
+@pytest.mark.parametrize('name', ['field_angle', 'intensity', 'power', 'to_world'])
+def test_update_reruns_the_same_kernels(variant_llvm, ies_file, name):
+    """``params.update()`` of a per-fixture array changes the image and runs the kernels of before (kernel history)."""
+    scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file), sampler='tree'), res=16, spp=4))
+    params = mi.traverse(scene)
+    key = 'rig.' + name
+    assert key in params, list(params.keys())
+    mi.render(scene, seed=1)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        before, first = _render_kernels(scene)
+        value = params[key]
+        if name == 'to_world':
+            m = mi.Matrix4f(value.matrix)
+            m[0, 3] = m[0, 3] + 0.2
+            params[key] = mi.AffineTransform4f(m)
+        elif name == 'intensity':
+            params[key] = value * 1.5
+        else:  # the first fixture that gives it: 10% more
+            v = np.array(value)
+            v[np.nonzero(v > 0)[0][0]] *= 1.1
+            params[key] = mi.Float(v)
+        params.update()
+        dr.kernel_history()
+        after, second = _render_kernels(scene)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert np.isfinite(after).all() and np.abs(after - before).max() > 1e-3 * np.abs(before).max(), \
+        f'{key}: the image did not change'
+    assert first and second == first, f'{key}: kernels after the update {second}, before {first}'
+
+
+def test_kernels_do_not_depend_on_the_number_of_fixtures(variant_llvm):
+    """Rigs of 4 and 60 fixtures (same profiles) render with kernels of the same code (kernel history IR).
+
+    The numbers in the IR are masked: each emitter instance's registry id is a literal of the
+    kernel (``ds.emitter``), so two scenes never share a hash; the code around it must be equal.
+    """
+    import re
+    codes = []
+    for count in (4, 60):
+        entry = _random_rig(count, 3, 'tree')
+        entry.pop('type')
+        scene = mi.load_dict(scene_dict(rig(entry), res=16, spp=4))
+        mi.render(scene, seed=1)
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            dr.kernel_history()
+            mi.render(scene, seed=1)
+            kernels = dr.kernel_history([dr.KernelType.JIT])
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+        codes.append([re.sub(r'[0-9a-f]{32}|\d+', '#', k['ir'].getvalue()) for k in kernels])
+    assert codes[0] and len(codes[0]) == len(codes[1])
+    for a, b in zip(*codes):
+        assert a == b, f'kernel code differs: {a.count(chr(10))} against {b.count(chr(10))} lines'
+
+
+def test_invalid_update_raises_and_leaves_the_rig_as_it_was(variant_llvm, ies_file):
+    """A field angle narrower than the beam, or a negative intensity, raises naming the fixture; arrays restored."""
+    from mi_quadspot import ProfileError
+    scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file)), res=16, spp=4))
+    params = mi.traverse(scene)
+    emitter = scene.emitters()[0]
+    names = emitter.fixture_names
+    before = np.array(mi.render(scene, seed=1))
+    saved = np.array(params['rig.field_angle'])
+    bad = saved.copy()
+    bad[names.index('dual')] = 10.0  # below its beam angle of 20
+    params['rig.field_angle'] = mi.Float(bad)
+    with pytest.raises(ProfileError, match="fixture 'dual'.*field_angle"):
+        params.update()
+    assert np.array_equal(np.array(params['rig.field_angle']), saved)
+    intensity = np.array(params['rig.intensity'])
+    intensity[1, names.index('soft')] = -1.0
+    params['rig.intensity'] = mi.Color3f(intensity)
+    with pytest.raises(ProfileError, match="fixture 'soft'.*intensity"):
+        params.update()
+    assert np.array_equal(np.array(mi.render(scene, seed=1)), before)
+
+
+@pytest.mark.parametrize('body, words', [
+    ({}, ['holds no fixtures']),
+    ({'lamp': {'type': 'point'}}, ["child 'lamp'", 'not a quadspot']),
+    ({'a': {'type': 'quadspot', 'field_angle': 20.0}, 'samplr': 'tree'}, ["no parameter 'samplr'", 'sampler']),
+    ({'a': {'type': 'quadspot', 'field_angle': 20.0}, 'sampler': 'fast'}, ["sampler = 'fast'"]),
+])
+def test_bad_rig_names_the_child_or_parameter(variant_llvm, body, words):
+    """An empty rig, a child that is not a quadspot, a misspelt or unknown value: errors naming it."""
+    with pytest.raises(Exception) as info:
+        mi.load_dict({'type': 'quadrig', **body})
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+def test_xml_and_table_construction_agree(variant_llvm, tmp_path):
+    """Nested quadspots in XML, rig_dict rows and rig_dict columns give the same rig (positions, aims, angles)."""
+    from mi_quadspot.emitters.quadrig import rig_dict
+    xml = tmp_path / 'rig.xml'
+    xml.write_text('''<scene version="3.0.0"><emitter type="quadrig" id="rig">
+        <emitter type="quadspot" name="key"><float name="field_angle" value="26"/>
+            <rgb name="intensity" value="40"/>
+            <transform name="to_world"><lookat origin="0,-4,5" target="0,0,1" up="0,0,1"/></transform></emitter>
+        <emitter type="quadspot" name="back"><string name="profile" value="hard"/><float name="beam_angle" value="30"/>
+            <float name="power" value="300"/>
+            <transform name="to_world"><lookat origin="0,6,7" target="0,0,0" up="0,0,1"/></transform></emitter>
+        </emitter></scene>''')
+    from_xml = mi.load_file(str(xml)).emitters()[0]
+    rows = [dict(name='key', position=[0, -4, 5], target=[0, 0, 1], field_angle=26.0, intensity=40.0),
+            dict(name='back', position=[0, 6, 7], direction=[0, -6, -7], profile='hard', beam_angle=30.0, power=300.0)]
+    columns = {k: [r.get(k) for r in rows] for k in set(rows[0]) | set(rows[1])}
+    for table in (rows, columns):
+        from_table = mi.load_dict(rig_dict(table))
+        assert all(
+            a['name'] == b['name'] and a['profile'] == b['profile'] and np.allclose(a['position'], b['position'])
+            and np.allclose(a['direction'], b['direction'], atol=1e-6)
+            for a, b in zip(from_table.fixtures(), from_xml.fixtures()))
+    params = mi.traverse(mi.load_file(str(xml)))
+    assert np.allclose(np.array(params['rig.power']), [0, 300])
+    assert np.allclose(np.array(params['rig.field_angle']), [26, 0])
+    with pytest.raises(ValueError, match="fixture 'x'.*exactly one of direction and target"):
+        rig_dict([dict(name='x', position=[0, 0, 1])])
+    with pytest.raises(ValueError, match='unique'):
+        rig_dict([dict(name='x', position=[0, 0, 1], target=[0, 0, 0])] * 2)
+
+
+# ---------------------------------------------------------------------------
+# Derivatives and fitting.
+# ---------------------------------------------------------------------------
+
+def separated_fixtures(count=8, field=24.0):
+    """``count`` soft spots on a ring, 1.5 above the plane, whose beams do not overlap (each point: one fixture)."""
+    from mi_quadspot.emitters.quadrig import rig_dict
+    rows = []
+    for i in range(count):
+        a = 2 * math.pi * i / count
+        target = [0.62 * math.cos(a), 0.62 * math.sin(a), 0.0]
+        rows.append(dict(name=f's{i}', position=[target[0] * 0.8, target[1] * 0.8, 1.5], target=target,
+                         field_angle=field, intensity=2.0 + 0.2 * i))
+    return rows
+
+
+def ortho_scene(rig_entry, integrator, res, spp):
+    return {'type': 'scene', 'integrator': {'type': integrator},
+            'sensor': {'type': 'orthographic',
+                       'to_world': mi.ScalarTransform4f().look_at(origin=[0, 0, 5], target=[0, 0, 0], up=[0, 1, 0]),
+                       'film': {'type': 'hdrfilm', 'width': res, 'height': res, 'rfilter': {'type': 'box'},
+                                'pixel_format': 'rgb'},
+                       'sampler': {'type': 'independent', 'sample_count': spp}},
+            'plane': {'type': 'rectangle', 'bsdf': {'type': 'diffuse'}}, 'rig': rig_entry}
+
+
+@pytest.mark.parametrize('integrator', ['path', 'prb'])
+def test_forward_backward_and_finite_differences_agree(variant_llvm, integrator):
+    """d/d (one fixture's field angle, another's translation) of a weighted image mean: forward = backward = FD.
+
+    Reference: central finite differences of primal renders with the same seed (the beams do not
+    overlap, so the choice of fixture is certain and the quotient has no Monte Carlo noise).
+    """
+    from mi_quadspot.emitters.quadrig import rig_dict
+    res, spp = 48, 8
+    entry = rig_dict(separated_fixtures(4, field=30.0))
+    entry['sampler'] = 'exact'
+    scene = mi.load_dict(ortho_scene(entry, integrator, res, spp))
+    params = mi.traverse(scene)
+    base_angle = mi.Float(params['rig.field_angle'])
+    base_matrix = mi.Matrix4f(params['rig.to_world'].matrix)
+    onehot = lambda k: mi.Float(np.eye(4)[k])
+    weight = mi.TensorXf(np.random.default_rng(4).uniform(0.5, 1.5, (res, res, 3)).astype(np.float32))
+    paths = ['angle'] + (['translate'] if integrator == 'path' else [])  # prb: see test_gradients.POSITION_BLIND
+
+    def set_params(t):
+        params['rig.field_angle'] = base_angle + t.get('angle', 0.0) * onehot(1)
+        m = mi.Matrix4f(base_matrix)
+        m[0, 3] = m[0, 3] + t.get('translate', 0.0) * onehot(2)
+        params['rig.to_world'] = mi.AffineTransform4f(m)
+        params.update()
+
+    def functional(image):
+        return dr.mean((image * weight).array)
+
+    results = {}
+    for name in paths:
+        t = {name: mi.Float(0.0)}
+        dr.enable_grad(t[name])
+        set_params(t)
+        f = functional(mi.render(scene, params, seed=3, seed_grad=5))
+        dr.forward(t[name])
+        forward = dr.grad(f)[0]
+        t = {name: mi.Float(0.0)}
+        dr.enable_grad(t[name])
+        set_params(t)
+        f = functional(mi.render(scene, params, seed=3, seed_grad=5))
+        dr.backward(f)
+        backward = dr.grad(t[name])[0]
+        h = 0.05 if name == 'angle' else 0.004
+        values = []
+        for sign in (1, -1):
+            set_params({name: sign * h})
+            values.append(float(functional(mi.render(scene, seed=5))[0]))
+        fd = (values[0] - values[1]) / (2 * h)
+        results[name] = (forward, backward, fd)
+        err = max(abs(forward - fd), abs(backward - fd)) / abs(fd)
+        assert np.isfinite([forward, backward, fd]).all() and abs(fd) > 0 and err < 0.03, \
+            f'{integrator} d/d {name}: forward {forward:.6g}, backward {backward:.6g}, FD {fd:.6g}'
+
+
+def test_fit_aim_and_field_angle_of_eight_fixtures(variant_llvm):
+    """fit_scene recovers the aim and the field angle of 8 fixtures at once from one synthetic target, each within 0.25 degree.
+
+    Reference: the parameters that rendered the target.
+    """
+    from mi_quadspot import fit_scene
+    from mi_quadspot.emitters.quadrig import rig_dict
+    res = 64
+    truth = separated_fixtures(8, field=24.0)
+    target_scene = mi.load_dict(ortho_scene(rig_dict(truth), 'prb', res, 64))
+    target = np.array(mi.render(target_scene, seed=0))
+    rng = np.random.default_rng(7)
+    start = []
+    for row in truth:
+        moved = dict(row)
+        moved['field_angle'] = row['field_angle'] + float(rng.uniform(-3, 3))
+        moved['target'] = (np.array(row['target']) + np.append(rng.uniform(-0.06, 0.06, 2), 0)).tolist()
+        start.append(moved)
+    scene = mi.load_dict(ortho_scene(rig_dict(start), 'prb', res, 8))
+    result = fit_scene(scene, target, ['rig.field_angle', 'rig.to_world.rotation'], iterations=80, spp=8, lr=0.05)
+    fitted = np.array(result.values['rig.field_angle'])
+    directions = np.array(result.values['rig.to_world.rotation']['direction'])
+    want = np.array([r['field_angle'] for r in truth])
+    aim_error = []
+    for d, row in zip(directions, truth):
+        axis = np.array(row['target']) - np.array(row['position'])
+        axis /= np.linalg.norm(axis)
+        aim_error.append(math.degrees(math.acos(min(1.0, float(d @ axis)))))
+    assert np.all(np.abs(fitted - want) < 0.25), f'field angles {fitted} against {want}'
+    assert np.all(np.array(aim_error) < 0.25), f'aim errors {aim_error} degrees'
+
+
+def test_exr_metadata_lists_every_fixture(variant_llvm, ies_file):
+    """``exr_metadata`` has one entry per fixture with its profile, position and direction."""
+    from mi_quadspot.emitters.quadrig import exr_metadata
+    scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file)), res=8, spp=1))
+    entries = exr_metadata(scene)
+    assert sorted(entries) == sorted(f'rig.rig.{name}' for name in mixed_fixtures(ies_file))
+    assert entries['rig.rig.hard'].startswith('profile=hard') and 'beam_angle=30' in entries['rig.rig.hard']
+    assert 'position=-0.3 0.2 1.5' in entries['rig.rig.hard']
