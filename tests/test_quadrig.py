@@ -124,7 +124,7 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     spp = 64 if integrator == 'ptracer' else 16
     a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampler=sampler), integrator, medium=medium)),
                      range(8), spp)
-    b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), 2 * spp)
+    b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), (4 if integrator == "ptracer" else 8) * spp)
     assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}')
 
 
@@ -140,7 +140,7 @@ def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
                   'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': 2.0}}}}
     fixtures = mixed_fixtures(ies_file)
     a = render_stats(mi.load_dict(scene_dict(rig(fixtures), extra=extra)), range(8), 16)
-    b = render_stats(mi.load_dict(scene_dict(fixtures, extra=extra)), range(100, 108), 32)
+    b = render_stats(mi.load_dict(scene_dict(fixtures, extra=extra)), range(100, 108), 128)
     assert_same_mean(a, b, f'rig with {other}')
 
 

@@ -37,9 +37,9 @@ CONE_MARGIN = (1e-3, 1e-3)
 #: Floor of pbrt's cos(theta') factor inside a cone: pbrt's factor turns negative past 90 degrees
 #: from the axis, which would zero the importance of a fixture whose beam is wider than that.
 COS_FLOOR = 0.02
-#: Light-tree nodes with at most this many fixtures are weighed by the sum over their fixtures' own
-#: cones (zero exactly where none lights the point) instead of their bound; see _child_importance.
-TREE_EXACT_LEAVES = 8
+#: The light tree's walk stops at a node of at most this many fixtures (a cluster) and chooses
+#: among them by their exact contributions; see QuadRig._select_tree.
+TREE_CLUSTER = 8
 
 
 # ---------------------------------------------------------------------------
@@ -263,6 +263,17 @@ def build_light_tree(positions, axes, theta_e, phi):
             left, right = tree['left'][node], tree['right'][node]
             tree['first'][node] = min(tree['first'][left], tree['first'][right])
             tree['count'][node] = tree['count'][left] + tree['count'][right]
+    tree['order'] = tree['fixture'][tree['leaves']]
+    # The cluster of each fixture: its highest ancestor with at most TREE_CLUSTER fixtures.
+    tree['cluster_of'] = np.zeros(n, np.int64)
+    stack = [0]
+    while stack:
+        node = stack.pop()
+        if tree['count'][node] <= TREE_CLUSTER:
+            first, count_ = tree['first'][node], tree['count'][node]
+            tree['cluster_of'][tree['order'][first:first + count_]] = node
+        else:
+            stack += [tree['left'][node], tree['right'][node]]
     tree['depth'] = depth
     return tree
 
@@ -578,7 +589,8 @@ def make_rig_class():
                 'left': mi.UInt32(tree['left']), 'right': mi.UInt32(tree['right']),
                 'fixture': mi.Int32(tree['fixture']), 'parent': mi.UInt32(tree['parent']),
                 'leaf_of': mi.UInt32(tree['leaf_of']), 'first': mi.UInt32(tree['first']),
-                'count': mi.UInt32(tree['count']), 'leaves': mi.UInt32(tree['leaves'])}
+                'count': mi.UInt32(tree['count']), 'leaves': mi.UInt32(tree['leaves']), 'order': mi.UInt32(tree['order']),
+                'cluster_of': mi.UInt32(tree['cluster_of'])}
             # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
             # same for one fixture as for thousands, and before and after an update.
             for group in (self.m_det['angles'], self.m_det, self.m_tree):
@@ -666,30 +678,41 @@ def make_rig_class():
             value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
             return dr.select(active & (r2 > 0), value, 0.0)
 
-        def _exact_total(self, p, n, has_n, active):
-            def body(j, total):
-                return j + 1, total + self._exact_importance(j, p, n, has_n, active)
+        def _exact_total(self, p, n, has_n, active, first=0, count=None):
+            """Sum of :meth:`_exact_importance` over fixtures ``order[first:first + count]`` (all by default)."""
+            order = self.m_tree['order']
+            count = self.m_count_opaque if count is None else count
+
+            def body(k, total):
+                j = dr.gather(mi.UInt32, order, first + k, active)
+                return k + 1, total + self._exact_importance(j, p, n, has_n, active)
             _, total = dr.while_loop((mi.UInt32(0), mi.Float(0.0)),
-                                     lambda j, total: active & (j < self.m_count_opaque), body,
+                                     lambda k, total: active & (k < count), body,
                                      label='quadrig_exact_total')
             return total
 
-        def _select_exact(self, p, n, has_n, sample, active):
-            """Fixture index with probability importance / total (two loops over the fixtures)."""
-            total = self._exact_total(p, n, has_n, active)
+        def _select_exact(self, p, n, has_n, sample, active, first=0, count=None):
+            """A fixture of ``order[first:first + count]`` with probability importance / total (two loops).
+
+            Returns → (fixture index, probability, valid).
+            """
+            order = self.m_tree['order']
+            count = self.m_count_opaque if count is None else count
+            total = self._exact_total(p, n, has_n, active, first, count)
             target = sample * total
 
-            def body(j, acc, chosen, w_chosen, found):
+            def body(k, acc, chosen, w_chosen, found):
+                j = dr.gather(mi.UInt32, order, first + k, active)
                 w = self._exact_importance(j, p, n, has_n, active)
                 acc = acc + w
                 take = ~found & (w > 0)
                 chosen = dr.select(take, j, chosen)  # the last positive one so far, should rounding
                 w_chosen = dr.select(take, w, w_chosen)  # leave acc below the target
                 found = found | ((w > 0) & (acc > target))
-                return j + 1, acc, chosen, w_chosen, found
+                return k + 1, acc, chosen, w_chosen, found
             _, _, chosen, w_chosen, _ = dr.while_loop(
                 (mi.UInt32(0), mi.Float(0.0), mi.UInt32(0), mi.Float(0.0), mi.Bool(False)),
-                lambda j, acc, chosen, w_chosen, found: active & (j < self.m_count_opaque) & ~found, body,
+                lambda k, acc, chosen, w_chosen, found: active & (k < count) & ~found, body,
                 label='quadrig_exact_select')
             valid = active & (total > 0) & (w_chosen > 0)
             return chosen, dr.select(valid, w_chosen / total, 0.0), valid
@@ -727,30 +750,35 @@ def make_rig_class():
             return dr.select(active & lit, importance, 0.0)
 
         def _child_importance(self, node, p, n, has_n, active):
-            """Importance of a node for the walk: its bound's, or the sum of its leaves' for small subtrees.
+            """A node's importance for the walk: its bound's, or for a cluster the sum over its fixtures' cones.
 
             A node's cone is the union of its children's, so its bound can reach a point that none of
             its fixtures' cones reaches; choosing it ends the walk with no fixture (pbrt-v4 returns
-            none there). Below ``TREE_EXACT_LEAVES`` fixtures the sum over its leaves (each the
-            fixture's own outer cone) is zero exactly where no fixture of the node lights ``p``.
+            none there). For a cluster the sum of its leaves' bounds (each leaf the fixture's own
+            outer cone) is zero exactly where none of its fixtures lights ``p``.
             """
             t = self.m_tree
             first = dr.gather(mi.UInt32, t['first'], node, active)
             count = dr.gather(mi.UInt32, t['count'], node, active)
-            small = count <= TREE_EXACT_LEAVES
+            small = count <= TREE_CLUSTER
             total = mi.Float(0.0)
-            for k in range(TREE_EXACT_LEAVES):
+            for k in range(TREE_CLUSTER):
                 lane = active & small & (k < count)
                 leaf = dr.gather(mi.UInt32, t['leaves'], first + k, lane)
                 total += self._node_importance(leaf, p, n, has_n, lane)
             return dr.select(small, total, self._node_importance(node, p, n, has_n, active & ~small))
 
         def _select_tree(self, p, n, has_n, sample, active):
-            """Walk the light tree from the root, choosing a child in proportion to its importance."""
+            """Walk the light tree from the root to a cluster, then choose exactly within the cluster.
+
+            Above the clusters (nodes of at most ``TREE_CLUSTER`` fixtures) a child is chosen in
+            proportion to its bound's importance; within the cluster, a fixture in proportion to
+            its exact contribution (:meth:`_select_exact` over the cluster's range of fixtures).
+            """
             t = self.m_tree
 
             def cond(node, prob, u, ok):
-                return ok & (dr.gather(mi.Int32, t['fixture'], node, ok) < 0)
+                return ok & (dr.gather(mi.UInt32, t['count'], node, ok) > TREE_CLUSTER)
 
             def body(node, prob, u, ok):
                 left = dr.gather(mi.UInt32, t['left'], node, ok)
@@ -767,15 +795,21 @@ def make_rig_class():
                 u = dr.minimum(u, dr.one_minus_epsilon(mi.Float))
                 prob = prob * dr.select(go_left, p_left, 1 - p_left)
                 return dr.select(go_left, left, right), prob, u, ok
-            node, prob, _, ok = dr.while_loop((mi.UInt32(0), mi.Float(1.0), mi.Float(sample), mi.Bool(active)),
+            node, prob, u, ok = dr.while_loop((mi.UInt32(0), mi.Float(1.0), mi.Float(sample), mi.Bool(active)),
                                               cond, body, label='quadrig_tree_select')
-            fixture = mi.UInt32(dr.gather(mi.Int32, t['fixture'], node, ok))
-            return fixture, dr.select(ok, prob, 0.0), ok
+            first = dr.gather(mi.UInt32, t['first'], node, ok)
+            count = dr.gather(mi.UInt32, t['count'], node, ok)
+            fixture, p_cluster, ok = self._select_exact(p, n, has_n, u, ok, first, count)
+            return fixture, dr.select(ok, prob * p_cluster, 0.0), ok
 
         def _tree_pdf(self, i, p, n, has_n, active):
-            """Probability that :meth:`_select_tree` chooses fixture ``i``: the product up from its leaf."""
+            """Probability that :meth:`_select_tree` chooses fixture ``i``: exact share in its cluster times the walk's."""
             t = self.m_tree
-            leaf = dr.gather(mi.UInt32, t['leaf_of'], i, active)
+            cluster = dr.gather(mi.UInt32, t['cluster_of'], i, active)
+            first = dr.gather(mi.UInt32, t['first'], cluster, active)
+            count = dr.gather(mi.UInt32, t['count'], cluster, active)
+            total = self._exact_total(p, n, has_n, active, first, count)
+            share = self._exact_importance(i, p, n, has_n, active) / dr.select(total > 0, total, 1.0)
 
             def body(node, prob):
                 parent = dr.gather(mi.UInt32, t['parent'], node, active)
@@ -786,9 +820,9 @@ def make_rig_class():
                 total = w_left + w_right
                 mine = dr.select(node == left, w_left, w_right)
                 return parent, prob * dr.select(total > 0, mine / total, 0.0)
-            _, prob = dr.while_loop((mi.UInt32(leaf), mi.Float(1.0)),
+            _, prob = dr.while_loop((mi.UInt32(cluster), mi.Float(1.0)),
                                     lambda node, prob: active & (node != 0), body, label='quadrig_tree_pdf')
-            return dr.select(active, prob, 0.0)
+            return dr.select(active & (total > 0), prob * share, 0.0)
 
         @staticmethod
         def _reference_point(it):
