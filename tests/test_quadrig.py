@@ -112,15 +112,19 @@ def assert_same_mean(a, b, what):
     assert mean_b[:3].min() > 0, 'the reference image is black'
 
 
-@pytest.mark.parametrize('integrator, sampler, medium', [
-    ('path', 'tree', False), ('path', 'exact', False), ('ptracer', 'tree', False), ('volpath', 'tree', True)])
-def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, integrator, sampler, medium):
+@pytest.mark.parametrize('integrator, sampler, medium, count', [
+    ('path', 'tree', False, 8), ('path', 'exact', False, 8), ('ptracer', 'tree', False, 8),
+    ('volpath', 'tree', True, 8), ('path', 'tree', False, 40), ('volpath', 'tree', True, 40)])
+def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, integrator, sampler, medium,
+                                                             count):
     """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
 
-    Reference: the same fixtures (every profile, a measured file, a gobo, power) as separate
-    ``quadspot`` emitters; standard errors from 8 independent seeds each.
+    Reference: the same fixtures as separate ``quadspot`` emitters; standard errors from 8
+    independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
+    40: a random rig of four profiles, so that the tree's walk and its resampling run.
     """
-    fixtures = mixed_fixtures(ies_file)
+    fixtures = mixed_fixtures(ies_file) if count == 8 else \
+        {k: v for k, v in _random_rig(count, 5, sampler).items() if k not in ('type', 'sampler')}
     spp = 64 if integrator == 'ptracer' else 16
     a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampler=sampler), integrator, medium=medium)),
                      range(8), spp)
@@ -160,7 +164,7 @@ def _reference_points(count, seed):
 def _selection_table(emitter, it):
     """(count x fixtures) NumPy table of ``selection_pdf``."""
     n = len(emitter.fixture_names)
-    return np.stack([np.array(emitter.selection_pdf(it, mi.UInt32(dr.full(mi.UInt32, i, dr.width(it.p)))),
+    return np.stack([np.array(emitter.selection_pdf(it, dr.opaque(mi.UInt32, i, dr.width(it.p))),
                               dtype=np.float64) for i in range(n)], axis=1)
 
 

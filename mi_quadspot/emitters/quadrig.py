@@ -37,9 +37,16 @@ CONE_MARGIN = (1e-3, 1e-3)
 #: Floor of pbrt's cos(theta') factor inside a cone: pbrt's factor turns negative past 90 degrees
 #: from the axis, which would zero the importance of a fixture whose beam is wider than that.
 COS_FLOOR = 0.02
+#: Weight of the beam axes against positions when the light tree splits fixtures: an axis counts
+#: this times the rig's diagonal (a right angle between two axes weighs as much as the whole rig).
+DIRECTION_WEIGHT = 0.5
 #: The light tree's walk stops at a node of at most this many fixtures (a cluster) and chooses
 #: among them by their exact contributions; see QuadRig._select_tree.
 TREE_CLUSTER = 8
+#: Candidate walks of the tree per shadow ray, resampled by their exact contributions (_choose).
+TREE_CANDIDATES = 4
+#: ... and weighs nodes of at most this many fixtures by the sum over their fixtures' own cones.
+TREE_CONES = 16
 
 
 # ---------------------------------------------------------------------------
@@ -207,7 +214,7 @@ def build_light_tree(positions, axes, theta_e, phi):
             'leaf_of': np.zeros(n, np.int64), 'first': np.zeros(count, np.int64),
             'count': np.zeros(count, np.int64), 'leaves': np.zeros(n, np.int64)}
     extent = positions.max(axis=0) - positions.min(axis=0)
-    direction_scale = 0.5 * float(np.linalg.norm(extent)) or 1.0
+    direction_scale = DIRECTION_WEIGHT * float(np.linalg.norm(extent)) or 1.0
     features = np.concatenate([positions, direction_scale * axes], axis=1)
     next_free = [1]
     depth = 0
@@ -215,18 +222,9 @@ def build_light_tree(positions, axes, theta_e, phi):
     while stack:
         node, members, level = stack.pop()
         depth = max(depth, level)
-        p, a = positions[members], axes[members]
+        p = positions[members]
         tree['bmin'][node], tree['bmax'][node] = p.min(axis=0), p.max(axis=0)
-        mean = a.sum(axis=0)
-        norm = np.linalg.norm(mean)
-        if norm > 1e-6 * len(members):
-            w = mean / norm
-            theta_o = float(np.arccos(np.clip(a @ w, -1, 1)).max())
-        else:
-            w, theta_o = np.array([0.0, 0.0, 1.0]), math.pi
-        if len(members) == 1:
-            w, theta_o = a[0], 0.0
-        te = float(theta_e[members].max())
+        w, theta_o, te = _cone(axes[members], theta_e[members])
         tree['axis'][node] = w
         tree['cos_o'][node], tree['sin_o'][node] = math.cos(theta_o), math.sin(theta_o)
         # cos_e = -2 marks a node that emits in every direction (the cone test never zeroes it).
@@ -236,10 +234,7 @@ def build_light_tree(positions, axes, theta_e, phi):
             tree['fixture'][node] = members[0]
             tree['leaf_of'][members[0]] = node
             continue
-        f = features[members]
-        dim = int(np.argmax(f.max(axis=0) - f.min(axis=0)))
-        order = members[np.argsort(f[:, dim], kind='stable')]
-        half = len(order) // 2
+        order, half = _split(members, features)
         left, right = next_free[0], next_free[0] + 1
         next_free[0] += 2
         tree['left'][node], tree['right'][node] = left, right
@@ -276,6 +271,25 @@ def build_light_tree(positions, axes, theta_e, phi):
             stack += [tree['left'][node], tree['right'][node]]
     tree['depth'] = depth
     return tree
+
+
+def _cone(axes, theta_e):
+    """(axis, theta_o, theta_e) of the cone that holds every beam axis and outer cone of a set."""
+    mean = axes.sum(axis=0)
+    norm = np.linalg.norm(mean)
+    if len(axes) == 1:
+        return axes[0], 0.0, float(theta_e[0])
+    if not norm > 1e-6 * len(axes):
+        return np.array([0.0, 0.0, 1.0]), math.pi, float(theta_e.max())
+    w = mean / norm
+    return w, float(np.arccos(np.clip(axes @ w, -1, 1)).max()), float(theta_e.max())
+
+
+def _split(members, features):
+    """Members reordered and the split index: the median of the feature of widest extent."""
+    f = features[members]
+    dim = int(np.argmax(f.max(axis=0) - f.min(axis=0)))
+    return members[np.argsort(f[:, dim], kind='stable')], len(members) // 2
 
 
 def _cos_minus(cos_a, sin_a, cos_b, sin_b):
@@ -760,9 +774,9 @@ def make_rig_class():
             t = self.m_tree
             first = dr.gather(mi.UInt32, t['first'], node, active)
             count = dr.gather(mi.UInt32, t['count'], node, active)
-            small = count <= TREE_CLUSTER
+            small = count <= TREE_CONES
             total = mi.Float(0.0)
-            for k in range(TREE_CLUSTER):
+            for k in range(TREE_CONES):
                 lane = active & small & (k < count)
                 leaf = dr.gather(mi.UInt32, t['leaves'], first + k, lane)
                 total += self._node_importance(leaf, p, n, has_n, lane)
@@ -838,6 +852,40 @@ def make_rig_class():
             select = self._select_tree if self.m_sampler == 'tree' else self._select_exact
             return select(p, n, has_n, mi.Float(sample), mi.Bool(active))
 
+        def _choose(self, it, sample, active):
+            """The fixture for a shadow ray and its effective probability (the weight is contribution / it).
+
+            ``exact``: :meth:`select_fixture`. ``tree``: resampled importance sampling (Talbot et al.
+            2005) of ``TREE_CANDIDATES`` walks of the tree, their sample rotated by ``k / M`` (each
+            one alone distributed as the walk, which keeps the estimator unbiased): candidate ``k``
+            with tree probability ``p_k`` and exact importance ``w_k`` is kept with probability
+            ``(w_k / p_k) / sum_j (w_j / p_j)`` (a reservoir on ``sample.y``), and the effective
+            probability is ``w_i / ((1 / M) sum_j w_j / p_j)``.
+            """
+            p, n, has_n = self._reference_point(it)
+            active = mi.Bool(active)
+            if self.m_sampler != 'tree':
+                return self._select_exact(p, n, has_n, mi.Float(sample.x), active)
+            m = TREE_CANDIDATES
+            total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
+            u = mi.Float(sample.y)
+            for k in range(m):
+                xi = sample.x + k / m
+                xi = dr.select(xi >= 1, xi - 1, xi)
+                i, prob, ok = self._select_tree(p, n, has_n, xi, active)
+                w = dr.select(ok, self._exact_importance(i, p, n, has_n, ok), 0.0)
+                r = dr.select(ok & (w > 0), w / dr.select(ok, prob, 1.0), 0.0)
+                total = total + r
+                keep = r / dr.select(total > 0, total, 1.0)
+                take = (r > 0) & (u < keep)
+                u = dr.select(take, u / dr.select(keep > 0, keep, 1.0),
+                              (u - keep) / dr.select(keep < 1, 1 - keep, 1.0))
+                u = dr.clip(u, 0.0, dr.one_minus_epsilon(mi.Float))
+                chosen = dr.select(take, i, chosen)
+                w_chosen = dr.select(take, w, w_chosen)
+            valid = active & (total > 0) & (w_chosen > 0)
+            return chosen, dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0), valid
+
         def selection_pdf(self, it, index, active=True):
             """Probability that :meth:`select_fixture` chooses fixture ``index`` (UInt32) at ``it``."""
             p, n, has_n = self._reference_point(it)
@@ -851,7 +899,7 @@ def make_rig_class():
         # -- Emitter interface --------------------------------------------------
         def sample_direction(self, it, sample, active=True):
             with dr.suspend_grad():
-                i, prob, valid = self.select_fixture(it, sample.x, active)
+                i, prob, valid = self._choose(it, sample, active)
             ds = dr.zeros(mi.DirectionSample3f)
             position = self._frame(self.m_to_world.matrix, i, valid).translation()
             ds.p = position

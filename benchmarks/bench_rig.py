@@ -1,0 +1,257 @@
+"""The quadrig emitter on random rigs of 1 to 3000 fixtures: noise at equal time against separate quadspots, tree against exact, cost.
+
+Scene (the issue's): a 20 x 20 m diffuse floor seen from above, fixtures at
+5-9 m aimed at random points of it, mixed profiles narrow and wide (soft 20,
+hard 40, dual 12/25, warn with a 60 degree cutoff, linear 15/25,
+smoothstep 30/36, full angles), ``path``, one bounce.
+
+- Relative RMSE against a reference (the rig with the exact sampler up to 300
+  fixtures, the tree above, at ``REF_SPP_FACTOR`` times the samples) of the
+  rig (tree) and of the same fixtures as separate quadspots, each at ``spp``;
+  "at equal time" scales the ratio by sqrt(time ratio) (RMSE ~ 1/sqrt(time)).
+- The tree against exact selection at equal spp (RMSE ratio, time per sample).
+- Warm time per sample of the rig at N fixtures against 1 (interleaved rounds).
+- First render (load, trace, compile) in a fresh process with an empty kernel
+  cache (HOME an empty folder), N fixtures against 1.
+- Memory: bytes of the rig's Dr.Jit arrays per fixture.
+
+Run ``python benchmarks/bench_rig.py [--quick]``; it prints the results and
+writes ``benchmarks/RESULTS_rig.md``.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(HERE))
+from common import fmt_ratio, interleave, ratio, summary  # noqa: E402
+
+KINDS = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle=40.0),
+         dict(profile='dual', beam_angle=12.0, field_angle=25.0),
+         dict(profile='warn', exponent=30.0, cutoff_angle=60.0),
+         dict(profile='linear', beam_angle=15.0, field_angle=25.0),
+         dict(profile='smoothstep', beam_angle=30.0, field_angle=36.0)]
+REF_SPP_FACTOR = 16
+
+
+def rig_rows(count, seed=1):
+    """``count`` fixtures of the mixed profiles over the 20 x 20 m floor (a table for rig_dict)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(count):
+        rows.append(dict(name=f'f{i}', position=rng.uniform([-10, -10, 5], [10, 10, 9]).tolist(),
+                         target=rng.uniform([-10, -10, 0], [10, 10, 0]).tolist(),
+                         intensity=float(rng.uniform(50, 150)), **KINDS[i % len(KINDS)]))
+    return rows
+
+
+def scene_dict(emitters, res, spp):
+    import mitsuba as mi
+    return {'type': 'scene', 'integrator': {'type': 'path', 'max_depth': 2},
+            'sensor': {'type': 'perspective', 'fov': 70.0,
+                       'to_world': mi.ScalarTransform4f().look_at(origin=[0, -1, 16], target=[0, 0, 0],
+                                                                  up=[0, 1, 0]),
+                       'film': {'type': 'hdrfilm', 'width': res[0], 'height': res[1],
+                                'rfilter': {'type': 'box'}, 'pixel_format': 'rgb'},
+                       'sampler': {'type': 'independent', 'sample_count': spp}},
+            'floor': {'type': 'rectangle', 'to_world': mi.ScalarTransform4f().scale([10, 10, 1]),
+                      'bsdf': {'type': 'diffuse'}},
+            **emitters}
+
+
+def rig_scene(count, res, spp, sampler='tree'):
+    import mitsuba as mi
+    from mi_quadspot.emitters.quadrig import rig_dict
+    entry = rig_dict(rig_rows(count))
+    entry['sampler'] = sampler
+    return mi.load_dict(scene_dict({'rig': entry}, res, spp))
+
+
+def separate_scene(count, res, spp):
+    import mitsuba as mi
+    from mi_quadspot.emitters.quadrig import rig_dict
+    spots = {k: v for k, v in rig_dict(rig_rows(count)).items() if k != 'type'}
+    return mi.load_dict(scene_dict(spots, res, spp))
+
+
+def render(scene, spp, seed=0):
+    import drjit as dr
+    import mitsuba as mi
+    start = time.perf_counter()
+    image = mi.render(scene, spp=spp, seed=seed)
+    dr.eval(image)
+    dr.sync_thread()
+    return np.array(image, dtype=np.float64), time.perf_counter() - start
+
+
+def rel_rmse(image, reference):
+    return float(np.sqrt(np.mean((image - reference) ** 2)) / np.mean(reference))
+
+
+def array_bytes(emitter):
+    """Bytes of the Dr.Jit arrays the rig holds per fixture and per tree node (32-bit entries; a
+    transform's matrix counted, not its cached inverse)."""
+    import drjit as dr
+    total = 0
+
+    def visit(value):
+        nonlocal total
+        if isinstance(value, dict):
+            for v in value.values():
+                visit(v)
+        elif hasattr(value, 'matrix') and not dr.is_array_v(value):
+            visit(value.matrix)
+        elif dr.is_array_v(value):
+            total += dr.width(value) * _flat_size(value) * 4
+    for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det', 'm_tree'):
+        value = getattr(emitter, name, None)
+        if value is not None:
+            visit(value)
+    return total
+
+
+def _flat_size(value):
+    """Scalars per entry of a (nested) Dr.Jit array type: 16 for Matrix4f, 3 for Point3f, 1 for Float."""
+    import drjit as dr
+    size = 1
+    t = type(value)
+    while dr.depth_v(t) > 1:
+        size *= dr.size_v(t)
+        t = dr.value_t(t)
+    return size
+
+
+def first_render(count, res, spp):
+    """Load + first render of a rig of ``count`` in a fresh process with an empty kernel cache."""
+    with tempfile.TemporaryDirectory(prefix='quadrig-bench-home-') as home:
+        env = dict(os.environ, HOME=home)
+        spec = json.dumps({'count': count, 'res': res, 'spp': spp})
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), '--first-render', spec],
+                             env=env, capture_output=True, text=True, timeout=600)
+    if out.returncode != 0:
+        raise RuntimeError(f'first-render worker failed for {count} fixtures:\n{out.stderr[-3000:]}')
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _first_render_worker(spec):
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401
+    start = time.perf_counter()
+    scene = rig_scene(spec['count'], tuple(spec['res']), spec['spp'])
+    loaded = time.perf_counter()
+    _, seconds = render(scene, spec['spp'])
+    print(json.dumps({'load_s': loaded - start, 'render_s': seconds, 'total_s': time.perf_counter() - start}))
+
+
+def run(quick, log):
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401
+
+    res, spp = ((80, 60), 4) if quick else ((160, 120), 16)
+    counts = (1, 10, 100, 300, 1000, 3000)
+    separate_max = 100 if quick else 300     # tracing N Python emitters grows with N
+    exact_max = 100 if quick else 300
+    reps = 3 if quick else 7
+    results = {'res': res, 'spp': spp, 'rmse': {}, 'tree_vs_exact': {}, 'time_per_sample': {},
+               'first_render': {}, 'memory': {}}
+
+    for count in counts:
+        rig = rig_scene(count, res, spp)
+        reference_scene = rig_scene(count, res, spp, 'exact' if count <= exact_max else 'tree')
+        reference, _ = render(reference_scene, spp * REF_SPP_FACTOR, seed=1000)
+        entry = {}
+        cases = {'rig': lambda: render(rig, spp, seed=1)[1]}
+        if count <= separate_max:
+            separate = separate_scene(count, res, spp)
+            cases['separate'] = lambda: render(separate, spp, seed=1)[1]
+        if count <= exact_max:
+            exact = rig_scene(count, res, spp, 'exact')
+            cases['exact'] = lambda: render(exact, spp, seed=1)[1]
+        times = interleave(cases, reps)
+        images = {'rig': render(rig, spp, seed=2)[0]}
+        if 'separate' in cases:
+            images['separate'] = render(separate, spp, seed=2)[0]
+        if 'exact' in cases:
+            images['exact'] = render(exact, spp, seed=2)[0]
+        errors = {k: rel_rmse(v, reference) for k, v in images.items()}
+        entry = {'rel_rmse': errors, 'seconds': {k: summary(v) for k, v in times.items()}}
+        if 'separate' in cases:
+            t = ratio(times, 'rig', 'separate')
+            entry['equal_time_rmse_ratio'] = errors['rig'] / errors['separate'] * math.sqrt(t['median'])
+        if 'exact' in cases:
+            entry['tree_over_exact_rmse'] = errors['rig'] / errors['exact']
+            entry['tree_over_exact_time'] = ratio(times, 'rig', 'exact')
+        entry['bytes_per_fixture'] = array_bytes(rig.emitters()[0]) / count
+        results['rmse'][count] = entry
+        log(f"{count:5d} fixtures: rel RMSE rig {errors['rig']:.4f}"
+            + (f", separate {errors['separate']:.4f}, equal-time ratio {entry['equal_time_rmse_ratio']:.3f}"
+               if 'separate' in errors else '')
+            + (f", exact {errors['exact']:.4f} (tree/exact RMSE {entry['tree_over_exact_rmse']:.2f}, time "
+               f"{fmt_ratio(entry['tree_over_exact_time'])})" if 'exact' in errors else '')
+            + f"; rig {summary(times['rig'])['median'] * 1e3:.1f} ms, {entry['bytes_per_fixture']:.0f} B/fixture")
+
+    # Warm time per sample, the largest rig against one fixture, interleaved.
+    big = counts[-1]
+    scenes = {1: rig_scene(1, res, spp), big: rig_scene(big, res, spp)}
+    times = interleave({n: (lambda s=s: render(s, spp, seed=3)[1]) for n, s in scenes.items()}, reps)
+    results['time_per_sample'] = {'ratio': ratio(times, big, 1), 'seconds': {n: summary(t) for n, t in times.items()}}
+    log(f"warm render {big} / 1 fixture: {fmt_ratio(results['time_per_sample']['ratio'])}")
+
+    first = {n: [] for n in (1, big)}
+    for _ in range(1 if quick else 3):
+        for n in (1, big):
+            first[n].append(first_render(n, res, spp))
+    results['first_render'] = {
+        'ratio': summary([a['render_s'] / b['render_s'] for a, b in zip(first[big], first[1])]),
+        'render_s': {n: summary([r['render_s'] for r in v]) for n, v in first.items()},
+        'load_s': {n: summary([r['load_s'] for r in v]) for n, v in first.items()}}
+    log(f"first render (trace, compile, run; fresh process, empty kernel cache) {big} / 1 fixture: "
+        f"{fmt_ratio(results['first_render']['ratio'])} ({first[big][0]['render_s']:.2f} s against "
+        f"{first[1][0]['render_s']:.2f} s); loading the scene {first[big][0]['load_s']:.2f} s against "
+        f"{first[1][0]['load_s']:.2f} s")
+    return results
+
+
+def write_results(results, path):
+    lines = ['# quadrig benchmark (benchmarks/bench_rig.py)', '',
+             f"{results['res'][0]} x {results['res'][1]} pixels, {results['spp']} spp, path, "
+             f"random rigs of mixed profiles over a 20 x 20 m floor; reference {REF_SPP_FACTOR} x the samples.", '',
+             '| fixtures | rel. RMSE rig (tree) | separate quadspots | equal-time RMSE rig / separate | '
+             'exact | tree / exact RMSE (equal spp) | time tree / exact | bytes per fixture |',
+             '|---|---|---|---|---|---|---|---|']
+    for count, e in results['rmse'].items():
+        r = e['rel_rmse']
+        lines.append(f"| {count} | {r['rig']:.4f} | {r.get('separate', float('nan')):.4f} | "
+                     f"{e.get('equal_time_rmse_ratio', float('nan')):.3f} | {r.get('exact', float('nan')):.4f} | "
+                     f"{e.get('tree_over_exact_rmse', float('nan')):.2f} | "
+                     f"{fmt_ratio(e['tree_over_exact_time']) if 'tree_over_exact_time' in e else '-'} | "
+                     f"{e['bytes_per_fixture']:.0f} |")
+    lines += ['', f"Warm render time, largest rig / 1 fixture: {fmt_ratio(results['time_per_sample']['ratio'])} "
+              f"(median [quartiles] of interleaved rounds)",
+              f"First render (trace, compile, run; fresh process, empty kernel cache), largest / 1: "
+              f"{fmt_ratio(results['first_render']['ratio'])}; loading the scene (Mitsuba builds every nested "
+              f"quadspot): {results['first_render']['load_s'][max(results['first_render']['load_s'])]['median']:.2f} s "
+              f"against {results['first_render']['load_s'][1]['median']:.2f} s", '']
+    with open(path, 'w') as f:
+        f.write('\n'.join(lines))
+
+
+if __name__ == '__main__':
+    if len(sys.argv) == 3 and sys.argv[1] == '--first-render':
+        _first_render_worker(json.loads(sys.argv[2]))
+        sys.exit(0)
+    quick = '--quick' in sys.argv
+    started = time.perf_counter()
+    out = run(quick, lambda text: print(text, flush=True))
+    write_results(out, os.path.join(HERE, 'RESULTS_rig.md'))
+    print(f'({time.perf_counter() - started:.0f} s)')
