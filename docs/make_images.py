@@ -1,4 +1,4 @@
-"""Render the README's images into docs/images/: Figure 7, Figures 4-6, the stage, the haze and the gobo.
+"""Render the README's images into docs/images/: Figure 7, Figures 4-6, the stage, the haze, the gobo and the rig.
 
 Run from anywhere: ``.venv/bin/python docs/make_images.py [--scale 0.5] [--spp-scale 0.25]``
 (about a minute on two cores at the defaults).  Every image comes from the
@@ -64,7 +64,7 @@ def main(argv=None):
     fig.savefig(out / 'figures_4_5_6.png', dpi=100)
     plt.close(fig)
 
-    for name in ('stage', 'haze', 'gobo'):
+    for name in ('stage', 'haze', 'gobo', 'rig'):
         image = render(SCENES / f'{name}.xml', args.scale, args.spp_scale)
         exr.write_png_preview(out / f'{name}.png', image)
 

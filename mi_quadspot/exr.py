@@ -90,4 +90,6 @@ def quadspot_metadata(scene):
         text += [f"{k}={v:.8g}" for k, v in info.items()
                  if k not in ('profile', 'beam_angle', 'field_angle', 'cutoff_angle')]
         entries[f'emitter.{name}'] = ', '.join(text)
+    from .emitters.quadrig import exr_metadata  # issue 11: one entry per fixture of each quadrig
+    entries.update(exr_metadata(scene))
     return entries
