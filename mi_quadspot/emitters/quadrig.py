@@ -26,8 +26,11 @@ ANGLE_PARAMETERS = ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
 #: The plain-valued properties a quadrig reads (its fixtures are nested quadspot objects).
 KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
 SAMPLERS = ('auto', 'tree', 'exact')
-#: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above.
-EXACT_MAX_FIXTURES = 8
+#: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above: on
+#: random rigs (benchmarks/bench_rig.py) the exact one had 8-25x less noise at equal samples up
+#: to 3000 fixtures and cost 1-10x the tree's time, so it wins at equal time where its cost per
+#: sample is still tolerable; the tree keeps the cost per sample flat for larger rigs.
+EXACT_MAX_FIXTURES = 1000
 #: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
 #: (the result is selected away): valid for every family, so no NaN reaches a derivative there.
 SAFE_ANGLES = {'beam_angle': 20.0, 'field_angle': 30.0, 'exponent': 10.0, 'cutoff_angle': 60.0}
@@ -369,7 +372,7 @@ def make_rig_class():
            - How ``sample_direction`` chooses the fixture: ``tree`` (a light
              tree over position and beam cones, cost ``log N`` per sample),
              ``exact`` (every fixture's exact contribution, cost ``N``) or
-             ``auto`` (``exact`` up to 8 fixtures, ``tree`` above). (Default: ``auto``)
+             ``auto`` (``exact`` up to 1000 fixtures, ``tree`` above). (Default: ``auto``)
 
          * - sampling_weight
            - |float|
