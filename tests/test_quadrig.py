@@ -86,19 +86,40 @@ def rig(fixtures, **params):
     return {'rig': {'type': 'quadrig', **params, **fixtures}}
 
 
-def render_stats(scene, seeds, spp, block=6):
-    """Means and standard errors (from independent seeds) of the image total and of block means.
-
-    Returns → (means, standard errors), arrays over [total] + blocks x channels.
-    """
+def render_values(scene, seeds, spp, block=6):
+    """Per seed: the image total per channel and the 6 x 6-pixel block means (rows of an array)."""
     values = []
     for seed in seeds:
         image = np.array(mi.render(scene, seed=seed, spp=spp), dtype=np.float64)
         h, w, c = image.shape
         blocks = image.reshape(h // block, block, w // block, block, c).mean(axis=(1, 3)).reshape(-1)
         values.append(np.concatenate([image.mean(axis=(0, 1)), blocks]))
-    values = np.array(values)
-    return values.mean(axis=0), values.std(axis=0, ddof=1) / math.sqrt(len(seeds))
+    return np.array(values)
+
+
+def stats(values):
+    """Means and standard errors over independent seeds (rows)."""
+    return values.mean(axis=0), values.std(axis=0, ddof=1) / math.sqrt(len(values))
+
+
+def render_stats(scene, seeds, spp):
+    return stats(render_values(scene, seeds, spp))
+
+
+def sum_of_single_lights(emitters, seeds, spp, geometry=None, **scene_args):
+    """Reference: the sum of renders of each emitter alone (light transport is linear in the emitters).
+
+    A scene of one quadspot has no emitter choice, so this reference has far less noise than the
+    same fixtures as separate emitters of one scene; seed by seed sums, statistics over seeds.
+    ``geometry`` (name -> shape dict): shapes every scene holds but the one that names its own
+    emitter (an area light's shape blocks the other lights too).
+    """
+    total = 0
+    for name, emitter in emitters.items():
+        shapes = {k: v for k, v in (geometry or {}).items() if k != name}
+        total = total + render_values(mi.load_dict(scene_dict({name: emitter, **shapes}, **scene_args)),
+                                      seeds, spp)
+    return stats(total)
 
 
 def assert_same_mean(a, b, what):
@@ -119,7 +140,8 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
                                                              count):
     """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
 
-    Reference: the same fixtures as separate ``quadspot`` emitters; standard errors from 8
+    Reference: the sum of renders of each fixture as the only ``quadspot`` of the scene (8
+    fixtures), or the fixtures as separate quadspots of one scene (40); standard errors from 8
     independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
     40: a random rig of four profiles, so that the tree's walk and its resampling run.
     """
@@ -128,15 +150,18 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     spp = 64 if integrator == 'ptracer' else 16
     a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampler=sampler), integrator, medium=medium)),
                      range(8), spp)
-    b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), (4 if integrator == "ptracer" else 8) * spp)
-    assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}')
+    if count == 8:
+        b = sum_of_single_lights(fixtures, range(100, 108), spp, integrator=integrator, medium=medium)
+    else:  # 40 single-light scenes would compile 40 kernels: the fixtures as emitters of one scene
+        b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), 8 * spp)
+    assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}, {count} fixtures')
 
 
 @pytest.mark.parametrize('other', ['constant', 'area'])
 def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
     """A rig next to a constant environment or an area light: same means as separate quadspots and that emitter.
 
-    Reference: the separate quadspots plus the same ``constant``/``area`` emitter.
+    Reference: the sum of renders of each quadspot alone and of that emitter alone.
     """
     extra = {'env': {'type': 'constant', 'radiance': {'type': 'rgb', 'value': 0.05}}} if other == 'constant' else \
         {'lamp': {'type': 'rectangle', 'to_world': mi.ScalarTransform4f().translate([0.5, 0, 1.2]).scale(0.3)
@@ -144,7 +169,9 @@ def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
                   'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': 2.0}}}}
     fixtures = mixed_fixtures(ies_file)
     a = render_stats(mi.load_dict(scene_dict(rig(fixtures), extra=extra)), range(8), 16)
-    b = render_stats(mi.load_dict(scene_dict(fixtures, extra=extra)), range(100, 108), 128)
+    geometry = {k: {key: v for key, v in shape.items() if key != 'emitter'} for k, shape in extra.items()
+                if shape['type'] == 'rectangle'}
+    b = sum_of_single_lights({**fixtures, **extra}, range(100, 108), 16, geometry=geometry)
     assert_same_mean(a, b, f'rig with {other}')
 
 
