@@ -706,6 +706,10 @@ class _Progress:
 def _short(value):
     if isinstance(value, float):
         return f'{value:.4g}'
+    if isinstance(value, dict) and value['direction'] and isinstance(value['direction'][0], list):
+        return f"{len(value['direction'])} dirs"  # a rig's fixtures (issue 11)
+    if isinstance(value, list) and (len(value) > 4 or (value and isinstance(value[0], list))):
+        return f'{len(value)} values'
     if isinstance(value, dict):
         return 'dir(' + ','.join(f'{v:.3f}' for v in value['direction']) + ')'
     if len(set(value)) == 1:  # a grey colour
