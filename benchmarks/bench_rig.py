@@ -42,14 +42,15 @@ KINDS = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle
 REF_SPP_FACTOR = 16
 
 
-def rig_rows(count, seed=1):
-    """``count`` fixtures of the mixed profiles over the 20 x 20 m floor (a table for rig_dict)."""
+def rig_rows(count, seed=1, kinds=None):
+    """``count`` fixtures of the mixed profiles (or ``kinds``) over the 20 x 20 m floor (a table for rig_dict)."""
+    kinds = kinds or KINDS
     rng = np.random.default_rng(seed)
     rows = []
     for i in range(count):
         rows.append(dict(name=f'f{i}', position=rng.uniform([-10, -10, 5], [10, 10, 9]).tolist(),
                          target=rng.uniform([-10, -10, 0], [10, 10, 0]).tolist(),
-                         intensity=float(rng.uniform(50, 150)), **KINDS[i % len(KINDS)]))
+                         intensity=float(rng.uniform(50, 150)), **kinds[i % len(kinds)]))
     return rows
 
 
@@ -67,10 +68,10 @@ def scene_dict(emitters, res, spp):
             **emitters}
 
 
-def rig_scene(count, res, spp, sampler='tree'):
+def rig_scene(count, res, spp, sampler='tree', kinds=None):
     import mitsuba as mi
     from mi_quadspot.emitters.quadrig import rig_dict
-    entry = rig_dict(rig_rows(count))
+    entry = rig_dict(rig_rows(count, kinds=kinds))
     entry['sampler'] = sampler
     return mi.load_dict(scene_dict({'rig': entry}, res, spp))
 
@@ -129,11 +130,11 @@ def _flat_size(value):
     return size
 
 
-def first_render(count, res, spp):
+def first_render(count, res, spp, kinds='mixed'):
     """Load + first render of a rig of ``count`` in a fresh process with an empty kernel cache."""
     with tempfile.TemporaryDirectory(prefix='quadrig-bench-home-') as home:
         env = dict(os.environ, HOME=home)
-        spec = json.dumps({'count': count, 'res': res, 'spp': spp})
+        spec = json.dumps({'count': count, 'res': res, 'spp': spp, 'kinds': kinds})
         out = subprocess.run([sys.executable, os.path.abspath(__file__), '--first-render', spec],
                              env=env, capture_output=True, text=True, timeout=600)
     if out.returncode != 0:
@@ -146,7 +147,8 @@ def _first_render_worker(spec):
     mi.set_variant('llvm_ad_rgb')
     import mi_quadspot  # noqa: F401
     start = time.perf_counter()
-    scene = rig_scene(spec['count'], tuple(spec['res']), spec['spp'])
+    scene = rig_scene(spec['count'], tuple(spec['res']), spec['spp'],
+                      kinds=KINDS[:1] if spec['kinds'] == 'soft' else None)
     loaded = time.perf_counter()
     _, seconds = render(scene, spec['spp'])
     print(json.dumps({'load_s': loaded - start, 'render_s': seconds, 'total_s': time.perf_counter() - start}))
@@ -160,7 +162,7 @@ def run(quick, log):
     res, spp = ((80, 60), 4) if quick else ((160, 120), 16)
     counts = (1, 10, 100, 300, 1000, 3000)
     separate_max = 100 if quick else 300     # tracing N Python emitters grows with N
-    exact_max = 100 if quick else 300
+    exact_max = 300 if quick else 3000
     reps = 3 if quick else 7
     results = {'res': res, 'spp': spp, 'rmse': {}, 'tree_vs_exact': {}, 'time_per_sample': {},
                'first_render': {}, 'memory': {}}
@@ -200,25 +202,32 @@ def run(quick, log):
                f"{fmt_ratio(entry['tree_over_exact_time'])})" if 'exact' in errors else '')
             + f"; rig {summary(times['rig'])['median'] * 1e3:.1f} ms, {entry['bytes_per_fixture']:.0f} B/fixture")
 
-    # Warm time per sample, the largest rig against one fixture, interleaved.
+    # Warm time per sample and first render, the largest rig against the smallest of the same
+    # profile families: the kernels grow with the number of families (each family's profile is
+    # evaluated for every lane and selected), not with the number of fixtures.
     big = counts[-1]
-    scenes = {1: rig_scene(1, res, spp), big: rig_scene(big, res, spp)}
-    times = interleave({n: (lambda s=s: render(s, spp, seed=3)[1]) for n, s in scenes.items()}, reps)
-    results['time_per_sample'] = {'ratio': ratio(times, big, 1), 'seconds': {n: summary(t) for n, t in times.items()}}
-    log(f"warm render {big} / 1 fixture: {fmt_ratio(results['time_per_sample']['ratio'])}")
-
-    first = {n: [] for n in (1, big)}
-    for _ in range(1 if quick else 3):
-        for n in (1, big):
-            first[n].append(first_render(n, res, spp))
-    results['first_render'] = {
-        'ratio': summary([a['render_s'] / b['render_s'] for a, b in zip(first[big], first[1])]),
-        'render_s': {n: summary([r['render_s'] for r in v]) for n, v in first.items()},
-        'load_s': {n: summary([r['load_s'] for r in v]) for n, v in first.items()}}
-    log(f"first render (trace, compile, run; fresh process, empty kernel cache) {big} / 1 fixture: "
-        f"{fmt_ratio(results['first_render']['ratio'])} ({first[big][0]['render_s']:.2f} s against "
-        f"{first[1][0]['render_s']:.2f} s); loading the scene {first[big][0]['load_s']:.2f} s against "
-        f"{first[1][0]['load_s']:.2f} s")
+    # (2, not 1: Dr.Jit reads a width-1 array without a gather, a kernel smaller than any rig's.)
+    pairs = {'mixed': (len(KINDS), None), 'soft': (2, KINDS[:1])}
+    for label, (small, kinds) in pairs.items():
+        scenes = {small: rig_scene(small, res, spp, kinds=kinds), big: rig_scene(big, res, spp, kinds=kinds)}
+        times = interleave({n: (lambda s=s: render(s, spp, seed=3)[1]) for n, s in scenes.items()}, reps)
+        results['time_per_sample'][label] = {'ratio': ratio(times, big, small), 'small': small,
+                                             'seconds': {n: summary(t) for n, t in times.items()}}
+        log(f"warm render {big} / {small} fixtures ({label} profiles): "
+            f"{fmt_ratio(results['time_per_sample'][label]['ratio'])}")
+        first = {n: [] for n in (small, big)}
+        for _ in range(1 if quick else 3):
+            for n in (small, big):
+                first[n].append(first_render(n, res, spp, label))
+        results['first_render'][label] = {
+            'ratio': summary([a['render_s'] / b['render_s'] for a, b in zip(first[big], first[small])]),
+            'small': small,
+            'render_s': {n: summary([r['render_s'] for r in v]) for n, v in first.items()},
+            'load_s': {n: summary([r['load_s'] for r in v]) for n, v in first.items()}}
+        log(f"first render (trace, compile, run; fresh process, empty kernel cache) {big} / {small} "
+            f"fixtures ({label}): {fmt_ratio(results['first_render'][label]['ratio'])} "
+            f"({first[big][0]['render_s']:.2f} s against {first[small][0]['render_s']:.2f} s); loading the "
+            f"scene {first[big][0]['load_s']:.2f} s against {first[small][0]['load_s']:.2f} s")
     return results
 
 
@@ -236,12 +245,16 @@ def write_results(results, path):
                      f"{e.get('tree_over_exact_rmse', float('nan')):.2f} | "
                      f"{fmt_ratio(e['tree_over_exact_time']) if 'tree_over_exact_time' in e else '-'} | "
                      f"{e['bytes_per_fixture']:.0f} |")
-    lines += ['', f"Warm render time, largest rig / 1 fixture: {fmt_ratio(results['time_per_sample']['ratio'])} "
-              f"(median [quartiles] of interleaved rounds)",
-              f"First render (trace, compile, run; fresh process, empty kernel cache), largest / 1: "
-              f"{fmt_ratio(results['first_render']['ratio'])}; loading the scene (Mitsuba builds every nested "
-              f"quadspot): {results['first_render']['load_s'][max(results['first_render']['load_s'])]['median']:.2f} s "
-              f"against {results['first_render']['load_s'][1]['median']:.2f} s", '']
+    lines.append('')
+    for label, t in results['time_per_sample'].items():
+        f = results['first_render'][label]
+        big = max(f['load_s'])
+        lines.append(f"- {label} profiles, {big} against {t['small']} fixtures: warm render time "
+                     f"{fmt_ratio(t['ratio'])} (median [quartiles] of interleaved rounds); first render (trace, "
+                     f"compile, run; fresh process, empty kernel cache) {fmt_ratio(f['ratio'])}; loading the "
+                     f"scene (Mitsuba builds every nested quadspot) {f['load_s'][big]['median']:.2f} s against "
+                     f"{f['load_s'][t['small']]['median']:.2f} s")
+    lines.append('')
     with open(path, 'w') as f:
         f.write('\n'.join(lines))
 

@@ -46,9 +46,15 @@ def test02_scene_loads_and_renders_tiny(variant_llvm, path):
     to another variant would be silently dropped from ``scene.emitters()``).
     """
     scene, image = render(path, **TINY)
-    declared = sum(1 for e in ET.parse(path).getroot().iter('emitter') if e.get('type') == 'quadspot')
+    root = ET.parse(path).getroot()
+    declared = sum(1 for e in root.iter('emitter') if e.get('type') == 'quadspot')
+    # A quadrig (issue 11) holds its quadspots as fixtures, not as emitters of the scene.
+    in_rigs = sum(1 for rig in root.iter('emitter') if rig.get('type') == 'quadrig'
+                  for e in rig if e.tag == 'emitter' and e.get('type') == 'quadspot')
     quadspots = [e for e in scene.emitters() if hasattr(e, 'm_profile')]
-    assert declared > 0 and len(quadspots) == declared, (path.name, declared, len(quadspots))
+    fixtures = sum(len(e.fixture_names) for e in scene.emitters() if hasattr(e, 'fixture_names'))
+    assert declared > 0 and len(quadspots) + fixtures == declared and fixtures == in_rigs, \
+        (path.name, declared, len(quadspots), fixtures)
     assert image.shape == (24, 32, 3), image.shape
     assert np.all(np.isfinite(image)) and image.min() >= 0 and image.max() > 0, \
         (path.name, image.min(), image.max())
