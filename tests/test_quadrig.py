@@ -518,3 +518,35 @@ def test_exr_metadata_lists_every_fixture(variant_llvm, ies_file):
     assert sorted(entries) == sorted(f'rig.rig.{name}' for name in mixed_fixtures(ies_file))
     assert entries['rig.rig.hard'].startswith('profile=hard') and 'beam_angle=30' in entries['rig.rig.hard']
     assert 'position=-0.3 0.2 1.5' in entries['rig.rig.hard']
+
+
+def test_light_tree_nodes_bound_their_fixtures():
+    """Every node's box holds its fixtures' positions and its cone their beam axes and outer cones.
+
+    Reference: the fixtures themselves (positions, axes, cone angles), node by node.
+    """
+    from mi_quadspot.emitters.quadrig import TREE_CLUSTER, build_light_tree
+    rng = np.random.default_rng(3)
+    n = 97
+    positions = rng.uniform(-5, 5, (n, 3))
+    axes = rng.normal(size=(n, 3)) + [0, 0, -2]
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    theta_e = rng.uniform(0.05, 0.6, n)
+    tree = build_light_tree(positions, axes, theta_e, rng.uniform(1, 2, n))
+    assert sorted(tree['order'].tolist()) == list(range(n))
+    for node in range(2 * n - 1):
+        members = tree['order'][tree['first'][node]:tree['first'][node] + tree['count'][node]]
+        assert np.all(positions[members] >= tree['bmin'][node] - 1e-9)
+        assert np.all(positions[members] <= tree['bmax'][node] + 1e-9)
+        assert tree['phi'][node] == pytest.approx(np.sum(tree['phi'][tree['leaves'][tree['first'][node]:tree['first'][node] + tree['count'][node]]]))
+        if tree['cos_e'][node] > -2:  # not the whole sphere: axis cone plus widest outer cone
+            theta_o = math.atan2(tree['sin_o'][node], tree['cos_o'][node])
+            spread = np.arccos(np.clip(axes[members] @ tree['axis'][node], -1, 1))
+            assert np.all(spread <= theta_o + 1e-6)
+            assert math.acos(tree['cos_e'][node]) >= theta_e[members].max() - 1e-9
+        if tree['fixture'][node] >= 0:
+            assert tree['count'][node] == 1 and tree['leaf_of'][tree['fixture'][node]] == node
+    for i in range(n):  # the cluster holds the fixture and is the highest node of at most TREE_CLUSTER
+        c = tree['cluster_of'][i]
+        assert i in tree['order'][tree['first'][c]:tree['first'][c] + tree['count'][c]]
+        assert tree['count'][c] <= TREE_CLUSTER and (c == 0 or tree['count'][tree['parent'][c]] > TREE_CLUSTER)
