@@ -323,10 +323,13 @@ def test_kernels_do_not_depend_on_the_number_of_fixtures(variant_llvm):
             kernels = dr.kernel_history([dr.KernelType.JIT])
         finally:
             dr.set_flag(dr.JitFlag.KernelHistory, False)
-        codes.append([re.sub(r'[0-9a-f]{32}|\d+', '#', k['ir'].getvalue()) for k in kernels])
+        # Numbers masked; the module's functions (symbolic calls) compared as a sorted list of their
+        # bodies, as their order (and where the declarations land) follows hashes.
+        codes.append([sorted(f.split('\n}')[0] for f in re.sub(r'[0-9a-f]{32}|\d+', '#', k['ir'].getvalue())
+                             .split('\ndefine ')) for k in kernels])
     assert codes[0] and len(codes[0]) == len(codes[1])
     for a, b in zip(*codes):
-        assert a == b, f'kernel code differs: {a.count(chr(10))} against {b.count(chr(10))} lines'
+        assert a == b, f'kernel code differs: {len(a)} against {len(b)} functions'
 
 
 def test_invalid_update_raises_and_leaves_the_rig_as_it_was(variant_llvm, ies_file):

@@ -582,6 +582,9 @@ def make_rig_class():
                           'lum': mi.Float(lum), 'flux': mi.Float(flux)}
             radiant_flux = lum * flux
             dr.eval(radiant_flux, u_end, d_max)
+            for fam in self.m_families:  # a measured table's Dr.Jit arrays, made before any kernel is traced
+                if fam.measured is not None:
+                    fam.measured._tables(mi.Float(0.0))
             f_np = np.array(radiant_flux, dtype=np.float64)
             total = float(f_np.sum())
             self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
@@ -680,6 +683,18 @@ def make_rig_class():
             return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
 
         # -- choosing a fixture ----------------------------------------------------
+        def _falloff(self, kind, angles, d):
+            """``D`` toward local unit ``d`` by each lane's family: one symbolic call per family (``dr.switch``).
+
+            The exact loops visit one fixture per step in every lane, so a step's lanes share a
+            family and the call runs one profile, where selecting among all families runs each.
+            """
+            targets = [lambda angles, x, y, z, fam=fam: mi.Float(fam.make(angles, True).value_direction(x, y, z))
+                       for fam in self.m_families]
+            if len(targets) == 1:
+                return targets[0](angles, d.x, d.y, d.z)
+            return dr.switch(kind, targets, angles, d.x, d.y, d.z)
+
         def _exact_importance(self, j, p, n, has_n, active):
             """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``."""
             det = self.m_det
@@ -689,8 +704,7 @@ def make_rig_class():
             d = dr.normalize(frame.inverse() @ to_point)
             angles = self._gather_angles(det['angles'], j, active)
             kind = dr.gather(mi.UInt32, self.m_kind, j, active)
-            falloff = self._per_family(kind, lambda fam, prof, m: mi.Float(prof.value_direction(d.x, d.y, d.z)),
-                                       angles, active)
+            falloff = self._falloff(dr.select(active, kind, 0), angles, d)
             cos = dr.select(has_n, dr.abs(dr.dot(n, to_point)) * dr.rsqrt(r2), 1.0)
             value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
             return dr.select(active & (r2 > 0), value, 0.0)
