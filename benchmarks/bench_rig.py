@@ -5,8 +5,8 @@ Scene (the issue's): a 20 x 20 m diffuse floor seen from above, fixtures at
 hard 40, dual 12/25, warn with a 60 degree cutoff, linear 15/25,
 smoothstep 30/36, full angles), ``path``, one bounce.
 
-- Relative RMSE against a reference (the rig with the exact sampler up to 300
-  fixtures, the tree above, at ``REF_SPP_FACTOR`` times the samples) of the
+- Relative RMSE against a reference (the rig with the exact sampler at
+  ``REF_SPP_FACTOR`` times the samples, another seed) of the
   rig (tree) and of the same fixtures as separate quadspots, each at ``spp``;
   "at equal time" scales the ratio by sqrt(time ratio) (RMSE ~ 1/sqrt(time)).
 - The tree against exact selection at equal spp (RMSE ratio, time per sample).
@@ -162,7 +162,7 @@ def run(quick, log):
     res, spp = ((80, 60), 4) if quick else ((160, 120), 16)
     counts = (1, 10, 100, 300, 1000, 3000)
     separate_max = 100 if quick else 300     # tracing N Python emitters grows with N
-    exact_max = 300 if quick else 3000
+    exact_max = 3000
     reps = 3 if quick else 7
     results = {'res': res, 'spp': spp, 'rmse': {}, 'tree_vs_exact': {}, 'time_per_sample': {},
                'first_render': {}, 'memory': {}}

@@ -27,8 +27,8 @@ ANGLE_PARAMETERS = ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
 KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
 SAMPLERS = ('auto', 'tree', 'exact')
 #: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above: on
-#: random rigs (benchmarks/bench_rig.py) the exact one had 8-25x less noise at equal samples up
-#: to 3000 fixtures and cost 1-10x the tree's time, so it wins at equal time where its cost per
+#: random rigs (benchmarks/bench_rig.py) the exact one had 1.5-24x less noise at equal samples up
+#: to 3000 fixtures and cost 0.8-4.5x the tree's time, so it wins at equal time where its cost per
 #: sample is still tolerable; the tree keeps the cost per sample flat for larger rigs.
 EXACT_MAX_FIXTURES = 1000
 #: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
