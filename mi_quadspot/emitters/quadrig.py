@@ -409,9 +409,13 @@ def make_rig_class():
         weight. ``exact``: ``p_i`` proportional to ``I_i D_i / r^2 |cos|``
         (luminance, ``cos`` to the surface normal; none for medium
         interactions), the exact contribution of an unoccluded point, so
-        the choice adds no variance there. ``tree``: pbrt-v4's bounds
-        importance, zero for any subtree whose cones do not reach the point.
-        ``sample_ray`` chooses fixture ``i`` with probability ``flux_i /
+        the choice adds no variance there. ``tree``: walks down a light tree
+        by pbrt-v4's bounds importance (zero for any subtree whose cones do
+        not reach the point) to a cluster of at most 8 fixtures, chosen among
+        exactly; four walks are resampled by their exact contributions, and
+        ``p_i`` is the effective probability of that resampling (see
+        ``_choose``); a walk that ends with no fixture is a lost sample, not
+        a bias. ``sample_ray`` chooses fixture ``i`` with probability ``flux_i /
         total flux`` and weighs each ray by the total flux.
 
         .. code-block:: xml
