@@ -161,7 +161,7 @@ def run(quick, log):
 
     res, spp = ((80, 60), 4) if quick else ((160, 120), 16)
     counts = (1, 10, 100, 300, 1000, 3000)
-    separate_max = 100 if quick else 300     # tracing N Python emitters grows with N
+    separate_max = 300     # tracing N Python emitters grows with N
     exact_max = 3000
     reps = 3 if quick else 7
     results = {'res': res, 'spp': spp, 'rmse': {}, 'tree_vs_exact': {}, 'time_per_sample': {},
@@ -190,6 +190,9 @@ def run(quick, log):
         if 'separate' in cases:
             t = ratio(times, 'rig', 'separate')
             entry['equal_time_rmse_ratio'] = errors['rig'] / errors['separate'] * math.sqrt(t['median'])
+            if 'exact' in cases:
+                t = ratio(times, 'exact', 'separate')
+                entry['equal_time_rmse_ratio_exact'] = errors['exact'] / errors['separate'] * math.sqrt(t['median'])
         if 'exact' in cases:
             entry['tree_over_exact_rmse'] = errors['rig'] / errors['exact']
             entry['tree_over_exact_time'] = ratio(times, 'rig', 'exact')
@@ -235,13 +238,15 @@ def write_results(results, path):
     lines = ['# quadrig benchmark (benchmarks/bench_rig.py)', '',
              f"{results['res'][0]} x {results['res'][1]} pixels, {results['spp']} spp, path, "
              f"random rigs of mixed profiles over a 20 x 20 m floor; reference {REF_SPP_FACTOR} x the samples.", '',
-             '| fixtures | rel. RMSE rig (tree) | separate quadspots | equal-time RMSE rig / separate | '
-             'exact | tree / exact RMSE (equal spp) | time tree / exact | bytes per fixture |',
-             '|---|---|---|---|---|---|---|---|']
+             '| fixtures | rel. RMSE rig (tree) | separate quadspots | equal-time RMSE rig (tree) / separate | '
+             'exact | equal-time RMSE rig (exact) / separate | tree / exact RMSE (equal spp) | time tree / exact | '
+             'bytes per fixture |',
+             '|---|---|---|---|---|---|---|---|---|']
     for count, e in results['rmse'].items():
         r = e['rel_rmse']
         lines.append(f"| {count} | {r['rig']:.4f} | {r.get('separate', float('nan')):.4f} | "
                      f"{e.get('equal_time_rmse_ratio', float('nan')):.3f} | {r.get('exact', float('nan')):.4f} | "
+                     f"{e.get('equal_time_rmse_ratio_exact', float('nan')):.3f} | "
                      f"{e.get('tree_over_exact_rmse', float('nan')):.2f} | "
                      f"{fmt_ratio(e['tree_over_exact_time']) if 'tree_over_exact_time' in e else '-'} | "
                      f"{e['bytes_per_fixture']:.0f} |")
