@@ -157,10 +157,11 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}, {count} fixtures')
 
 
-@pytest.mark.parametrize('other', ['constant', 'area'])
-def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
+@pytest.mark.parametrize('other, weight', [('constant', 1.0), ('constant', 4.0), ('area', 1.0)])
+def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other, weight):
     """A rig next to a constant environment or an area light: same means as separate quadspots and that emitter.
 
+    ``sampling_weight`` of the rig changes its share of the shadow rays, not the mean.
     Reference: the sum of renders of each quadspot alone and of that emitter alone.
     """
     extra = {'env': {'type': 'constant', 'radiance': {'type': 'rgb', 'value': 0.05}}} if other == 'constant' else \
@@ -168,11 +169,11 @@ def test_rig_with_other_emitters_keeps_the_mean(variant_llvm, ies_file, other):
                                                     @ mi.ScalarTransform4f().rotate([1, 0, 0], 180),
                   'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': 2.0}}}}
     fixtures = mixed_fixtures(ies_file)
-    a = render_stats(mi.load_dict(scene_dict(rig(fixtures), extra=extra)), range(8), 16)
+    a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampling_weight=weight), extra=extra)), range(8), 16)
     geometry = {k: {key: v for key, v in shape.items() if key != 'emitter'} for k, shape in extra.items()
                 if shape['type'] == 'rectangle'}
     b = sum_of_single_lights({**fixtures, **extra}, range(100, 108), 16, geometry=geometry)
-    assert_same_mean(a, b, f'rig with {other}')
+    assert_same_mean(a, b, f'rig (sampling_weight {weight}) with {other}')
 
 
 def _reference_points(count, seed):
