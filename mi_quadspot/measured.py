@@ -284,6 +284,11 @@ class Measured:
         last = min(lit[-1] + 1, self.theta.size - 1)
         return float(2 * np.degrees(self.theta[last]))
 
+    @property
+    def u_end(self):
+        """Versine of the half angle of the outer cone (:meth:`cutoff_angle`), as ``Profile.u_end``."""
+        return profiles.angle_to_u(self.cutoff_angle())
+
     def describe(self):
         """Python-float summary, as :meth:`profiles.Profile.describe`: measured beam and field angles
         (degrees, NaN where the table has none), flux (sr), and the file, efficacy, intensity scale

@@ -227,20 +227,21 @@ def render_passes(scene, spp, passes, on_pass=None):
 
 
 def emitter_metadata(scene):
-    """``{'emitter.<id>': 'profile=soft, beam_angle=9.81, ...'}`` for every light of this package in ``scene``.
+    """``{'emitter.<name>': 'profile=soft, beam_angle=9.81, ...'}`` for every light of this package in ``scene``.
 
-    Each emitter describes itself (its ``metadata()``, plain values); numbers
-    are written with 8 significant digits.
+    Each emitter describes its lights itself (``metadata()``: a quadspot one
+    entry, a quadrig one per fixture, ``<rig id>.<fixture>``); numbers are
+    written with 8 significant digits.
     """
     from . import emitters
     entries = {}
     for index, emitter in enumerate(scene.emitters()):
         if not emitters.is_ours(emitter):
             continue
-        name = emitter.id() or f'emitter{index}'
-        text = [f'{key}={value:.8g}' if isinstance(value, float) else f'{key}={value}'
-                for key, value in emitter.metadata().items() if key != 'type']
-        entries[f'emitter.{name}'] = ', '.join(text)
+        for name, info in emitter.metadata():
+            text = [f'{key}={value:.8g}' if isinstance(value, float) else f'{key}={value}'
+                    for key, value in info.items() if key != 'type']
+            entries[f'emitter.{name or f"emitter{index}"}'] = ', '.join(text)
     return entries
 
 

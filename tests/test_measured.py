@@ -534,7 +534,7 @@ def _assert_every_fit_loads(mi, result, where):
         assert all(math.isfinite(v) for v in fit.values()), (where, profile, fit)
         snippet = emitter_xml(profile, fit)
         emitter = mi.load_string(f'<scene version="3.0.0">{snippet}</scene>').emitters()[0]
-        assert emitter.metadata()['profile'] == profile, (where, snippet)
+        assert emitter.metadata()[0][1]['profile'] == profile, (where, snippet)
 
 
 @pytest.mark.parametrize('name', sorted(DEGENERATE_TABLES))

@@ -22,9 +22,13 @@ PNG next to it (start | fitted | target, sRGB, one exposure for all three).
 
 
 def _short(value):
-    """A fitted value for the progress line: a number, a grey, a colour or a direction."""
+    """A fitted value for the progress line: a number, a grey, a colour, a direction, or a count of a rig's."""
     if isinstance(value, float):
         return f'{value:.4g}'
+    if isinstance(value, dict) and value['direction'] and isinstance(value['direction'][0], list):
+        return f"{len(value['direction'])} dirs"  # a rig's fixtures (issue 11)
+    if isinstance(value, list) and (len(value) > 4 or (value and isinstance(value[0], list))):
+        return f'{len(value)} values'
     if isinstance(value, dict):
         return 'dir(' + ','.join(f'{v:.3f}' for v in value['direction']) + ')'
     if len(set(value)) == 1:  # a grey colour

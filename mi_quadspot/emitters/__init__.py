@@ -1,7 +1,7 @@
 """The Mitsuba plugins of mi_quadspot and their registration for every variant.
 
 A plugin class is written once, at module level (``QuadSpot`` in
-:mod:`.quadspot`), as a plain class body.  What must be per variant is only
+:mod:`.quadspot`, ``QuadRig`` in :mod:`.quadrig`), as a plain class body.  What must be per variant is only
 its base: a class derived from one variant's ``mi.Emitter`` is silently
 dropped from scenes of another (MITSUBA_NOTES.md), and nanobind allows a
 bound class a single base, so the body cannot be a mixin either.
@@ -15,13 +15,14 @@ active variant; :func:`install` does it now and after every
 import drjit as dr
 import mitsuba as mi
 
+from .quadrig import QuadRig
 from .quadspot import QuadSpot
 
 __all__ = ['PLUGINS', 'plugin_class', 'register', 'install', 'check_llvm', 'LLVMVersionError',
            'is_ours']
 
 #: Plugin name -> module-level class body.
-PLUGINS = {'quadspot': QuadSpot}
+PLUGINS = {'quadspot': QuadSpot, 'quadrig': QuadRig}
 
 MIN_LLVM = (16, 0, 0)
 

@@ -689,7 +689,11 @@ class QuadSpot:
         return mi.ScalarBoundingBox3f(p, p)
 
     def metadata(self):
-        """Plain Python values describing this light (EXR headers, listings): profile, angles, flux, intensity or power."""
+        """``[(id, info)]``: this light for EXR headers and listings, in plain Python values
+        (profile, angles, flux, power), as every emitter of this package describes its lights."""
+        return [(self.id(), self._info())]
+
+    def _info(self):
         info = {'type': 'quadspot', 'profile': self.m_profile}
         if self.m_fixture:
             info['fixture'] = self.m_fixture
@@ -700,7 +704,7 @@ class QuadSpot:
         return info
 
     def to_string(self):
-        info = self.metadata()
+        info = self._info()
         given = ', '.join(f'{k} = {profiles.to_float(v):g}' for k, v in self.m_angles.items())
         lines = ["QuadSpot[", f"  profile = {self.m_profile},", f"  given = {given},"]
         for key, value in info.items():
