@@ -411,10 +411,10 @@ def _make_parameter(scene, params, name):
     """:class:`_Parameter`, or :class:`_FixtureArrayParameter` for a per-fixture array of a ``quadrig``."""
     key = name.rsplit('.', 1)[0] if name.endswith(('.to_world.rotation', '.to_world.translation')) else name
     emitter_id = key.partition('.')[0]
-    rig = next((e for e in scene.emitters() if e.id() == emitter_id and hasattr(e, 'fixture_names')), None)
+    rig = next((e for e in scene.emitters() if e.id() == emitter_id and hasattr(e, 'm_fixture_names')), None)
     if rig is None or key not in params:
         return _Parameter(scene, params, name)
-    return _FixtureArrayParameter(scene, params, name, len(rig.fixture_names))
+    return _FixtureArrayParameter(scene, params, name, len(rig.fixture_names()))
 
 
 class _FixtureArrayParameter:

@@ -19,7 +19,7 @@ import threading
 from pathlib import Path
 
 __all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'render_passes',
-           'emitter_metadata', 'render_metadata', 'one_line_error', 'check_render_size',
+           'emitter_metadata', 'describe_lights', 'render_metadata', 'one_line_error', 'check_render_size',
            'render_bytes', 'available_memory']
 
 #: The variant of the command line, the notebooks and batch renders unless told otherwise.
@@ -233,16 +233,29 @@ def emitter_metadata(scene):
     entry, a quadrig one per fixture, ``<rig id>.<fixture>``); numbers are
     written with 8 significant digits.
     """
-    from . import emitters
     entries = {}
-    for index, emitter in enumerate(scene.emitters()):
-        if not emitters.is_ours(emitter):
-            continue
-        for name, info in emitter.metadata():
-            text = [f'{key}={value:.8g}' if isinstance(value, float) else f'{key}={value}'
-                    for key, value in info.items() if key != 'type']
-            entries[f'emitter.{name or f"emitter{index}"}'] = ', '.join(text)
+    for name, info in describe_lights(scene):
+        entries[f'emitter.{name}'] = ', '.join(f'{key}={_text(value)}' for key, value in info.items()
+                                               if key != 'type')
     return entries
+
+
+def _text(value):
+    """A metadata value as header text: numbers to 8 digits, vectors space-separated."""
+    if isinstance(value, (list, tuple)):
+        return ' '.join(_text(v) for v in value)
+    return f'{value:.8g}' if isinstance(value, float) else str(value)
+
+
+def describe_lights(scene):
+    """``[(name, info)]`` for every light of this package in ``scene``: a quadspot's id, or
+    ``<rig id>.<fixture>`` for each fixture of a quadrig, with plain Python values."""
+    from . import emitters
+    lights = []
+    for index, emitter in enumerate(scene.emitters()):
+        if emitters.is_ours(emitter):
+            lights += [(name or f'emitter{index}', info) for name, info in emitter.metadata()]
+    return lights
 
 
 def render_metadata(scene, scene_path, variant, parameters, spp_done, spp, passes, seconds,

@@ -533,3 +533,25 @@ def test_a_look_starts_from_the_loaded_scene_not_from_the_look_before(variant_ll
     assert np.allclose(np.array(state.params['fill.intensity.value'])[:, 0], STAGE_INTENSITY['fill'])
     assert np.allclose(np.array(state.params['key.to_world'].matrix), description.keys['key.to_world'].value, atol=1e-6)
     assert abs(state.params['back.beam_angle'][0] - 30) < 1e-6
+
+
+def test_mvr_plot_job_dims_a_rig_fixture_by_name(client, tmp_path):
+    """A job on an MVR plot: its beams are one quadrig, and ``rig:NAME@dimmer`` scales that fixture.
+
+    Reference: light transport is linear in the emitted power, so a look with the plot's only
+    fixture at dimmer 0.5 renders exactly half the full look (same seeds, same samples).
+    """
+    plot = ROOT.parent / 'shared' / 'stage' / 'basic_fixture.mvr'
+    if not plot.is_file():
+        pytest.skip(f'{plot} is absent (the shared stage-plot test files)')
+    from mi_quadspot.stage import fixture_dicts, read_mvr
+    name = fixture_dicts(read_mvr(plot, load_geometry=False))[0]['name']
+    job = parse_job({'scene': str(plot), 'spp': 4, 'resolution': [24, 16],
+                     'looks': [{'name': 'full', 'set': {}},
+                               {'name': 'half', 'set': {f'rig:{name}@dimmer': 0.5}}]}, source='mvr-job')
+    result = run_batch(job, tmp_path, client, progress=False)
+    assert result.exit_code == 0, result.manifest
+    full, header = read_exr(tmp_path / 'full.exr')
+    half, _ = read_exr(tmp_path / 'half.exr')
+    assert any(key.startswith('quadspot:emitter.rig.') for key in header), sorted(header)
+    assert full.max() > 0 and np.abs(half - 0.5 * full).max() <= 1e-5 * full.max()

@@ -9,7 +9,9 @@ emitters; the exact per-point selection for the light tree's probabilities
 sampled choices; Dr.Jit's kernel history; central finite differences.
 """
 
+import json
 import math
+from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -191,7 +193,7 @@ def _reference_points(count, seed):
 
 def _selection_table(emitter, it):
     """(count x fixtures) NumPy table of ``selection_pdf``."""
-    n = len(emitter.fixture_names)
+    n = len(emitter.fixture_names())
     return np.stack([np.array(emitter.selection_pdf(it, dr.opaque(mi.UInt32, i, dr.width(it.p))),
                               dtype=np.float64) for i in range(n)], axis=1)
 
@@ -339,7 +341,7 @@ def test_invalid_update_raises_and_leaves_the_rig_as_it_was(variant_llvm, ies_fi
     scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file)), res=16, spp=4))
     params = mi.traverse(scene)
     emitter = scene.emitters()[0]
-    names = emitter.fixture_names
+    names = emitter.fixture_names()
     before = np.array(mi.render(scene, seed=1))
     saved = np.array(params['rig.field_angle'])
     bad = saved.copy()
@@ -524,7 +526,7 @@ def test_exr_metadata_lists_every_fixture(variant_llvm, ies_file):
     entries = emitter_metadata(scene)
     assert sorted(entries) == sorted(f'emitter.rig.{name}' for name in mixed_fixtures(ies_file))
     assert entries['emitter.rig.hard'].startswith('profile=hard') and 'beam_angle=30' in entries['emitter.rig.hard']
-    assert 'position=-0.3 0.2 1.5' in entries['emitter.rig.hard']
+    assert "position=-0.3 0.2 1.5" in entries["emitter.rig.hard"]
 
 
 def test_light_tree_nodes_bound_their_fixtures():
@@ -557,3 +559,23 @@ def test_light_tree_nodes_bound_their_fixtures():
         c = tree['cluster_of'][i]
         assert i in tree['order'][tree['first'][c]:tree['first'][c] + tree['count'][c]]
         assert tree['count'][c] <= TREE_CLUSTER and (c == 0 or tree['count'][tree['parent'][c]] > TREE_CLUSTER)
+
+
+def test_info_describes_every_fixture_of_a_rig_file(capsys):
+    """``quadspot info --scene scenes/rig.xml --json`` lists each nested quadspot with its position.
+
+    Reference: the scene file itself, read with the standard library's XML parser (the nested
+    emitters and their ``lookat`` origins).
+    """
+    import xml.etree.ElementTree as ET
+    from mi_quadspot import cli
+    path = Path(__file__).resolve().parent.parent / 'scenes' / 'rig.xml'
+    rig = next(e for e in ET.parse(path).getroot().iter('emitter') if e.get('type') == 'quadrig')
+    children = {e.get('name'): e for e in rig.findall('emitter')}
+    assert cli.main(['info', '--scene', str(path), '--json']) == 0
+    lights = {light['name']: light for light in json.loads(capsys.readouterr().out)['lights']}
+    assert sorted(lights) == sorted(f"{rig.get('id')}.{name}" for name in children)
+    for name, child in children.items():
+        origin = [float(v) for v in child.find('transform/lookat').get('origin').split(',')]
+        got = lights[f"{rig.get('id')}.{name}"]['position']
+        assert np.allclose(got, origin, atol=1e-5), (name, got, origin)

@@ -52,7 +52,7 @@ def test_scene_loads_and_renders_tiny(variant_llvm, path):
     in_rigs = sum(1 for rig in root.iter('emitter') if rig.get('type') == 'quadrig'
                   for e in rig if e.tag == 'emitter' and e.get('type') == 'quadspot')
     quadspots = [e for e in scene.emitters() if hasattr(e, 'm_profile')]
-    fixtures = sum(len(e.fixture_names) for e in scene.emitters() if hasattr(e, 'fixture_names'))
+    fixtures = sum(len(e.fixture_names()) for e in scene.emitters() if hasattr(e, 'm_fixture_names'))
     assert declared > 0 and len(quadspots) + fixtures == declared and fixtures == in_rigs, \
         (path.name, declared, len(quadspots), fixtures)
     assert image.shape == (24, 32, 3), image.shape

@@ -326,18 +326,15 @@ def test_theatre_renders_finite_with_haze_and_every_beam_a_quadspot(tmp_path, va
 
 def test_rig_switch_renders_what_the_separate_quadspots_render(tmp_path, variant_llvm):
     """Reference: the same plot with each beam its own quadspot (rig=False): with rig=True the
-    lights are one quadrig built by its own rig_dict, and the mean image agrees within 2%
-    (skipped until the quadrig emitter of issue 11 is merged)."""
-    try:
-        from mi_quadspot.emitters import quadrig  # noqa: F401
-    except ImportError as error:
-        pytest.skip(f'the quadrig rig (issue 11) is not on this branch: {error}')
+    lights are one quadrig built by its own rig_dict, and the mean image agrees within 2%;
+    ``rig='auto'`` (the default) is the rig in llvm_ad_rgb."""
     import mitsuba as mi
     from mi_quadspot.stage import scene
     plot = mvr.read_mvr(real('basic_fixture.mvr'))
     d = scene.scene_dict(plot, tmp_path / 'rig', rig=True, resolution=(32, 24), spp=64)
     assert d['rig']['type'] == 'quadrig' and not any(
         isinstance(v, dict) and v.get('type') == 'quadspot' for v in d.values())
+    assert scene.scene_dict(plot, tmp_path / 'auto', resolution=(32, 24), spp=64)['rig']['type'] == 'quadrig' 
     means = [np.array(mi.render(scene.load_stage(plot, rig=rig, resolution=(32, 24), spp=64))).mean()
              for rig in (False, True)]
     assert means[0] > 0 and abs(means[1] / means[0] - 1) < 0.02, means

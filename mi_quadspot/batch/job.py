@@ -39,7 +39,7 @@ ATTRIBUTE_SEPARATOR = '@'
 _NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.+-]*')
 _RESERVED = {'contact', 'manifest'}
 
-_JOB_KEYS = {'scene', 'mvr', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks'}
+_JOB_KEYS = {'scene', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks'}
 _LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep'}
 
 
@@ -124,13 +124,12 @@ def parse_job(data, base='.', source='<job>'):
     if unknown:
         raise JobError(f"{source}: unknown job field(s) {', '.join(map(repr, unknown))}; "
                        f"allowed: {', '.join(sorted(_JOB_KEYS))}")
-    if 'mvr' in data:
-        # Hook for MVR stage plots (issue 12): the plot will be turned into a Mitsuba scene
-        # here, and the looks address its fixtures by name through the same adapters.
-        raise JobError(f'{source}: "mvr" plots are not supported yet; give a Mitsuba XML "scene"')
     scene = data.get('scene')
     if not isinstance(scene, str) or not scene:
-        raise JobError(f'{source}: "scene" must name a Mitsuba XML file')
+        raise JobError(f'{source}: "scene" must name a Mitsuba XML scene or an MVR stage plot (.mvr)')
+    if scene.lower().endswith('.mvr') and data.get('defines'):
+        raise JobError(f'{source}: "defines" sets $parameters of an XML scene; the MVR plot {scene!r} '
+                       f'has none')
     scene = str((Path(base) / scene).resolve())
     spp = _positive_int(data.get('spp', DEFAULT_SPP), 'spp', source)
     passes = None if data.get('passes') is None else _positive_int(data['passes'], 'passes', source)

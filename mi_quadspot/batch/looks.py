@@ -139,23 +139,21 @@ def describe_scene(scene, params):
         else:
             copy = None
         keys[key] = KeyInfo(kind, type(value).__name__, copy)
+    from .. import emitters  # Mitsuba's side, loaded with the scene
     adapters = {}
     for emitter in scene.emitters():
         emitter_id = emitter.id()
-        rig = hasattr(emitter, 'fixture_names')
-        if not emitter_id or not (rig or hasattr(emitter, 'm_profile')):
-            continue  # not a quadspot (or a rig) with an id
+        if not emitter_id or not emitters.is_ours(emitter):
+            continue  # not a quadspot or quadrig with an id
         roles = {}
         for role, suffixes in _ROLE_KEYS.items():
             for suffix in suffixes:
                 if f'{emitter_id}.{suffix}' in keys:
                     roles[role] = f'{emitter_id}.{suffix}'
                     break
-        if rig:  # a rig (quadrig): per-fixture arrays
-            adapter = FixtureAdapter(emitter_id, emitter.fixture_names(), emitter.fixture_profiles(), roles)
-        else:
-            adapter = FixtureAdapter(emitter_id, [emitter_id], [emitter.m_profile], roles)
-        adapters[emitter_id] = adapter
+        # A quadspot is one fixture, a quadrig many (per-fixture arrays); both name them alike.
+        adapters[emitter_id] = FixtureAdapter(emitter_id, emitter.fixture_names(),
+                                              emitter.fixture_profiles(), roles)
     return SceneDescription(keys, adapters)
 
 

@@ -43,8 +43,7 @@ class _LoadedScene:
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
         resolution = tuple(settings['resolution']) if settings['resolution'] else None
-        # load_scene sets the variant, then registers quadspot in it, then loads.
-        self.scene = load_scene(settings['scene'], settings['variant'], settings['defines'], resolution)
+        self.scene = _load(settings, resolution)
         self.params = mi.traverse(self.scene)
         self.description = describe_scene(self.scene, self.params)
         self.touched = set()
@@ -80,6 +79,18 @@ class _LoadedScene:
         self.touched |= set(values)
         self.params.update()
         self.touched = set(values)
+
+
+def _load(settings, resolution):
+    """The job's scene: a Mitsuba XML file (``load_scene`` sets the variant, registers the emitters,
+    loads), or an MVR stage plot, its beams in one quadrig where the variant runs it (``load_stage``)."""
+    if not str(settings['scene']).lower().endswith('.mvr'):
+        return load_scene(settings['scene'], settings['variant'], settings['defines'], resolution)
+    from ..scene import set_variant
+    from ..stage import load_stage, read_mvr
+    set_variant(settings['variant'])
+    return load_stage(read_mvr(settings['scene']), resolution=resolution or (640, 480),
+                      spp=settings['spp'])
 
 
 def _scene(settings, job_key, threads):

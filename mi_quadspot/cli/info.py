@@ -6,7 +6,8 @@ import numpy as np
 
 from .. import fixtures, profiles
 from ..profiles import SHAPE_PARAMETERS
-from .common import CLIError, add_subcommand, check_finite, json_text
+from ..scene import DEFAULT_VARIANT, describe_lights, load_scene
+from .common import CLIError, add_subcommand, check_finite, json_text, parse_defines
 
 EPILOG = """\
 examples:
@@ -16,6 +17,8 @@ examples:
   quadspot info --profile hard --beam-angle 20 --json
   quadspot info --profile dual --beam-angle 7 --field-angle 15
   quadspot info --fixture source4_26
+  quadspot info --scene scenes/rig.xml
+      every light of a scene, each fixture of a quadrig rig included
 """
 
 #: Text labels and units of the summary's keys; a key without one is printed by its name.
@@ -110,7 +113,31 @@ def text_lines(info):
     return lines
 
 
+def run_scene(args):
+    """``info --scene``: every light of a scene (quadspots and each fixture of a rig)."""
+    scene = load_scene(args.scene, args.variant, parse_defines(args.define))
+    lights = describe_lights(scene)
+    if args.json:
+        print(json_text({'lights': [dict(name=name, **info) for name, info in lights]}))
+        return 0
+    for name, info in lights:
+        print(f'{name}: ' + ', '.join(f'{k}={_short(v)}' for k, v in info.items() if k != 'type'))
+    print(f'{len(lights)} light(s)')
+    return 0
+
+
+def _short(value):
+    if isinstance(value, (list, tuple)):
+        return ' '.join(_short(v) for v in value)
+    return f'{value:.6g}' if isinstance(value, float) else str(value)
+
+
 def run(args):
+    if args.scene:
+        given = [n for n in profiles.ANGLE_PARAMETERS + ('profile', 'fixture') if getattr(args, n) is not None]
+        if given:
+            raise CLIError(f"--scene describes the scene's own lights; drop --{given[0].replace('_', '-')}")
+        return run_scene(args)
     profile, fixture = profile_from_args(args)
     info = info_dict(profile, fixture)
     if args.json:
@@ -126,4 +153,10 @@ def add_parser(subparsers):
                             description='Derived values of a profile (full angles in degrees).')
     add_angle_options(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--scene', metavar='SCENE.xml',
+                        help="instead of a profile: every light of a scene (a rig's fixtures included)")
+    parser.add_argument('--variant', default=DEFAULT_VARIANT,
+                        help=f'with --scene: Mitsuba variant (default {DEFAULT_VARIANT})')
+    parser.add_argument('-D', dest='define', action='append', metavar='KEY=VALUE',
+                        help="with --scene: set a scene $parameter (repeatable)")
     return parser

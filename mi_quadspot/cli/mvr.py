@@ -64,7 +64,7 @@ def _options(args):
     if args.haze is not None and not args.haze > 0:
         raise CLIError(f'--haze {args.haze}: sigma_t is an extinction per metre and must be positive')
     return {'camera': args.camera, 'resolution': resolution, 'spp': args.spp, 'haze': args.haze,
-            'rig': args.rig}
+            'rig': {'auto': 'auto', 'rig': True, 'separate': False}[args.lights]}
 
 
 def run(args):
@@ -141,8 +141,9 @@ def add_parser(subparsers):
     p.add_argument('--haze', type=float, metavar='SIGMA_T',
                    help='a homogeneous medium of this extinction (1/m) so the beams show (volpath)')
     p.add_argument('--variant', default=DEFAULT_VARIANT, help=f'Mitsuba variant (default {DEFAULT_VARIANT})')
-    p.add_argument('--rig', action='store_true',
-                   help='put the lights in one quadrig emitter (needs mi_quadspot.emitters.quadrig)')
+    p.add_argument('--lights', choices=('auto', 'rig', 'separate'), default='auto',
+                   help="rig: every beam in one quadrig emitter (many-light sampling); separate: one "
+                        "quadspot each; auto (default): the rig in JIT RGB variants, else separate")
     p.add_argument('--default-beams', action='store_true',
                    help='give fixtures without a usable GDTF Beam one default beam instead of skipping them')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')

@@ -379,7 +379,7 @@ class QuadRig:
        - The fixtures, named by their ``name`` (XML) or key (dict).
 
     Exposed parameters, one array entry per fixture in the order of
-    :attr:`fixture_names` (``<id>.beam_angle`` etc. exist when a fixture
+    :meth:`fixture_names` (``<id>.beam_angle`` etc. exist when a fixture
     gives them; entries of fixtures that do not take an angle hold 0
     and must stay 0):
 
@@ -466,7 +466,7 @@ class QuadRig:
     def _init_arrays(self, fixtures):
         """Per-fixture arrays from the children's state, and the family table."""
         n = len(fixtures)
-        self.fixture_names = [f['name'] for f in fixtures]
+        self.m_fixture_names = [f['name'] for f in fixtures]
         self.m_count = n
         keys, self.m_families = {}, []
         kind = np.zeros(n, np.uint32)
@@ -525,7 +525,7 @@ class QuadRig:
         for name, value in self._arrays().items():
             if dr.width(value) != n:
                 raise ProfileError(f"quadrig: {name} has {dr.width(value)} entries; the rig has "
-                                   f"{n} fixtures ({', '.join(self.fixture_names[:5])}...)")
+                                   f"{n} fixtures ({', '.join(self.m_fixture_names[:5])}...)")
         kind = np.array(self.m_kind)
         angles = {name: np.array(dr.detach(v), dtype=np.float64) for name, v in self.m_angles.items()}
         for g, fam in enumerate(self.m_families):
@@ -533,7 +533,7 @@ class QuadRig:
             for name, values in angles.items():
                 if name not in fam.names and np.any(values[members] != 0):
                     i = members[np.nonzero(values[members] != 0)[0][0]]
-                    raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}' ({fam.describe()}) "
+                    raise ProfileError(f"quadrig: fixture '{self.m_fixture_names[i]}' ({fam.describe()}) "
                                        f"does not take {name}; its entry must stay 0, not {values[i]:g}")
             if fam.measured is not None:
                 continue
@@ -541,12 +541,12 @@ class QuadRig:
                 try:
                     profiles.check_parameters(fam.profile, **{k: float(angles[k][i]) for k in fam.names})
                 except ProfileError as error:
-                    raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': {error}") from None
+                    raise ProfileError(f"quadrig: fixture '{self.m_fixture_names[i]}': {error}") from None
         intensity = np.array(dr.detach(self.m_intensity), dtype=np.float64)
         bad = ~np.all(np.isfinite(intensity) & (intensity >= 0), axis=0)
         if bad.any():
             i = int(np.nonzero(bad)[0][0])
-            raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': intensity = "
+            raise ProfileError(f"quadrig: fixture '{self.m_fixture_names[i]}': intensity = "
                                f"{intensity[:, i].tolist()} is not allowed: a radiant intensity "
                                f"(W/sr on the beam axis) must be finite and non-negative")
         if self.m_power is not None:
@@ -555,7 +555,7 @@ class QuadRig:
             bad = ~(np.isfinite(power) & (power >= 0)) | (~by_power & (power != 0))
             if bad.any():
                 i = int(np.nonzero(bad)[0][0])
-                raise ProfileError(f"quadrig: fixture '{self.fixture_names[i]}': power = {power[i]:g} "
+                raise ProfileError(f"quadrig: fixture '{self.m_fixture_names[i]}': power = {power[i]:g} "
                                    f"is not allowed: " + ("the emitted flux (W) must be finite and "
                                    "non-negative" if by_power[i] else "this fixture is set by "
                                    "intensity; its power entry must stay 0"))
@@ -999,7 +999,7 @@ class QuadRig:
         kind = np.array(self.m_kind)
         angles = {k: np.array(dr.detach(v), dtype=np.float64) for k, v in self.m_angles.items()}
         out = []
-        for i, name in enumerate(self.fixture_names):
+        for i, name in enumerate(self.m_fixture_names):
             fam = self.m_families[kind[i]]
             axis = m[:3, 2, i] / np.linalg.norm(m[:3, 2, i])
             entry = {'name': name, 'profile': fam.profile, 'position': m[:3, 3, i].tolist(),
@@ -1010,6 +1010,15 @@ class QuadRig:
             out.append(entry)
         return out
 
+    def fixture_names(self):
+        """The fixtures' names (XML ``name`` / dict key), in the order of every per-fixture array."""
+        return list(self.m_fixture_names)
+
+    def fixture_profiles(self):
+        """Each fixture's profile name, in the order of :meth:`fixture_names`."""
+        kind = np.array(self.m_kind)
+        return [self.m_families[k].profile for k in kind]
+
     def metadata(self):
         """``[(name, info)]``, one per fixture (``<rig id>.<fixture>``): profile, position, direction, angles."""
         rig = self.id() or 'quadrig'
@@ -1018,8 +1027,7 @@ class QuadRig:
             info = {'type': 'quadrig fixture', 'profile': f['profile']}
             if 'fixture' in f:
                 info['fixture'] = f['fixture']
-            info['position'] = ' '.join(f'{v:.6g}' for v in f['position'])
-            info['direction'] = ' '.join(f'{v:.6g}' for v in f['direction'])
+            info['position'], info['direction'] = list(f['position']), list(f['direction'])
             info.update({k: f[k] for k in ANGLE_PARAMETERS if k in f})
             entries.append((f"{rig}.{f['name']}", info))
         return entries

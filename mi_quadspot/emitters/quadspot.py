@@ -688,6 +688,14 @@ class QuadSpot:
             else mi.ScalarPoint3f(self.m_to_world.translation())
         return mi.ScalarBoundingBox3f(p, p)
 
+    def fixture_names(self):
+        """``[id]``: a quadspot is one fixture (a quadrig has many; batch looks address both alike)."""
+        return [self.id()]
+
+    def fixture_profiles(self):
+        """``[profile]``, in the order of :meth:`fixture_names`."""
+        return [self.m_profile]
+
     def metadata(self):
         """``[(id, info)]``: this light for EXR headers and listings, in plain Python values
         (profile, angles, flux, power), as every emitter of this package describes its lights."""

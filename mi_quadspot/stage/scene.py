@@ -182,7 +182,7 @@ def _camera(plot, mesh, camera, floor_z, aspect):
     return origin, origin + r[:, 1], r[:, 2]
 
 
-def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), spp=64,
+def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480), spp=64,
                haze=None, max_depth=None, markers=False):
     """The plot as a ``mi.load_dict`` dictionary; meshes are written as PLY into ``mesh_dir``.
 
@@ -190,8 +190,12 @@ def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), 
     Parameter ``mesh_dir`` (str or Path): folder for ``stage.ply`` (and
     ``floor.ply``), created if missing; the dictionary names them by their
     full paths (:func:`write_xml` writes them relative to the XML file).
-    Parameter ``rig`` (bool): ``False``: one ``quadspot`` per beam; ``True``:
-    one ``quadrig`` from ``mi_quadspot.emitters.quadrig.rig_dict``.
+    Parameter ``rig`` (bool or ``'auto'``): ``True``: the lights in one
+    ``quadrig`` (``mi_quadspot.emitters.quadrig.rig_dict``: many-light
+    sampling, one kernel for any number of beams); ``False``: one ``quadspot``
+    per beam; ``'auto'`` (default): the rig where the active variant runs it
+    (JIT RGB and monochrome variants), else separate quadspots (scalar and
+    spectral variants, where each beam also gets its blackbody spectrum).
     Parameter ``camera`` (str): ``'auto'`` or an MVR object's name.
     Parameter ``resolution`` ((int, int)), ``spp`` (int): film and sampler.
     Parameter ``haze`` (float or None): ``sigma_t`` (1/m) of a homogeneous
@@ -260,12 +264,11 @@ def scene_dict(plot, mesh_dir, rig=False, camera='auto', resolution=(640, 480), 
         scene['haze_volume'] = {'type': 'cube', 'to_world': box, 'bsdf': {'type': 'null'},
                                 'interior': {'type': 'ref', 'id': 'haze'}}
     fixtures = fixture_dicts(plot)
+    if rig == 'auto':
+        import drjit as dr
+        rig = dr.is_jit_v(mi.Float) and not mi.is_spectral
     if rig and fixtures:
-        try:
-            from mi_quadspot.emitters.quadrig import rig_dict  # the rig emitter (issue 11), lazily
-        except ImportError as error:
-            raise ValueError(f'rig=True needs the quadrig emitter (mi_quadspot.emitters.quadrig): '
-                             f'{error}') from error
+        from ..emitters.quadrig import rig_dict
         scene['rig'] = rig_dict(fixtures)
     else:
         for fixture, beam in zip(fixtures, plot.beams):
