@@ -547,7 +547,7 @@ def test_mvr_plot_job_dims_a_rig_fixture_by_name(client, tmp_path):
     from mi_quadspot.stage import fixture_dicts, read_mvr
     name = fixture_dicts(read_mvr(plot, load_geometry=False))[0]['name']
     job = parse_job({'scene': str(plot), 'spp': 4, 'resolution': [24, 16],
-                     'looks': [{'name': 'full', 'set': {}},
+                     'looks': [{'name': 'full', 'set': {f'rig:{name}@dimmer': 1.0}},
                                {'name': 'half', 'set': {f'rig:{name}@dimmer': 0.5}}]}, source='mvr-job')
     result = run_batch(job, tmp_path, client, progress=False)
     assert result.exit_code == 0, result.manifest

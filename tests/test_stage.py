@@ -302,19 +302,22 @@ def test_xml_scene_renders_the_same_image_as_the_dict_scene(tmp_path, variant_ll
                                       for k, v in meta.items()), meta
 
 
-def test_theatre_renders_finite_with_haze_and_every_beam_a_quadspot(tmp_path, variant_llvm):
-    """Reference: the plot's 72 beams are the scene's 72 emitters; a hazy render is finite and lit."""
+def test_theatre_renders_finite_with_haze_as_one_rig_of_72_beams(tmp_path, variant_llvm):
+    """Reference: the plot's 72 beams are 72 fixtures of one quadrig (or 72 emitters when separate);
+    a hazy render is finite and lit."""
     import mitsuba as mi
+    from mi_quadspot.scene import describe_lights
     from mi_quadspot.stage import scene
     plot = mvr.read_mvr(real('scene_objects.mvr'))
     clear = scene.load_stage(plot, resolution=(64, 48), spp=4)
-    assert len(clear.emitters()) == 72
+    assert len(clear.emitters()) == 1 and len(describe_lights(clear)) == 72
+    assert len(scene.load_stage(plot, rig=False, resolution=(64, 48), spp=4).emitters()) == 72
     hazy = scene.load_stage(plot, resolution=(64, 48), spp=4, haze=0.05)
     image = np.array(mi.render(hazy, spp=4))
     assert np.all(np.isfinite(image)) and image.mean() > 0, image.mean()
     xml = scene.write_xml(plot, tmp_path / 'hazy' / 'scene.xml', resolution=(64, 48), spp=4, haze=0.05)
     from_xml = mi.load_file(str(xml))
-    assert len(from_xml.emitters()) == 72
+    assert len(from_xml.emitters()) == 1 and len(describe_lights(from_xml)) == 72
     # Equal to float rounding: the XML carries the camera's matrix, whose inverse Mitsuba computes,
     # where look_at built both (differences of 1e-6 at most).
     assert np.max(np.abs(np.array(mi.render(from_xml, spp=4)) - image)) <= 1e-5 * float(image.max())

@@ -1027,7 +1027,9 @@ class QuadRig:
             info = {'type': 'quadrig fixture', 'profile': f['profile']}
             if 'fixture' in f:
                 info['fixture'] = f['fixture']
-            info['position'], info['direction'] = list(f['position']), list(f['direction'])
+            # The stored float32 values, written back by their shortest decimal (-0.3, not -0.30000001).
+            info['position'], info['direction'] = ([float(str(np.float32(v))) for v in f[key]]
+                                                   for key in ('position', 'direction'))
             info.update({k: f[k] for k in ANGLE_PARAMETERS if k in f})
             entries.append((f"{rig}.{f['name']}", info))
         return entries
