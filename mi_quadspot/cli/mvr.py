@@ -2,14 +2,13 @@
 
 import json
 import sys
-import time
 from pathlib import Path
 
-from .. import exr
-from ..scene import DEFAULT_VARIANT, render_metadata, render_passes, set_variant
+from ..scene import DEFAULT_VARIANT, set_variant
 from ..stage import scene as stage_scene
 from ..stage.mvr import MVRError, read_mvr
-from .common import CLIError, Progress, add_subcommand, parse_resolution
+from .common import CLIError, add_subcommand, check_writable, parse_resolution
+from .render import render_to_exr
 
 __all__ = ['add_parser', 'run']
 
@@ -73,6 +72,8 @@ def run(args):
     if args.output and Path(args.output).suffix.lower() != '.exr':
         raise CLIError(f"-o {args.output!r}: the output must be an .exr file (a .png preview is "
                        f"written next to it)")
+    if args.output:
+        check_writable(Path(args.output))
     if args.list:
         plot = _read(args)
         if args.json:
@@ -100,27 +101,9 @@ def run(args):
             scene = stage_scene.load_stage(plot, **options)
         except ValueError as error:
             raise CLIError(str(error)) from error
-        passes = min(args.spp, 16)
-        progress = Progress(args.spp, label='rendering', unit='spp', enabled=not args.quiet)
-        start = time.perf_counter()
-        image, done, interrupted = render_passes(
-            scene, args.spp, passes,
-            lambda done, passes_done, passes: progress.update(
-                done, f'pass {passes_done}/{passes}, {progress.elapsed():.1f} s'))
-        seconds = time.perf_counter() - start
-        progress.finish(' (interrupted)' if interrupted else '')
-        if image is None:
-            print('quadspot: interrupted before the first pass finished; nothing written', file=sys.stderr)
-            return 130
-        metadata = render_metadata(scene, args.plot, args.variant, options, done, args.spp, passes,
-                                   seconds, interrupted)
-        metadata.update({'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)})
-        output = Path(args.output)
-        exr.write_exr(output, image, metadata)
-        preview = exr.write_png_preview(output.with_suffix('.png'), image)
-        if not args.quiet:
-            print(f'wrote {output} and {preview} ({done} spp, {seconds:.1f} s)', file=sys.stderr)
-        return 130 if interrupted else 0
+        return render_to_exr(scene, args.plot, args.output, args.variant, options, args.spp,
+                             min(args.spp, 16), args.quiet,
+                             {'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)})
     return 0
 
 

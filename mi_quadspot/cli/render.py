@@ -35,7 +35,13 @@ def run(args):
     passes = args.passes if args.passes is not None else min(spp, 16)
     if passes < 1:
         raise CLIError(f"--passes {passes}: must be at least 1")
-    progress = Progress(spp, label='rendering', unit='spp', enabled=not args.quiet)
+    return render_to_exr(scene, args.scene, output, args.variant, parameters, spp, passes, args.quiet)
+
+
+def render_to_exr(scene, scene_path, output, variant, parameters, spp, passes, quiet, extra=None):
+    """Render in passes with a progress bar and write OUTPUT.exr (with the render's metadata and
+    ``extra``) and its PNG preview; returns the exit code (130 when interrupted)."""
+    progress = Progress(spp, label='rendering', unit='spp', enabled=not quiet)
     start = time.perf_counter()
     image, done, interrupted = render_passes(
         scene, spp, passes,
@@ -46,11 +52,13 @@ def run(args):
     if image is None:
         print("quadspot: interrupted before the first pass finished; nothing written", file=sys.stderr)
         return 130
-    metadata = render_metadata(scene, args.scene, args.variant, parameters, done, spp, passes,
+    metadata = render_metadata(scene, scene_path, variant, parameters, done, spp, passes,
                                seconds, interrupted)
+    metadata.update(extra or {})
+    output = Path(output)
     exr.write_exr(output, image, metadata)
     preview = exr.write_png_preview(output.with_suffix('.png'), image)
-    if not args.quiet:
+    if not quiet:
         print(f"wrote {output} and {preview} ({done} spp, {seconds:.1f} s)", file=sys.stderr)
     return 130 if interrupted else 0
 

@@ -19,6 +19,7 @@ import mitsuba as mi
 import numpy as np
 
 from .. import profiles
+from .delta import DeltaLight
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 
 __all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree']
@@ -344,7 +345,7 @@ def _luminance(spectrum):
     return sum(spectrum[k] for k in range(n)) * (1.0 / n)
 
 
-class QuadRig:
+class QuadRig(DeltaLight):
     r"""
     .. _emitter-quadrig:
 
@@ -944,9 +945,6 @@ class QuadRig:
         to_point = mi.Vector3f(it.p - position)
         return self._emitted(i, to_point, it.time, active) * dr.rcp(dr.squared_norm(to_point))
 
-    def pdf_direction(self, it, ds, active=True):
-        return mi.Float(0.0)
-
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         i, xi, pmf = self.m_emission.sample_reuse_pmf(sample2.x, active)
         angles = self._gather_angles(self.m_angles, i, active)
@@ -975,12 +973,6 @@ class QuadRig:
         ps.pdf = pmf
         ps.delta = True
         return ps, mi.Float(1.0)
-
-    def pdf_position(self, ps, active=True):
-        return mi.Float(0.0)
-
-    def eval(self, si, active=True):
-        return mi.Spectrum(0.0)
 
     def sample_wavelengths(self, si, sample, active=True):
         return mi.Color0f(), mi.Spectrum(1.0)

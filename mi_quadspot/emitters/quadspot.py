@@ -8,6 +8,7 @@ import mitsuba as mi
 import numpy as np
 
 from .. import profiles
+from .delta import DeltaLight
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
@@ -220,7 +221,7 @@ def _depolarized(spectrum):
     return mi.depolarizer(spectrum) if mi.is_polarized else spectrum
 
 
-class QuadSpot:
+class QuadSpot(DeltaLight):
     r"""
     .. _emitter-quadspot:
 
@@ -645,9 +646,6 @@ class QuadSpot:
         local_dir = self.m_to_world.inverse() @ mi.Vector3f(to_point)
         return _depolarized(self._radiance(it, local_dir, active) * dr.rcp(dr.squared_norm(to_point)))
 
-    def pdf_direction(self, it, ds, active=True):
-        return mi.Float(0.0)
-
     def sample_position(self, time, sample, active=True):
         time = _as(mi.Float, time)
         center_dir = self.m_to_world @ mi.Vector3f(0, 0, 1)
@@ -659,12 +657,6 @@ class QuadSpot:
         ps.pdf = mi.Float(1.0)
         ps.delta = True
         return ps, mi.Float(1.0)
-
-    def pdf_position(self, ps, active=True):
-        return mi.Float(0.0)
-
-    def eval(self, si, active=True):
-        return mi.Spectrum(0.0)
 
     def sample_wavelengths(self, si, sample, active=True):
         wavelengths, weight = self._sample_wavelengths(si, _as(mi.Float, sample), _as(mi.Bool, active))
