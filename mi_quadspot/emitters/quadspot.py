@@ -64,6 +64,9 @@ def _check_emitted(name, values, what):
 
 
 _INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
+#: Smallest versine (1 - cos of a half angle) a quadspot renders with: float32's smallest normal
+#: number is 1.2e-38, and the profiles square and divide by versines of this size.
+NARROWEST_VERSINE = 1e-30
 _POWER_WHAT = 'the emitted flux (W)'
 #: The parameters a refused update restores (the first part of their traverse keys).
 _RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
@@ -450,22 +453,24 @@ class QuadSpot(DeltaLight):
         """Raise ProfileError unless what a render computes from ``profile`` is finite in the variant's precision.
 
         Angles valid in float64 can underflow in float32 (a beam of 1e-30
-        degrees has no versine there), and a ``power`` or a measured table
-        finite in float64 can give an axis intensity or a ray weight beyond
-        float32: checked on the values the renders use, with the variant's
-        ``Float``.
+        degrees has no versine there): every versine a render divides by must
+        stay a normal float32 number (above :data:`NARROWEST_VERSINE`).  And a
+        ``power`` or a measured table finite in float64 can give an axis
+        intensity or a ray weight beyond float32.  Checked in Python floats,
+        from the user's values (no kernel launch: a rig of 3000 fixtures
+        builds 3000 quadspots).
         """
         given = ', '.join(f'{k} = {v:g}' for k, v in values.items())
         where = f"profile '{self.m_profile}'" + (f" with {given}" if given else '')
-        axis_d = profiles.to_float(profile.value_direction(mi.Float(0.0), mi.Float(0.0), mi.Float(1.0)))
-        sample = [profiles.to_float(c) for c in profile.sample_direction(mi.Float(0.5), mi.Float(0.5))]
-        flux = profiles.to_float(flux)
-        if not (0 < flux <= 4 * math.pi * (1 + 1e-6) and math.isfinite(axis_d) and 0 <= axis_d <= 1
-                and all(math.isfinite(c) for c in sample)):
+        exact = self.m_source.build(values)  # Python floats: the NumPy path
+        versines = [profiles.to_float(exact.u_end)] + [
+            float(profiles.angle_to_u(v)) for k, v in values.items() if k.endswith('_angle')]
+        flux = float(exact.flux())
+        if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
             raise ProfileError(
-                f"{where}: single precision cannot render it (flux {flux:.4g} sr, axis value "
-                f"{axis_d:.4g}): the cone is too narrow for float32, whose versine of an angle "
-                f"underflows below about 1e-17 degrees")
+                f"{where}: single precision cannot render it (flux {flux:.4g} sr): the cone is too "
+                f"narrow for float32, whose versine of a full angle below about 1e-13 degrees "
+                f"is not a normal number")
         scale = _value(self.m_power) / flux if self.m_power is not None else profile.intensity_scale
         scale = profiles.to_float(scale)
         axis = scale * max(largest, 0.0)
