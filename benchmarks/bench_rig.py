@@ -70,10 +70,12 @@ def scene_dict(emitters, res, spp):
 
 def rig_scene(count, res, spp, sampler='tree', kinds=None):
     import mitsuba as mi
-    from mi_quadspot.emitters.quadrig import rig_dict
+    from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     entry = rig_dict(rig_rows(count, kinds=kinds))
     entry['sampler'] = sampler
-    return mi.load_dict(scene_dict({'rig': entry}, res, spp))
+    scene = mi.load_dict(scene_dict({'rig': entry}, res, spp))
+    attach_scene(scene)  # the light tree's lit boxes within the scene's box
+    return scene
 
 
 def separate_scene(count, res, spp):

@@ -165,7 +165,7 @@ def load_scene(path, variant=DEFAULT_VARIANT, parameters=None, resolution=None):
 
 def _load(mi, path, parameters):
     try:
-        return mi.load_file(str(path), **parameters)
+        scene = mi.load_file(str(path), **parameters)
     except RuntimeError as error:
         message = one_line_error(error)
         if 'unused parameters' in message:
@@ -173,6 +173,9 @@ def _load(mi, path, parameters):
             raise SceneError(f"unknown scene parameter(s) {', '.join('$' + u for u in unused)} "
                            f"given with -D: '{path}' does not use them") from error
         raise SceneError(message) from error
+    from .emitters.quadrig import attach_scene
+    attach_scene(scene)  # the rigs' light trees bound by the scene's box
+    return scene
 
 
 def render_passes(scene, spp, passes, on_pass=None):

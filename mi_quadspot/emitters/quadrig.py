@@ -21,7 +21,7 @@ import numpy as np
 from .. import profiles
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 
-__all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree']
+__all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree', 'build_light_grid', 'attach_scene']
 
 #: The plain-valued properties a quadrig reads (its fixtures are nested quadspot objects).
 KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
@@ -50,6 +50,11 @@ TREE_CLUSTER = 8
 TREE_CANDIDATES = 4
 #: ... and weighs nodes of at most this many fixtures by the sum over their fixtures' own cones.
 TREE_CONES = 16
+#: About how many cells the light grid has over the scene's box (see build_light_grid).
+GRID_CELLS = 4096
+#: Margin of the scene's box (relative to its diagonal, absolute, m): the grid covers the box grown
+#: by it and takes points within half of it, far above float32 rounding of the cell lookup.
+GRID_MARGIN = (1e-4, 1e-5)
 
 
 # ---------------------------------------------------------------------------
@@ -184,6 +189,21 @@ def rig_dict(fixtures, rig_id=None):
     return out
 
 
+def attach_scene(scene):
+    """Give every ``quadrig`` of ``scene`` the scene's bounding box, which its light grid needs.
+
+    Mitsuba 3.9.1 never calls a Python emitter's ``set_scene``, so a script
+    that loads a scene with ``mi.load_dict``/``mi.load_file`` calls this once
+    (``mi_quadspot.scene.load_scene`` does); see :meth:`QuadRig.set_scene_bounds`.
+
+    Parameter ``scene`` (``mi.Scene``). Returns → the number of rigs (int).
+    """
+    rigs = [e for e in scene.emitters() if hasattr(e, 'set_scene_bounds')]
+    for rig in rigs:
+        rig.set_scene_bounds(scene.bbox())
+    return len(rigs)
+
+
 # ---------------------------------------------------------------------------
 # The light tree, built with NumPy (flattened arrays), traversed in Dr.Jit.
 # ---------------------------------------------------------------------------
@@ -275,6 +295,63 @@ def build_light_tree(positions, axes, theta_e, phi):
             stack += [tree['left'][node], tree['right'][node]]
     tree['depth'] = depth
     return tree
+
+
+def build_light_grid(positions, axes, theta_e, domain, cells=None):
+    """A grid over the scene's box whose cells list every fixture whose outer cone reaches them.
+
+    Parameter ``positions`` (N x 3), ``axes`` (N x 3, unit beam axes),
+    ``theta_e`` (N, outer cone half-angles in radians), ``domain``
+    (``(lo, hi)``: the box where lit points lie), ``cells`` (int: about how
+    many cells; default ``GRID_CELLS``).
+
+    The cells are near-cubes (an axis along which the box is flat gets one
+    cell). A fixture is listed in a cell when the cell's bounding sphere
+    (centre ``c``, radius ``r``) meets its cone: ``angle(axis, c - position)
+    <= theta_e + asin(r / |c - position|)`` (or the position lies within
+    ``r``), which holds for every cell that holds a lit point (conservative:
+    the choice within a cell's list is exact, so missing a fixture would be
+    a bias; listing one too many costs time only). This is tiled/clustered
+    light culling (Olsson and Assarsson, "Tiled Shading", 2011) for spots.
+
+    Returns → dict ``lo`` (3), ``size`` (3, cell size), ``res`` (3 ints),
+    ``start`` (cells + 1: cell ``k`` lists ``fixtures[start[k]:start[k + 1]]``)
+    and ``fixtures`` (the lists, fixture indices).
+    """
+    a = np.asarray(positions, dtype=np.float64)
+    w = np.asarray(axes, dtype=np.float64)
+    te = np.asarray(theta_e, dtype=np.float64)
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in domain)
+    cells = GRID_CELLS if cells is None else int(cells)
+    extent = hi - lo
+    flat = extent <= 1e-3 * max(float(np.linalg.norm(extent)), 1e-30)  # e.g. a floor: one layer
+    res = np.ones(3, np.int64)
+    if not flat.all():
+        step = (np.prod(extent[~flat]) / cells) ** (1.0 / int((~flat).sum()))
+        res[~flat] = np.maximum(1, np.round(extent[~flat] / step)).astype(np.int64)
+    size = np.where(flat, np.maximum(extent, 1e-30), extent / res)
+    grid = np.stack(np.meshgrid(*[np.arange(r) for r in res], indexing='ij'), axis=-1).reshape(-1, 3)
+    order = grid[:, 0] + res[0] * (grid[:, 1] + res[1] * grid[:, 2])  # x fastest, as the kernel indexes
+    centres = np.empty((len(grid), 3))
+    centres[order] = lo + (grid + 0.5) * size
+    radius = 0.5 * float(np.linalg.norm(size))
+    pairs_cell, pairs_fixture = [], []
+    chunk = max(1, 4_000_000 // len(centres))
+    for s in range(0, len(a), chunk):
+        v = centres[None, :, :] - a[s:s + chunk, None, :]
+        d = np.linalg.norm(v, axis=2)
+        cos_angle = np.einsum('nc,nmc->nm', w[s:s + chunk], v) / np.maximum(d, 1e-30)
+        angle = np.arccos(np.clip(cos_angle, -1, 1))
+        reach = te[s:s + chunk, None] + np.arcsin(np.clip(radius / np.maximum(d, 1e-30), 0, 1))
+        fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
+        pairs_cell.append(cell)
+        pairs_fixture.append(fixture + s)
+    cell = np.concatenate(pairs_cell)
+    fixture = np.concatenate(pairs_fixture)
+    by_cell = np.argsort(cell, kind='stable')
+    start = np.zeros(len(centres) + 1, np.int64)
+    np.cumsum(np.bincount(cell, minlength=len(centres)), out=start[1:])
+    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_cell]}
 
 
 def _cone(axes, theta_e):
@@ -452,6 +529,7 @@ class QuadRig:
         sampler = props.get('sampler', 'auto')
         if sampler not in SAMPLERS:
             raise ProfileError(f"quadrig: sampler = {sampler!r}; choose one of {', '.join(SAMPLERS)}")
+        self.m_domain = None  # the scene's box (set_scene_bounds), where the light grid lies
         self.m_sampler = sampler if sampler != 'auto' else \
             ('exact' if len(fixtures) <= EXACT_MAX_FIXTURES else 'tree')
         self._init_arrays(fixtures)
@@ -620,9 +698,55 @@ class QuadRig:
             for value in group.values():
                 if dr.is_array_v(value):
                     dr.make_opaque(value)
+        self.m_cones = (positions, axes, theta_e)
+        self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
         dr.make_opaque(self.m_kind, self.m_by_power)
+
+    def set_scene_bounds(self, bbox):
+        """Build the light grid over the scene's box (what ``Emitter.set_scene`` does for C++ emitters).
+
+        Parameter ``bbox`` (``mi.ScalarBoundingBox3f`` or None): where lit points
+        lie, usually ``scene.bbox()``; :func:`attach_scene` calls this for every
+        rig of a scene (Mitsuba 3.9.1 never calls a Python emitter's
+        ``set_scene``). Points outside the box (a medium beyond every shape)
+        take the light tree, so any box is unbiased; None: the tree everywhere.
+        """
+        domain = None
+        if bbox is not None and bbox.valid():
+            lo = np.array([float(bbox.min[k]) for k in range(3)])
+            hi = np.array([float(bbox.max[k]) for k in range(3)])
+            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+                domain = (lo, hi)
+        self.m_domain = domain
+        self._build_grid()
+
+    def _build_grid(self):
+        """The light grid from the outer cones, over ``m_domain`` grown by ``GRID_MARGIN`` (one place)."""
+        if self.m_domain is None:
+            # No point is inside (lo > hi): every lane takes the tree.
+            grid = {'lo': np.full(3, np.inf), 'size': np.ones(3), 'res': np.ones(3, np.int64),
+                    'start': np.zeros(2, np.int64), 'fixtures': np.zeros(1, np.int64)}
+            inner = (np.full(3, np.inf), np.full(3, -np.inf))
+        else:
+            lo, hi = self.m_domain
+            margin = GRID_MARGIN[0] * float(np.linalg.norm(hi - lo)) + GRID_MARGIN[1]
+            grid = build_light_grid(*self.m_cones, (lo - margin, hi + margin))
+            inner = (lo - 0.5 * margin, hi + 0.5 * margin)
+        self.m_grid_stats = {'cells': int(np.prod(grid['res'])), 'entries': int(grid['start'][-1])}
+
+        def point(v):
+            return mi.Point3f(*[mi.Float([float(v[k])]) for k in range(3)])
+        self.m_grid = {'lo': point(grid['lo']), 'size': point(grid['size']),
+                       'res': mi.Point3u(*[mi.UInt32([int(grid['res'][k])]) for k in range(3)]),
+                       'dmin': point(inner[0]), 'dmax': point(inner[1]),
+                       'start': mi.UInt32(grid['start']),
+                       'fixtures': mi.UInt32(np.maximum(grid['fixtures'], 0))}
+        if len(grid['fixtures']) == 0:
+            self.m_grid['fixtures'] = mi.UInt32([0])
+        for value in self.m_grid.values():  # parameters of the kernels, never literals
+            dr.make_opaque(value)
 
     # -- evaluation per family ----------------------------------------------
     def _per_family(self, kind, fn, angles, mask=True):
@@ -714,9 +838,9 @@ class QuadRig:
         value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
         return dr.select(active & (r2 > 0), value, 0.0)
 
-    def _exact_total(self, p, n, has_n, active, first=0, count=None):
-        """Sum of :meth:`_exact_importance` over fixtures ``order[first:first + count]`` (all by default)."""
-        order = self.m_tree['order']
+    def _exact_total(self, p, n, has_n, active, first=0, count=None, table=None):
+        """Sum of :meth:`_exact_importance` over fixtures ``table[first:first + count]`` (the tree's order, all by default)."""
+        order = self.m_tree['order'] if table is None else table
         count = self.m_count_opaque if count is None else count
 
         def body(k, total):
@@ -727,14 +851,15 @@ class QuadRig:
                                  label='quadrig_exact_total')
         return total
 
-    def _select_exact(self, p, n, has_n, sample, active, first=0, count=None):
-        """A fixture of ``order[first:first + count]`` with probability importance / total (two loops).
+    def _select_exact(self, p, n, has_n, sample, active, first=0, count=None, table=None):
+        """A fixture of ``table[first:first + count]`` with probability importance / total (two loops).
 
-        Returns → (fixture index, probability, valid).
+        ``table``: fixture indices, the tree's order by default (with ``first = 0`` and
+        ``count = None``: every fixture). Returns → (fixture index, probability, valid).
         """
-        order = self.m_tree['order']
+        order = self.m_tree['order'] if table is None else table
         count = self.m_count_opaque if count is None else count
-        total = self._exact_total(p, n, has_n, active, first, count)
+        total = self._exact_total(p, n, has_n, active, first, count, table)
         target = sample * total
 
         def body(k, acc, chosen, w_chosen, found):
@@ -752,6 +877,36 @@ class QuadRig:
             label='quadrig_exact_select')
         valid = active & (total > 0) & (w_chosen > 0)
         return chosen, dr.select(valid, w_chosen / total, 0.0), valid
+
+    def _grid_cell(self, p, active):
+        """``(in_grid, first, count)``: whether ``p`` lies in the scene's box, and its cell's list of fixtures."""
+        g = self.m_grid
+        inside = active & dr.all((p >= g['dmin']) & (p <= g['dmax']))
+        res = g['res']
+        cell = mi.Point3u(dr.clip(mi.Point3i(dr.floor((p - g['lo']) / g['size'])), 0, mi.Point3i(res) - 1))
+        flat = cell.x + res.x * (cell.y + res.y * cell.z)
+        first = dr.gather(mi.UInt32, g['start'], flat, inside)
+        count = dr.gather(mi.UInt32, g['start'], flat + 1, inside) - first
+        return inside, first, dr.select(inside, count, 0)
+
+    def _select_grid(self, p, n, has_n, sample, active):
+        """In the scene's box: exactly among the fixtures its cell lists (:meth:`_select_exact`); elsewhere the tree.
+
+        A cell lists every fixture that can light a point of it, so the choice equals the
+        exact selection over all fixtures at the cost of the cell's list.
+        """
+        inside, first, count = self._grid_cell(p, active)
+        i, prob, ok = self._select_exact(p, n, has_n, sample, inside, first, count, self.m_grid['fixtures'])
+        j, prob_t, ok_t = self._select_tree(p, n, has_n, sample, active & ~inside)
+        return dr.select(inside, i, j), dr.select(inside, prob, prob_t), dr.select(inside, ok, ok_t)
+
+    def _grid_pdf(self, i, p, n, has_n, active):
+        """Probability that :meth:`_select_grid` chooses fixture ``i``: its exact share in the cell, or the tree's."""
+        inside, first, count = self._grid_cell(p, active)
+        total = self._exact_total(p, n, has_n, inside, first, count, self.m_grid['fixtures'])
+        w = self._exact_importance(i, p, n, has_n, inside)
+        exact = dr.select(total > 0, w / dr.select(total > 0, total, 1.0), 0.0)
+        return dr.select(inside, exact, self._tree_pdf(i, p, n, has_n, active & ~inside))
 
     def _node_importance(self, node, p, n, has_n, active):
         """pbrt-v4's ``LightBounds::Importance`` of a tree node at ``p`` (0 where no cone reaches it)."""
@@ -871,7 +1026,7 @@ class QuadRig:
         Parameter ``sample`` (Float in [0, 1)). Returns → (index UInt32, probability Float, valid Bool).
         """
         p, n, has_n = self._reference_point(it)
-        select = self._select_tree if self.m_sampler == 'tree' else self._select_exact
+        select = self._select_grid if self.m_sampler == 'tree' else self._select_exact
         return select(p, n, has_n, mi.Float(sample), mi.Bool(active))
 
     def _choose(self, it, sample, active):
@@ -888,6 +1043,10 @@ class QuadRig:
         active = mi.Bool(active)
         if self.m_sampler != 'tree':
             return self._select_exact(p, n, has_n, mi.Float(sample.x), active)
+        inside, first, count = self._grid_cell(p, active)
+        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), inside, first, count,
+                                                     self.m_grid['fixtures'])
+        active = active & ~inside
         m = TREE_CANDIDATES
         total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
         u = mi.Float(sample.y)
@@ -906,14 +1065,15 @@ class QuadRig:
             chosen = dr.select(take, i, chosen)
             w_chosen = dr.select(take, w, w_chosen)
         valid = active & (total > 0) & (w_chosen > 0)
-        return chosen, dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0), valid
+        prob = dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0)
+        return dr.select(inside, i_grid, chosen), dr.select(inside, p_grid, prob), dr.select(inside, ok_grid, valid)
 
     def selection_pdf(self, it, index, active=True):
         """Probability that :meth:`select_fixture` chooses fixture ``index`` (UInt32) at ``it``."""
         p, n, has_n = self._reference_point(it)
         index, active = mi.UInt32(index), mi.Bool(active)
         if self.m_sampler == 'tree':
-            return self._tree_pdf(index, p, n, has_n, active)
+            return self._grid_pdf(index, p, n, has_n, active)
         total = self._exact_total(p, n, has_n, active)
         w = self._exact_importance(index, p, n, has_n, active)
         return dr.select(total > 0, w / total, 0.0)
