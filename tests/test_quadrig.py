@@ -135,7 +135,8 @@ def assert_same_mean(a, b, what):
 
 @pytest.mark.parametrize('integrator, sampler, medium, count', [
     ('path', 'tree', False, 8), ('path', 'exact', False, 8), ('ptracer', 'tree', False, 8),
-    ('volpath', 'tree', True, 8), ('path', 'tree', False, 40), ('volpath', 'tree', True, 40)])
+    ('volpath', 'tree', True, 8), ('path', 'tree', False, 40), ('volpath', 'tree', True, 40),
+    ('path', 'grid', False, 40), ('volpath', 'grid', True, 40)])
 def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, integrator, sampler, medium,
                                                              count):
     """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
@@ -143,13 +144,19 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     Reference: the sum of renders of each fixture as the only ``quadspot`` of the scene (8
     fixtures), or the fixtures as separate quadspots of one scene (40); standard errors from 8
     independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
-    40: a random rig of four profiles, so that the tree's walk and its resampling run.
+    40: a random rig of four profiles, so that the tree's walk and its resampling run. ``grid``:
+    the tree sampler with the scene's box given (attach_scene): the light grid on the plane, the
+    tree for medium points off it.
     """
+    from mi_quadspot.emitters.quadrig import attach_scene
     fixtures = mixed_fixtures(ies_file) if count == 8 else \
-        {k: v for k, v in _random_rig(count, 5, sampler).items() if k not in ('type', 'sampler')}
+        {k: v for k, v in _random_rig(count, 5, 'tree').items() if k not in ('type', 'sampler')}
     spp = 64 if integrator == 'ptracer' else 16
-    a = render_stats(mi.load_dict(scene_dict(rig(fixtures, sampler=sampler), integrator, medium=medium)),
-                     range(8), spp)
+    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree' if sampler == 'grid' else sampler), integrator,
+                                    medium=medium))
+    if sampler == 'grid':
+        assert attach_scene(scene) == 1
+    a = render_stats(scene, range(8), spp)
     if count == 8:
         b = sum_of_single_lights(fixtures, range(100, 108), spp, integrator=integrator, medium=medium)
     else:  # 40 single-light scenes would compile 40 kernels: the fixtures as emitters of one scene
@@ -233,13 +240,116 @@ def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
     assert np.mean(p_tree[p_exact == 0] == 0) > 0.5
 
 
-@pytest.mark.parametrize('sampler', ['tree', 'exact'])
+def _attached_rig(count, seed):
+    """The random rig (tree sampler) in the test scene, with the scene's box (the 2 x 2 plane) given."""
+    from mi_quadspot.emitters.quadrig import attach_scene
+    entry = _random_rig(count, seed, 'tree')
+    scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
+    attach_scene(scene)
+    return scene.emitters()[0]
+
+
+def _plane_points(count, seed):
+    """Interactions on the 2 x 2 plane (the scene's box): half with the plane's normal, half without."""
+    rng = np.random.default_rng(seed)
+    it = dr.zeros(mi.Interaction3f, count)
+    p = rng.uniform([-1, -1, 0], [1, 1, 0], (count, 3))
+    it.p = mi.Point3f(*[mi.Float(p[:, k]) for k in range(3)])
+    it.n = mi.Normal3f(0, 0, dr.select(dr.arange(mi.UInt32, count) < count // 2, 1.0, 0.0))
+    return it
+
+
+def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
+    """With the scene's box given, the tree sampler's p_i on the plane is the exact selection's.
+
+    Reference: the exact per-point selection over all 40 fixtures (each cell lists every fixture
+    that can light it, so the choice within the cell is the exact one); off the plane the tree's
+    probabilities still cover the exact ones.
+    """
+    grid = _attached_rig(40, 1)
+    exact = mi.load_dict(_random_rig(40, 1, 'exact'))
+    it = _plane_points(400, 4)
+    p_grid, p_exact = _selection_table(grid, it), _selection_table(exact, it)
+    lit = p_exact.sum(axis=1) > 0
+    assert lit.sum() > 300, f'{lit.sum()} of 400 points lit: a poor test'
+    assert np.all(np.abs(p_grid - p_exact) <= 1e-4 * np.maximum(p_exact, 1e-3)), np.abs(p_grid - p_exact).max()
+    off = _reference_points(400, 2)  # mostly above or below the plane: the tree
+    p_tree, p_exact = _selection_table(grid, off), _selection_table(exact, off)
+    assert np.all(p_tree[p_exact > 0] > 0) and np.all(p_tree.sum(axis=1) <= 1 + 1e-4)
+
+
+def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(variant_llvm):
+    """Three narrow beams apart on the plane: between them no fixture is chosen; inside one, that one always.
+
+    Reference: the beams' geometry (10 degree field angles from 2 m: footprints of radius 0.18 m
+    around (+-0.6, 0) and (0, 0.6)); the tree (no scene box, one cluster) and the grid alike.
+    """
+    from mi_quadspot.emitters.quadrig import attach_scene
+    targets = {'a': [-0.6, 0.0, 0.0], 'b': [0.6, 0.0, 0.0], 'c': [0.0, 0.6, 0.0]}
+    fixtures = {k: {'type': 'quadspot', 'field_angle': 10.0, 'to_world': look_at([t[0], t[1], 2.0], t)}
+                for k, t in targets.items()}
+    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree'), res=8, spp=1))
+    tree = mi.load_dict(rig(fixtures, sampler='tree')['rig'])
+    assert attach_scene(scene) == 1
+    for emitter, what in ((scene.emitters()[0], 'grid'), (tree, 'tree')):
+        dark = _one_point(0.0, -0.5, 0.0)
+        assert np.all(_selection_table(emitter, dark) == 0), what
+        _, prob, valid = emitter.select_fixture(dark, mi.Float(0.3))
+        assert not bool(valid[0]) and float(prob[0]) == 0.0, what
+        inside = _one_point(0.62, 0.03, 0.0)
+        assert np.array_equal(_selection_table(emitter, inside)[0], [0.0, 1.0, 0.0]), what
+        index, prob, valid = emitter.select_fixture(_points_at(0.62, 0.03, 64),
+                                                    dr.arange(mi.Float, 64) / 64)
+        assert np.all(np.array(valid)) and np.all(np.array(index) == 1) and np.all(np.array(prob) == 1.0), what
+
+
+def _points_at(x, y, count):
+    it = dr.zeros(mi.Interaction3f, count)
+    it.p = mi.Point3f(x, y, 0.0)
+    it.n = mi.Normal3f(0, 0, 1)
+    return it
+
+
+def test_light_grid_cells_list_every_fixture_that_lights_them():
+    """Every point of the box lies in a cell that lists every fixture whose outer cone holds it.
+
+    Reference: the cones themselves (angle between the beam axis and the point <= theta_e), at
+    20000 random points of a 3D box and of a flat one (a floor).
+    """
+    from mi_quadspot.emitters.quadrig import build_light_grid
+    rng = np.random.default_rng(7)
+    n = 60
+    positions = rng.uniform([-5, -5, 3], [5, 5, 6], (n, 3))
+    axes = rng.uniform([-5, -5, 0], [5, 5, 0], (n, 3)) - positions
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    theta_e = rng.uniform(0.05, 0.6, n)
+    for lo, hi in (([-5, -5, 0], [5, 5, 2]), ([-5, -5, 0], [5, 5, 0])):
+        lo, hi = np.array(lo, float), np.array(hi, float)
+        grid = build_light_grid(positions, axes, theta_e, (lo, hi), cells=500)
+        p = rng.uniform(lo, hi, (20000, 3))
+        cell = np.clip(np.floor((p - grid['lo']) / grid['size']).astype(int), 0, grid['res'] - 1)
+        flat = cell[:, 0] + grid['res'][0] * (cell[:, 1] + grid['res'][1] * cell[:, 2])
+        v = p[:, None, :] - positions[None, :, :]
+        angle = np.arccos(np.clip(np.einsum('mnc,nc->mn', v, axes) / np.linalg.norm(v, axis=2), -1, 1))
+        lit = angle <= theta_e
+        assert lit.any(axis=1).mean() > 0.3, 'few points lit: a poor test'
+        listed = np.zeros_like(lit)
+        for k in np.unique(flat):
+            members = grid['fixtures'][grid['start'][k]:grid['start'][k + 1]]
+            rows = np.nonzero(flat == k)[0]
+            listed[np.ix_(rows, members)] = True
+        assert np.all(listed[lit]), f'{np.sum(lit & ~listed)} lit (point, fixture) pairs not listed'
+        assert listed.sum() < 0.8 * listed.size, 'the cells list almost every fixture: no culling'
+
+
+@pytest.mark.parametrize('sampler', ['tree', 'exact', 'grid'])
 def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
     """Frequencies of ``select_fixture`` at one point over 200000 samples match ``selection_pdf`` (binomial errors).
 
-    Reference: the probabilities computed independently (the tree from its leaf up, exact from the totals).
+    Reference: the probabilities computed independently (the tree from its leaf up, exact from the
+    totals, the grid from its cell's totals).
     """
-    emitter = mi.load_dict(_random_rig(40, 1, sampler))
+    emitter = _attached_rig(40, 1) if sampler == 'grid' else mi.load_dict(_random_rig(40, 1, sampler))
     count = 200000
     it = dr.zeros(mi.Interaction3f, count)
     it.p = mi.Point3f(0.1, -0.05, 0.0)
