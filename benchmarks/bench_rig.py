@@ -100,7 +100,7 @@ def rel_rmse(image, reference):
 
 
 def array_bytes(emitter):
-    """Bytes of the Dr.Jit arrays the rig holds per fixture and per tree node (32-bit entries; a
+    """Bytes of the Dr.Jit arrays the rig holds per fixture, tree node and light-grid entry (32-bit entries; a
     transform's matrix counted, not its cached inverse)."""
     import drjit as dr
     total = 0
@@ -114,7 +114,8 @@ def array_bytes(emitter):
             visit(value.matrix)
         elif dr.is_array_v(value):
             total += dr.width(value) * _flat_size(value) * 4
-    for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det', 'm_tree'):
+    for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det', 'm_tree',
+                 'm_grid'):
         value = getattr(emitter, name, None)
         if value is not None:
             visit(value)
@@ -240,7 +241,7 @@ def write_results(results, path):
     lines = ['# quadrig benchmark (benchmarks/bench_rig.py)', '',
              f"{results['res'][0]} x {results['res'][1]} pixels, {results['spp']} spp, path, "
              f"random rigs of mixed profiles over a 20 x 20 m floor; reference {REF_SPP_FACTOR} x the samples.", '',
-             '| fixtures | rel. RMSE rig (tree) | separate quadspots | equal-time RMSE rig (tree) / separate | '
+             '| fixtures | rel. RMSE rig (tree: grid in the scene box) | separate quadspots | equal-time RMSE rig (tree) / separate | '
              'exact | equal-time RMSE rig (exact) / separate | tree / exact RMSE (equal spp) | time tree / exact | '
              'bytes per fixture |',
              '|---|---|---|---|---|---|---|---|---|']

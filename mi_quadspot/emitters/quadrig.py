@@ -4,10 +4,12 @@ Every fixture's parameters are entries of Dr.Jit arrays gathered by the
 fixture's index, so the traced kernels do not grow with the number of
 fixtures, and ``params.update()`` of any array reruns the same kernels.
 ``sample_direction`` chooses one fixture per shadow ray by its importance
-at the lit point, with a light tree (Conty Estevez and Kulla, "Importance
-Sampling of Many Lights with Adaptive Tree Splitting", HPG 2018; pbrt-v4's
-``BVHLightSampler``) or exactly over all fixtures; ``sample_ray`` chooses
-one in proportion to its flux.  See :class:`QuadRig` for the user
+at the lit point: exactly over all fixtures, or exactly over those a light
+grid over the scene's box lists for the point's cell (every fixture whose
+outer cone reaches the cell; tiled light culling), with a light tree
+(Conty Estevez and Kulla, "Importance Sampling of Many Lights with Adaptive
+Tree Splitting", HPG 2018; pbrt-v4's ``BVHLightSampler``) for points outside
+that box; ``sample_ray`` chooses one in proportion to its flux.  See :class:`QuadRig` for the user
 documentation and :func:`rig_dict` for building a rig from a table.
 """
 
@@ -26,11 +28,15 @@ __all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree', 'build_li
 #: The plain-valued properties a quadrig reads (its fixtures are nested quadspot objects).
 KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
 SAMPLERS = ('auto', 'tree', 'exact')
-#: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above: on
-#: random rigs (benchmarks/bench_rig.py) the exact one had 1.5-24x less noise at equal samples up
-#: to 3000 fixtures and cost 0.8-4.5x the tree's time, so it wins at equal time where its cost per
-#: sample is still tolerable; the tree keeps the cost per sample flat for larger rigs.
+#: ``sampler="auto"`` without the scene's box (no attach_scene): the exact selection up to this
+#: many fixtures, the tree above. The tree alone (no box) had 1.5-24x the exact selection's noise at
+#: equal samples on random rigs (benchmarks/bench_rig.py) and cost 0.8-4.5x less time, so exact wins
+#: at equal time where its cost per sample is still tolerable.
 EXACT_MAX_FIXTURES = 1000
+#: ... with the scene's box: the light grid (sampler ``tree``) from this many fixtures up. It
+#: chooses as the exact selection does (the same noise) at 0.90x its time at 10 fixtures, 0.73x at
+#: 100, 0.32x at 3000, and 1.04x at 2 (benchmarks/bench_rig.py, quick).
+GRID_MIN_FIXTURES = 10
 #: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
 #: (the result is selected away): valid for every family, so no NaN reaches a derivative there.
 SAFE_ANGLES = {'beam_angle': 20.0, 'field_angle': 30.0, 'exponent': 10.0, 'cutoff_angle': 60.0}
@@ -439,10 +445,14 @@ class QuadRig:
 
      * - sampler
        - |string|
-       - How ``sample_direction`` chooses the fixture: ``tree`` (a light
-         tree over position and beam cones, cost ``log N`` per sample),
-         ``exact`` (every fixture's exact contribution, cost ``N``) or
-         ``auto`` (``exact`` up to 1000 fixtures, ``tree`` above). (Default: ``auto``)
+       - How ``sample_direction`` chooses the fixture: ``tree`` (in the
+         scene's box, exactly among the fixtures the light grid lists for
+         the point's cell, cost the length of that list; outside it, or
+         before :func:`attach_scene`, a light tree over position and beam
+         cones, cost ``log N``), ``exact`` (every fixture's exact
+         contribution, cost ``N``) or ``auto`` (``tree`` from 10 fixtures
+         up once the scene's box is known, else ``exact`` up to 1000
+         fixtures and ``tree`` above). (Default: ``auto``)
 
      * - sampling_weight
        - |float|
@@ -479,7 +489,14 @@ class QuadRig:
     weight. ``exact``: ``p_i`` proportional to ``I_i D_i / r^2 |cos|``
     (luminance, ``cos`` to the surface normal; none for medium
     interactions), the exact contribution of an unoccluded point, so
-    the choice adds no variance there. ``tree``: walks down a light tree
+    the choice adds no variance there. ``tree``, in the scene's box
+    (given by :func:`attach_scene`, which ``mi_quadspot.scene.load_scene``
+    calls; Mitsuba 3.9.1 never calls a Python emitter's ``set_scene``): the
+    same ``p_i`` as ``exact``, computed over the fixtures the light grid lists
+    for the point's cell (each cell lists every fixture whose outer cone
+    reaches its bounding sphere, so the others contribute 0 there); a point
+    in no fixture's cone gets ``p_i = 0`` for all. Outside the box (or
+    without it): walks down a light tree
     by pbrt-v4's bounds importance (zero for any subtree whose cones do
     not reach the point) to a cluster of at most 8 fixtures, chosen among
     exactly; four walks are resampled by their exact contributions, and
@@ -530,8 +547,8 @@ class QuadRig:
         if sampler not in SAMPLERS:
             raise ProfileError(f"quadrig: sampler = {sampler!r}; choose one of {', '.join(SAMPLERS)}")
         self.m_domain = None  # the scene's box (set_scene_bounds), where the light grid lies
-        self.m_sampler = sampler if sampler != 'auto' else \
-            ('exact' if len(fixtures) <= EXACT_MAX_FIXTURES else 'tree')
+        self.m_sampler_option = sampler
+        self.m_sampler = self._resolve_sampler(len(fixtures))
         self._init_arrays(fixtures)
         self.m_flags = mi.EmitterFlags.DeltaPosition
         if any(f.texture is not None for f in self.m_families):
@@ -722,8 +739,18 @@ class QuadRig:
         self.m_domain = domain
         self._build_grid()
 
+    def _resolve_sampler(self, count):
+        """``sampler="auto"``: the grid (``tree``) from ``GRID_MIN_FIXTURES`` up once the scene's box is known,
+        else ``exact`` up to ``EXACT_MAX_FIXTURES``; an explicit choice stays."""
+        if self.m_sampler_option != 'auto':
+            return self.m_sampler_option
+        if self.m_domain is not None:
+            return 'tree' if count >= GRID_MIN_FIXTURES else 'exact'
+        return 'exact' if count <= EXACT_MAX_FIXTURES else 'tree'
+
     def _build_grid(self):
         """The light grid from the outer cones, over ``m_domain`` grown by ``GRID_MARGIN`` (one place)."""
+        self.m_sampler = self._resolve_sampler(self.m_count)
         if self.m_domain is None:
             # No point is inside (lo > hi): every lane takes the tree.
             grid = {'lo': np.full(3, np.inf), 'size': np.ones(3), 'res': np.ones(3, np.int64),
