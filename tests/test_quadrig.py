@@ -278,6 +278,18 @@ def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
     assert np.all(p_tree[p_exact > 0] > 0) and np.all(p_tree.sum(axis=1) <= 1 + 1e-4)
 
 
+def test_auto_sampler_takes_the_grid_once_the_scene_box_is_known(variant_llvm):
+    """``sampler="auto"``: exact for a rig of 40 alone, the grid (``tree``) once attach_scene gave the box.
+
+    Reference: the rule documented for ``EXACT_MAX_FIXTURES`` and ``GRID_MIN_FIXTURES``.
+    """
+    from mi_quadspot.emitters.quadrig import attach_scene
+    entry = _random_rig(40, 1, 'auto')
+    assert 'sampler = exact' in str(mi.load_dict(entry))
+    scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
+    assert attach_scene(scene) == 1 and 'sampler = tree' in str(scene.emitters()[0])
+
+
 def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(variant_llvm):
     """Three narrow beams apart on the plane: between them no fixture is chosen; inside one, that one always.
 
