@@ -23,10 +23,11 @@ from .profiles import PROFILES, ProfileError, make_profile
 
 __version__ = '0.1.0'
 __all__ = ['profiles', 'PROFILES', 'ProfileError', 'make_profile', 'register', 'LLVMVersionError',
-           'check_llvm', 'fit_scene', 'fit_table', 'fit_profiles', 'FitResult']
+           'check_llvm', 'attach_scene', 'fit_scene', 'fit_table', 'fit_profiles', 'FitResult']
 
 #: Names loaded on first use: name -> submodule that defines it.
 _LAZY = {'register': 'emitters', 'check_llvm': 'emitters', 'LLVMVersionError': 'emitters',
+         'attach_scene': 'emitters',
          'fit_scene': 'fit', 'fit_table': 'fit', 'fit_profiles': 'fit', 'FitResult': 'fit'}
 
 

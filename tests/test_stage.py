@@ -306,6 +306,7 @@ def test_theatre_renders_finite_with_haze_as_one_rig_of_72_beams(tmp_path, varia
     """Reference: the plot's 72 beams are 72 fixtures of one quadrig (or 72 emitters when separate);
     a hazy render is finite and lit."""
     import mitsuba as mi
+    from mi_quadspot.emitters import attach_scene
     from mi_quadspot.scene import describe_lights
     from mi_quadspot.stage import scene
     plot = mvr.read_mvr(real('scene_objects.mvr'))
@@ -317,6 +318,7 @@ def test_theatre_renders_finite_with_haze_as_one_rig_of_72_beams(tmp_path, varia
     assert np.all(np.isfinite(image)) and image.mean() > 0, image.mean()
     xml = scene.write_xml(plot, tmp_path / 'hazy' / 'scene.xml', resolution=(64, 48), spp=4, haze=0.05)
     from_xml = mi.load_file(str(xml))
+    attach_scene(from_xml)  # as quadspot render's load_scene does: the rig's grid over the scene's box
     assert len(from_xml.emitters()) == 1 and len(describe_lights(from_xml)) == 72
     # Equal to float rounding: the XML carries the camera's matrix, whose inverse Mitsuba computes,
     # where look_at built both (differences of 1e-6 at most).

@@ -15,10 +15,10 @@ active variant; :func:`install` does it now and after every
 import drjit as dr
 import mitsuba as mi
 
-from .quadrig import QuadRig
+from .quadrig import QuadRig, attach_scene
 from .quadspot import QuadSpot
 
-__all__ = ['PLUGINS', 'plugin_class', 'register', 'install', 'check_llvm', 'LLVMVersionError',
+__all__ = ['PLUGINS', 'plugin_class', 'register', 'install', 'check_llvm', 'LLVMVersionError', 'attach_scene',
            'is_ours']
 
 #: Plugin name -> module-level class body.

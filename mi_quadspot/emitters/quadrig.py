@@ -4,10 +4,12 @@ Every fixture's parameters are entries of Dr.Jit arrays gathered by the
 fixture's index, so the traced kernels do not grow with the number of
 fixtures, and ``params.update()`` of any array reruns the same kernels.
 ``sample_direction`` chooses one fixture per shadow ray by its importance
-at the lit point, with a light tree (Conty Estevez and Kulla, "Importance
-Sampling of Many Lights with Adaptive Tree Splitting", HPG 2018; pbrt-v4's
-``BVHLightSampler``) or exactly over all fixtures; ``sample_ray`` chooses
-one in proportion to its flux.  See :class:`QuadRig` for the user
+at the lit point: exactly over all fixtures, or exactly over those a light
+grid over the scene's box lists for the point's cell (every fixture whose
+outer cone reaches the cell; tiled light culling), with a light tree
+(Conty Estevez and Kulla, "Importance Sampling of Many Lights with Adaptive
+Tree Splitting", HPG 2018; pbrt-v4's ``BVHLightSampler``) for points outside
+that box; ``sample_ray`` chooses one in proportion to its flux.  See :class:`QuadRig` for the user
 documentation and :func:`rig_dict` for building a rig from a table.
 """
 
@@ -22,16 +24,20 @@ from .. import profiles
 from .delta import DeltaLight
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 
-__all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree']
+__all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree', 'build_light_grid', 'attach_scene']
 
 #: The plain-valued properties a quadrig reads (its fixtures are nested quadspot objects).
 KNOWN_PARAMETERS = ('sampler', 'sampling_weight')
 SAMPLERS = ('auto', 'tree', 'exact')
-#: ``sampler="auto"`` chooses the exact selection up to this many fixtures, the tree above: on
-#: random rigs (benchmarks/bench_rig.py) the exact one had 1.5-24x less noise at equal samples up
-#: to 3000 fixtures and cost 0.8-4.5x the tree's time, so it wins at equal time where its cost per
-#: sample is still tolerable; the tree keeps the cost per sample flat for larger rigs.
+#: ``sampler="auto"`` without the scene's box (no attach_scene): the exact selection up to this
+#: many fixtures, the tree above. The tree alone (no box) had 1.5-24x the exact selection's noise at
+#: equal samples on random rigs (benchmarks/bench_rig.py) and cost 0.8-4.5x less time, so exact wins
+#: at equal time where its cost per sample is still tolerable.
 EXACT_MAX_FIXTURES = 1000
+#: ... with the scene's box: the light grid (sampler ``tree``) from this many fixtures up. It
+#: chooses as the exact selection does (the same noise) at 0.90x its time at 10 fixtures, 0.73x at
+#: 100, 0.32x at 3000, and 1.04x at 2 (benchmarks/bench_rig.py, quick).
+GRID_MIN_FIXTURES = 10
 #: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
 #: (the result is selected away): valid for every family, so no NaN reaches a derivative there.
 SAFE_ANGLES = {'beam_angle': 20.0, 'field_angle': 30.0, 'exponent': 10.0, 'cutoff_angle': 60.0}
@@ -51,6 +57,11 @@ TREE_CLUSTER = 8
 TREE_CANDIDATES = 4
 #: ... and weighs nodes of at most this many fixtures by the sum over their fixtures' own cones.
 TREE_CONES = 16
+#: About how many cells the light grid has over the scene's box (see build_light_grid).
+GRID_CELLS = 4096
+#: Margin of the scene's box (relative to its diagonal, absolute, m): the grid covers the box grown
+#: by it and takes points within half of it, far above float32 rounding of the cell lookup.
+GRID_MARGIN = (1e-4, 1e-5)
 
 
 # ---------------------------------------------------------------------------
@@ -185,6 +196,21 @@ def rig_dict(fixtures, rig_id=None):
     return out
 
 
+def attach_scene(scene):
+    """Give every ``quadrig`` of ``scene`` the scene's bounding box, which its light grid needs.
+
+    Mitsuba 3.9.1 never calls a Python emitter's ``set_scene``, so a script
+    that loads a scene with ``mi.load_dict``/``mi.load_file`` calls this once
+    (``mi_quadspot.scene.load_scene`` does); see :meth:`QuadRig.set_scene_bounds`.
+
+    Parameter ``scene`` (``mi.Scene``). Returns → the number of rigs (int).
+    """
+    rigs = [e for e in scene.emitters() if hasattr(e, 'set_scene_bounds')]
+    for rig in rigs:
+        rig.set_scene_bounds(scene.bbox())
+    return len(rigs)
+
+
 # ---------------------------------------------------------------------------
 # The light tree, built with NumPy (flattened arrays), traversed in Dr.Jit.
 # ---------------------------------------------------------------------------
@@ -278,6 +304,63 @@ def build_light_tree(positions, axes, theta_e, phi):
     return tree
 
 
+def build_light_grid(positions, axes, theta_e, domain, cells=None):
+    """A grid over the scene's box whose cells list every fixture whose outer cone reaches them.
+
+    Parameter ``positions`` (N x 3), ``axes`` (N x 3, unit beam axes),
+    ``theta_e`` (N, outer cone half-angles in radians), ``domain``
+    (``(lo, hi)``: the box where lit points lie), ``cells`` (int: about how
+    many cells; default ``GRID_CELLS``).
+
+    The cells are near-cubes (an axis along which the box is flat gets one
+    cell). A fixture is listed in a cell when the cell's bounding sphere
+    (centre ``c``, radius ``r``) meets its cone: ``angle(axis, c - position)
+    <= theta_e + asin(r / |c - position|)`` (or the position lies within
+    ``r``), which holds for every cell that holds a lit point (conservative:
+    the choice within a cell's list is exact, so missing a fixture would be
+    a bias; listing one too many costs time only). This is tiled/clustered
+    light culling (Olsson and Assarsson, "Tiled Shading", 2011) for spots.
+
+    Returns → dict ``lo`` (3), ``size`` (3, cell size), ``res`` (3 ints),
+    ``start`` (cells + 1: cell ``k`` lists ``fixtures[start[k]:start[k + 1]]``)
+    and ``fixtures`` (the lists, fixture indices).
+    """
+    a = np.asarray(positions, dtype=np.float64)
+    w = np.asarray(axes, dtype=np.float64)
+    te = np.asarray(theta_e, dtype=np.float64)
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in domain)
+    cells = GRID_CELLS if cells is None else int(cells)
+    extent = hi - lo
+    flat = extent <= 1e-3 * max(float(np.linalg.norm(extent)), 1e-30)  # e.g. a floor: one layer
+    res = np.ones(3, np.int64)
+    if not flat.all():
+        step = (np.prod(extent[~flat]) / cells) ** (1.0 / int((~flat).sum()))
+        res[~flat] = np.maximum(1, np.round(extent[~flat] / step)).astype(np.int64)
+    size = np.where(flat, np.maximum(extent, 1e-30), extent / res)
+    grid = np.stack(np.meshgrid(*[np.arange(r) for r in res], indexing='ij'), axis=-1).reshape(-1, 3)
+    order = grid[:, 0] + res[0] * (grid[:, 1] + res[1] * grid[:, 2])  # x fastest, as the kernel indexes
+    centres = np.empty((len(grid), 3))
+    centres[order] = lo + (grid + 0.5) * size
+    radius = 0.5 * float(np.linalg.norm(size))
+    pairs_cell, pairs_fixture = [], []
+    chunk = max(1, 4_000_000 // len(centres))
+    for s in range(0, len(a), chunk):
+        v = centres[None, :, :] - a[s:s + chunk, None, :]
+        d = np.linalg.norm(v, axis=2)
+        cos_angle = np.einsum('nc,nmc->nm', w[s:s + chunk], v) / np.maximum(d, 1e-30)
+        angle = np.arccos(np.clip(cos_angle, -1, 1))
+        reach = te[s:s + chunk, None] + np.arcsin(np.clip(radius / np.maximum(d, 1e-30), 0, 1))
+        fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
+        pairs_cell.append(cell)
+        pairs_fixture.append(fixture + s)
+    cell = np.concatenate(pairs_cell)
+    fixture = np.concatenate(pairs_fixture)
+    by_cell = np.argsort(cell, kind='stable')
+    start = np.zeros(len(centres) + 1, np.int64)
+    np.cumsum(np.bincount(cell, minlength=len(centres)), out=start[1:])
+    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_cell]}
+
+
 def _cone(axes, theta_e):
     """(axis, theta_o, theta_e) of the cone that holds every beam axis and outer cone of a set."""
     mean = axes.sum(axis=0)
@@ -363,10 +446,14 @@ class QuadRig(DeltaLight):
 
      * - sampler
        - |string|
-       - How ``sample_direction`` chooses the fixture: ``tree`` (a light
-         tree over position and beam cones, cost ``log N`` per sample),
-         ``exact`` (every fixture's exact contribution, cost ``N``) or
-         ``auto`` (``exact`` up to 1000 fixtures, ``tree`` above). (Default: ``auto``)
+       - How ``sample_direction`` chooses the fixture: ``tree`` (in the
+         scene's box, exactly among the fixtures the light grid lists for
+         the point's cell, cost the length of that list; outside it, or
+         before :func:`attach_scene`, a light tree over position and beam
+         cones, cost ``log N``), ``exact`` (every fixture's exact
+         contribution, cost ``N``) or ``auto`` (``tree`` from 10 fixtures
+         up once the scene's box is known, else ``exact`` up to 1000
+         fixtures and ``tree`` above). (Default: ``auto``)
 
      * - sampling_weight
        - |float|
@@ -403,7 +490,14 @@ class QuadRig(DeltaLight):
     weight. ``exact``: ``p_i`` proportional to ``I_i D_i / r^2 |cos|``
     (luminance, ``cos`` to the surface normal; none for medium
     interactions), the exact contribution of an unoccluded point, so
-    the choice adds no variance there. ``tree``: walks down a light tree
+    the choice adds no variance there. ``tree``, in the scene's box
+    (given by :func:`attach_scene`, which ``mi_quadspot.scene.load_scene``
+    calls; Mitsuba 3.9.1 never calls a Python emitter's ``set_scene``): the
+    same ``p_i`` as ``exact``, computed over the fixtures the light grid lists
+    for the point's cell (each cell lists every fixture whose outer cone
+    reaches its bounding sphere, so the others contribute 0 there); a point
+    in no fixture's cone gets ``p_i = 0`` for all. Outside the box (or
+    without it): walks down a light tree
     by pbrt-v4's bounds importance (zero for any subtree whose cones do
     not reach the point) to a cluster of at most 8 fixtures, chosen among
     exactly; four walks are resampled by their exact contributions, and
@@ -453,8 +547,9 @@ class QuadRig(DeltaLight):
         sampler = props.get('sampler', 'auto')
         if sampler not in SAMPLERS:
             raise ProfileError(f"quadrig: sampler = {sampler!r}; choose one of {', '.join(SAMPLERS)}")
-        self.m_sampler = sampler if sampler != 'auto' else \
-            ('exact' if len(fixtures) <= EXACT_MAX_FIXTURES else 'tree')
+        self.m_domain = None  # the scene's box (set_scene_bounds), where the light grid lies
+        self.m_sampler_option = sampler
+        self.m_sampler = self._resolve_sampler(len(fixtures))
         self._init_arrays(fixtures)
         self.m_flags = mi.EmitterFlags.DeltaPosition
         if any(f.texture is not None for f in self.m_families):
@@ -621,9 +716,65 @@ class QuadRig(DeltaLight):
             for value in group.values():
                 if dr.is_array_v(value):
                     dr.make_opaque(value)
+        self.m_cones = (positions, axes, theta_e)
+        self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
         dr.make_opaque(self.m_kind, self.m_by_power)
+
+    def set_scene_bounds(self, bbox):
+        """Build the light grid over the scene's box (what ``Emitter.set_scene`` does for C++ emitters).
+
+        Parameter ``bbox`` (``mi.ScalarBoundingBox3f`` or None): where lit points
+        lie, usually ``scene.bbox()``; :func:`attach_scene` calls this for every
+        rig of a scene (Mitsuba 3.9.1 never calls a Python emitter's
+        ``set_scene``). Points outside the box (a medium beyond every shape)
+        take the light tree, so any box is unbiased; None: the tree everywhere.
+        """
+        domain = None
+        if bbox is not None and bbox.valid():
+            lo = np.array([float(bbox.min[k]) for k in range(3)])
+            hi = np.array([float(bbox.max[k]) for k in range(3)])
+            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+                domain = (lo, hi)
+        self.m_domain = domain
+        self._build_grid()
+
+    def _resolve_sampler(self, count):
+        """``sampler="auto"``: the grid (``tree``) from ``GRID_MIN_FIXTURES`` up once the scene's box is known,
+        else ``exact`` up to ``EXACT_MAX_FIXTURES``; an explicit choice stays."""
+        if self.m_sampler_option != 'auto':
+            return self.m_sampler_option
+        if self.m_domain is not None:
+            return 'tree' if count >= GRID_MIN_FIXTURES else 'exact'
+        return 'exact' if count <= EXACT_MAX_FIXTURES else 'tree'
+
+    def _build_grid(self):
+        """The light grid from the outer cones, over ``m_domain`` grown by ``GRID_MARGIN`` (one place)."""
+        self.m_sampler = self._resolve_sampler(self.m_count)
+        if self.m_domain is None:
+            # No point is inside (lo > hi): every lane takes the tree.
+            grid = {'lo': np.full(3, np.inf), 'size': np.ones(3), 'res': np.ones(3, np.int64),
+                    'start': np.zeros(2, np.int64), 'fixtures': np.zeros(1, np.int64)}
+            inner = (np.full(3, np.inf), np.full(3, -np.inf))
+        else:
+            lo, hi = self.m_domain
+            margin = GRID_MARGIN[0] * float(np.linalg.norm(hi - lo)) + GRID_MARGIN[1]
+            grid = build_light_grid(*self.m_cones, (lo - margin, hi + margin))
+            inner = (lo - 0.5 * margin, hi + 0.5 * margin)
+        self.m_grid_stats = {'cells': int(np.prod(grid['res'])), 'entries': int(grid['start'][-1])}
+
+        def point(v):
+            return mi.Point3f(*[mi.Float([float(v[k])]) for k in range(3)])
+        self.m_grid = {'lo': point(grid['lo']), 'size': point(grid['size']),
+                       'res': mi.Point3u(*[mi.UInt32([int(grid['res'][k])]) for k in range(3)]),
+                       'dmin': point(inner[0]), 'dmax': point(inner[1]),
+                       'start': mi.UInt32(grid['start']),
+                       'fixtures': mi.UInt32(np.maximum(grid['fixtures'], 0))}
+        if len(grid['fixtures']) == 0:
+            self.m_grid['fixtures'] = mi.UInt32([0])
+        for value in self.m_grid.values():  # parameters of the kernels, never literals
+            dr.make_opaque(value)
 
     # -- evaluation per family ----------------------------------------------
     def _per_family(self, kind, fn, angles, mask=True):
@@ -715,9 +866,9 @@ class QuadRig(DeltaLight):
         value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
         return dr.select(active & (r2 > 0), value, 0.0)
 
-    def _exact_total(self, p, n, has_n, active, first=0, count=None):
-        """Sum of :meth:`_exact_importance` over fixtures ``order[first:first + count]`` (all by default)."""
-        order = self.m_tree['order']
+    def _exact_total(self, p, n, has_n, active, first=0, count=None, table=None):
+        """Sum of :meth:`_exact_importance` over fixtures ``table[first:first + count]`` (the tree's order, all by default)."""
+        order = self.m_tree['order'] if table is None else table
         count = self.m_count_opaque if count is None else count
 
         def body(k, total):
@@ -728,14 +879,15 @@ class QuadRig(DeltaLight):
                                  label='quadrig_exact_total')
         return total
 
-    def _select_exact(self, p, n, has_n, sample, active, first=0, count=None):
-        """A fixture of ``order[first:first + count]`` with probability importance / total (two loops).
+    def _select_exact(self, p, n, has_n, sample, active, first=0, count=None, table=None):
+        """A fixture of ``table[first:first + count]`` with probability importance / total (two loops).
 
-        Returns → (fixture index, probability, valid).
+        ``table``: fixture indices, the tree's order by default (with ``first = 0`` and
+        ``count = None``: every fixture). Returns → (fixture index, probability, valid).
         """
-        order = self.m_tree['order']
+        order = self.m_tree['order'] if table is None else table
         count = self.m_count_opaque if count is None else count
-        total = self._exact_total(p, n, has_n, active, first, count)
+        total = self._exact_total(p, n, has_n, active, first, count, table)
         target = sample * total
 
         def body(k, acc, chosen, w_chosen, found):
@@ -753,6 +905,36 @@ class QuadRig(DeltaLight):
             label='quadrig_exact_select')
         valid = active & (total > 0) & (w_chosen > 0)
         return chosen, dr.select(valid, w_chosen / total, 0.0), valid
+
+    def _grid_cell(self, p, active):
+        """``(in_grid, first, count)``: whether ``p`` lies in the scene's box, and its cell's list of fixtures."""
+        g = self.m_grid
+        inside = active & dr.all((p >= g['dmin']) & (p <= g['dmax']))
+        res = g['res']
+        cell = mi.Point3u(dr.clip(mi.Point3i(dr.floor((p - g['lo']) / g['size'])), 0, mi.Point3i(res) - 1))
+        flat = cell.x + res.x * (cell.y + res.y * cell.z)
+        first = dr.gather(mi.UInt32, g['start'], flat, inside)
+        count = dr.gather(mi.UInt32, g['start'], flat + 1, inside) - first
+        return inside, first, dr.select(inside, count, 0)
+
+    def _select_grid(self, p, n, has_n, sample, active):
+        """In the scene's box: exactly among the fixtures its cell lists (:meth:`_select_exact`); elsewhere the tree.
+
+        A cell lists every fixture that can light a point of it, so the choice equals the
+        exact selection over all fixtures at the cost of the cell's list.
+        """
+        inside, first, count = self._grid_cell(p, active)
+        i, prob, ok = self._select_exact(p, n, has_n, sample, inside, first, count, self.m_grid['fixtures'])
+        j, prob_t, ok_t = self._select_tree(p, n, has_n, sample, active & ~inside)
+        return dr.select(inside, i, j), dr.select(inside, prob, prob_t), dr.select(inside, ok, ok_t)
+
+    def _grid_pdf(self, i, p, n, has_n, active):
+        """Probability that :meth:`_select_grid` chooses fixture ``i``: its exact share in the cell, or the tree's."""
+        inside, first, count = self._grid_cell(p, active)
+        total = self._exact_total(p, n, has_n, inside, first, count, self.m_grid['fixtures'])
+        w = self._exact_importance(i, p, n, has_n, inside)
+        exact = dr.select(total > 0, w / dr.select(total > 0, total, 1.0), 0.0)
+        return dr.select(inside, exact, self._tree_pdf(i, p, n, has_n, active & ~inside))
 
     def _node_importance(self, node, p, n, has_n, active):
         """pbrt-v4's ``LightBounds::Importance`` of a tree node at ``p`` (0 where no cone reaches it)."""
@@ -872,7 +1054,7 @@ class QuadRig(DeltaLight):
         Parameter ``sample`` (Float in [0, 1)). Returns → (index UInt32, probability Float, valid Bool).
         """
         p, n, has_n = self._reference_point(it)
-        select = self._select_tree if self.m_sampler == 'tree' else self._select_exact
+        select = self._select_grid if self.m_sampler == 'tree' else self._select_exact
         return select(p, n, has_n, mi.Float(sample), mi.Bool(active))
 
     def _choose(self, it, sample, active):
@@ -889,6 +1071,10 @@ class QuadRig(DeltaLight):
         active = mi.Bool(active)
         if self.m_sampler != 'tree':
             return self._select_exact(p, n, has_n, mi.Float(sample.x), active)
+        inside, first, count = self._grid_cell(p, active)
+        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), inside, first, count,
+                                                     self.m_grid['fixtures'])
+        active = active & ~inside
         m = TREE_CANDIDATES
         total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
         u = mi.Float(sample.y)
@@ -907,14 +1093,15 @@ class QuadRig(DeltaLight):
             chosen = dr.select(take, i, chosen)
             w_chosen = dr.select(take, w, w_chosen)
         valid = active & (total > 0) & (w_chosen > 0)
-        return chosen, dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0), valid
+        prob = dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0)
+        return dr.select(inside, i_grid, chosen), dr.select(inside, p_grid, prob), dr.select(inside, ok_grid, valid)
 
     def selection_pdf(self, it, index, active=True):
         """Probability that :meth:`select_fixture` chooses fixture ``index`` (UInt32) at ``it``."""
         p, n, has_n = self._reference_point(it)
         index, active = mi.UInt32(index), mi.Bool(active)
         if self.m_sampler == 'tree':
-            return self._tree_pdf(index, p, n, has_n, active)
+            return self._grid_pdf(index, p, n, has_n, active)
         total = self._exact_total(p, n, has_n, active)
         w = self._exact_importance(index, p, n, has_n, active)
         return dr.select(total > 0, w / total, 0.0)

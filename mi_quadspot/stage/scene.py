@@ -280,9 +280,11 @@ def load_stage(plot, **options):
     """``mi.Scene`` of the plot: :func:`scene_dict` with its meshes in a temporary folder."""
     import tempfile
     import mitsuba as mi
+    from ..emitters import attach_scene
     with tempfile.TemporaryDirectory(prefix='quadspot_stage_') as folder:
-        scene = scene_dict(plot, folder, **options)
-        return mi.load_dict(scene)  # reads the PLY files now
+        scene = mi.load_dict(scene_dict(plot, folder, **options))  # reads the PLY files now
+    attach_scene(scene)  # the rig's light grid over the scene's box
+    return scene
 
 
 # ---------------------------------------------------------------------------
