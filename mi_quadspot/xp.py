@@ -88,10 +88,18 @@ class NumpyNamespace:
 
 
 class DrjitNamespace:
-    """Dr.Jit operations, with the ``log1p``/``expm1`` that Dr.Jit lacks."""
+    """Dr.Jit operations, with the ``log1p``/``expm1`` that Dr.Jit lacks.
 
-    def __getattr__(self, name):  # sqrt, cbrt, sin, cos, asin, atan2, exp, log, minimum, maximum, select
-        return getattr(_drjit(), name)
+    Dr.Jit's own functions are bound as attributes on first use (:func:`namespace` does it once
+    Dr.Jit is imported): the emitters trace these lookups once per render and emitter.
+    """
+
+    _BOUND = ('sqrt', 'cbrt', 'sin', 'cos', 'asin', 'atan2', 'exp', 'log', 'minimum', 'maximum', 'select')
+
+    def _bind(self):
+        dr = _drjit()
+        for name in self._BOUND:
+            setattr(self, name, getattr(dr, name))
 
     @staticmethod
     def log1p(x):
@@ -114,7 +122,11 @@ _NUMPY, _DRJIT = NumpyNamespace(), DrjitNamespace()
 
 def namespace(*values):
     """The operations that fit the given values: Dr.Jit's if any of them is a Dr.Jit array, else NumPy's."""
-    return _DRJIT if is_drjit(*values) else _NUMPY
+    if not is_drjit(*values):
+        return _NUMPY
+    if not hasattr(_DRJIT, 'sqrt'):
+        _DRJIT._bind()
+    return _DRJIT
 
 
 def newton_bisect(f, df, target, lo, hi, iterations):
