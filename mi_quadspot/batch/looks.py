@@ -17,9 +17,9 @@ attribute      unit    effect
 ``cct``        K       intensity colour := luminance of the intensity x the
                        linear-sRGB colour of a black body at ``cct`` K (Planck's
                        law integrated against the CIE 1931 2-degree colour
-                       matching functions, 360-830 nm, converted by Mitsuba's
-                       XYZ -> linear sRGB matrix, negative components clipped,
-                       scaled to luminance Y = 1); 1000-40000 K
+                       matching functions, 360-830 nm, converted to linear sRGB,
+                       negative components clipped, scaled to luminance Y = 1:
+                       the stage plots' ``stage.light.blackbody_rgb``); 1000-40000 K
 ``dimmer``     0-1     intensity (or ``power``) x dimmer
 ``zoom``       deg     beam angle (full, 50%); a two-angle profile keeps its
                        field/beam ratio, a one-angle profile set by its field
@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import profiles
+from ..stage.light import blackbody_rgb, luminance
 from .job import ATTRIBUTE_SEPARATOR
 
 __all__ = ['SceneDescription', 'KeyInfo', 'FixtureAdapter', 'ATTRIBUTES', 'LookError',
@@ -224,25 +225,12 @@ def colour_temperature_rgb(kelvin):
     """Linear sRGB of a black body at ``kelvin``, scaled to luminance 1 (see the module table for the method).
 
     Parameter ``kelvin`` (float): colour temperature, 1000-40000 K.
-    Returns → NumPy ``(3,)`` array with ``0.2126 r + 0.7152 g + 0.0722 b = 1``.
-    Needs a Mitsuba variant to be set (for its colour matching functions).
+    Returns → NumPy ``(3,)`` array of luminance 1: the stage plots' GDTF ``ColorTemperature``
+    colour, :func:`mi_quadspot.stage.light.blackbody_rgb` (a chromaticity outside the sRGB
+    gamut has its negative components set to 0 and is rescaled to luminance 1).
     """
-    import mitsuba as mi
-    wavelengths = np.arange(360.0, 831.0, 1.0)
-    c2 = 1.438776877e-2  # second radiation constant h c / k_B, m K
-    lam = wavelengths * 1e-9
-    # Planck's law up to a constant factor (it cancels in the normalisation).
-    radiance = lam ** -5 / np.expm1(c2 / (lam * kelvin))
-    xyz = np.array(mi.cie1931_xyz(mi.Float(wavelengths)), dtype=np.float64)  # (3, 471)
-    total = xyz @ radiance
-    total = total / total[1]
-    rgb = np.array(mi.xyz_to_srgb(mi.Color3f(*map(float, total))), dtype=np.float64).reshape(3)
-    rgb = np.clip(rgb, 0.0, None)
-    return rgb / (np.array([0.2126, 0.7152, 0.0722]) @ rgb)
-
-
-def _luminance(rgb):
-    return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]
+    rgb, _ = blackbody_rgb(kelvin)
+    return rgb
 
 
 def _rotation(axis, degrees):
@@ -258,7 +246,7 @@ def _apply_cct(fixture, value):
         raise LookError('cct needs an RGB intensity; this light is set by '
                         + ('power (a flux, no colour)' if 'power' in fixture.slots else 'no intensity'))
     rgb = fixture.get('intensity')
-    fixture.put('intensity', _luminance(rgb) * colour_temperature_rgb(value))
+    fixture.put('intensity', luminance(rgb) * colour_temperature_rgb(value))
 
 
 def _apply_dimmer(fixture, value):
