@@ -20,13 +20,21 @@ import numpy as np
 SQRT2, SQRT10 = math.sqrt(2.0), math.sqrt(10.0)
 
 _ROOT = Path(__file__).resolve().parents[1]
-#: The real IES/EULUMDAT files: ``$MI_QUADSPOT_PHOTOMETRY``, else ``shared/photometry`` next to
-#: the clone (``../shared``) or next to the folder of worktrees (``../../shared``).
-PHOTOMETRY_DIR = next(
-    (p for p in ([Path(os.environ['MI_QUADSPOT_PHOTOMETRY'])] if os.environ.get('MI_QUADSPOT_PHOTOMETRY')
-                 else []) + [_ROOT.parent / 'shared' / 'photometry',
-                             _ROOT.parent.parent / 'shared' / 'photometry'] if p.is_dir()),
-    _ROOT.parent / 'shared' / 'photometry')
+
+
+def shared_folder(name, override=None):
+    """A folder of the real test data kept outside the repository: the folder ``override`` when
+    given, else ``shared/<name>`` next to the clone (``../shared``) or next to the folder of
+    worktrees (``../../shared``); the first of those when none exists (the tests then skip)."""
+    candidates = ([Path(override)] if override else []) + [
+        _ROOT.parent / 'shared' / name, _ROOT.parent.parent / 'shared' / name]
+    return next((p for p in candidates if p.is_dir()), _ROOT.parent / 'shared' / name)
+
+
+#: The real IES/EULUMDAT files (``$MI_QUADSPOT_PHOTOMETRY`` overrides, as for the notebook).
+PHOTOMETRY_DIR = shared_folder('photometry', os.environ.get('MI_QUADSPOT_PHOTOMETRY'))
+#: The real MVR plots and GDTF fixtures.
+STAGE_DIR = shared_folder('stage')
 
 
 # ---------------------------------------------------------------------------

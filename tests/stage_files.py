@@ -8,11 +8,7 @@ tests compare against.
 import zipfile
 from pathlib import Path
 
-#: The shared stage-plot files: ``../shared/stage`` beside the repository (main, CI), or two levels up
-#: for a worktree in ``wt/<branch>`` next to main.
-SHARED_STAGE = next((p for p in (Path(__file__).parent.parent.parent / 'shared' / 'stage',
-                                 Path(__file__).parent.parent.parent.parent / 'shared' / 'stage')
-                     if p.is_dir()), Path(__file__).parent.parent.parent / 'shared' / 'stage')
+from references import STAGE_DIR as SHARED_STAGE  # the shared stage-plot files
 
 
 def channel(geometry, attribute, low, high, offset=''):

@@ -30,7 +30,7 @@ distributed = pytest.importorskip('distributed')
 
 ROOT = Path(__file__).resolve().parent.parent
 STAGE = ROOT / 'scenes' / 'stage.xml'
-PHOTOMETRY = ROOT.parent / 'shared' / 'photometry'  # beside the checkout; tests skip without it
+from references import PHOTOMETRY_DIR as PHOTOMETRY, STAGE_DIR  # outside the checkout; tests skip without them
 SIZE = [32, 18]
 #: scenes/stage.xml as written: <rgb name="intensity"> of each light.
 STAGE_INTENSITY = {'key': [230, 195, 150], 'fill': [28, 34, 48]}
@@ -541,7 +541,7 @@ def test_mvr_plot_job_dims_a_rig_fixture_by_name(client, tmp_path):
     Reference: light transport is linear in the emitted power, so a look with the plot's only
     fixture at dimmer 0.5 renders exactly half the full look (same seeds, same samples).
     """
-    plot = ROOT.parent / 'shared' / 'stage' / 'basic_fixture.mvr'
+    plot = STAGE_DIR / 'basic_fixture.mvr'
     if not plot.is_file():
         pytest.skip(f'{plot} is absent (the shared stage-plot test files)')
     from mi_quadspot.stage import fixture_dicts, read_mvr
