@@ -555,11 +555,13 @@ def ortho_scene(rig_entry, integrator, res, spp):
 def test_forward_backward_and_finite_differences_agree(variant_llvm, integrator):
     """d/d (one fixture's field angle, another's translation) of a weighted image mean: forward = backward = FD.
 
-    Reference: central finite differences of primal renders with the same seed (the beams do not
-    overlap, so the choice of fixture is certain and the quotient has no Monte Carlo noise).
+    Reference: central finite differences of primal renders with the same seed. Where two beams'
+    tails overlap the choice of fixture is random and the derivative of the chosen one over its
+    detached p_i is right in expectation only: 64 spp keep that noise near 1% (at 8 spp one seed
+    gave 9%).
     """
     from mi_quadspot.emitters.quadrig import rig_dict
-    res, spp = 48, 8
+    res, spp = 48, 64
     entry = rig_dict(separated_fixtures(4, field=30.0))
     entry['sampler'] = 'exact'
     scene = mi.load_dict(ortho_scene(entry, integrator, res, spp))

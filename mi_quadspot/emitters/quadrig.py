@@ -13,6 +13,7 @@ that box; ``sample_ray`` chooses one in proportion to its flux.  See :class:`Qua
 documentation and :func:`rig_dict` for building a rig from a table.
 """
 
+import copy
 import difflib
 import math
 
@@ -304,13 +305,14 @@ def build_light_tree(positions, axes, theta_e, phi):
     return tree
 
 
-def build_light_grid(positions, axes, theta_e, domain, cells=None):
+def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     """A grid over the scene's box whose cells list every fixture whose outer cone reaches them.
 
     Parameter ``positions`` (N x 3), ``axes`` (N x 3, unit beam axes),
     ``theta_e`` (N, outer cone half-angles in radians), ``domain``
     (``(lo, hi)``: the box where lit points lie), ``cells`` (int: about how
-    many cells; default ``GRID_CELLS``).
+    many cells; default ``GRID_CELLS``), ``kind`` (N ints in ``[0, F)``, each
+    fixture's profile family, or None: one family).
 
     The cells are near-cubes (an axis along which the box is flat gets one
     cell). A fixture is listed in a cell when the cell's bounding sphere
@@ -322,8 +324,10 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None):
     light culling (Olsson and Assarsson, "Tiled Shading", 2011) for spots.
 
     Returns → dict ``lo`` (3), ``size`` (3, cell size), ``res`` (3 ints),
-    ``start`` (cells + 1: cell ``k`` lists ``fixtures[start[k]:start[k + 1]]``)
-    and ``fixtures`` (the lists, fixture indices).
+    ``start`` (``cells * F + 1``: cell ``k`` lists the fixtures of family ``g``
+    as ``fixtures[start[k F + g]:start[k F + g + 1]]``, so the whole cell is
+    ``fixtures[start[k F]:start[(k + 1) F]]``) and ``fixtures`` (the lists,
+    fixture indices).
     """
     a = np.asarray(positions, dtype=np.float64)
     w = np.asarray(axes, dtype=np.float64)
@@ -353,12 +357,14 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None):
         fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
         pairs_cell.append(cell)
         pairs_fixture.append(fixture + s)
-    cell = np.concatenate(pairs_cell)
     fixture = np.concatenate(pairs_fixture)
-    by_cell = np.argsort(cell, kind='stable')
-    start = np.zeros(len(centres) + 1, np.int64)
-    np.cumsum(np.bincount(cell, minlength=len(centres)), out=start[1:])
-    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_cell]}
+    kind = np.zeros(len(a), np.int64) if kind is None else np.asarray(kind, np.int64)
+    families = int(kind.max()) + 1 if len(kind) else 1
+    slot = np.concatenate(pairs_cell) * families + kind[fixture]  # (cell, family), cell-major
+    by_slot = np.argsort(slot, kind='stable')
+    start = np.zeros(len(centres) * families + 1, np.int64)
+    np.cumsum(np.bincount(slot, minlength=len(centres) * families), out=start[1:])
+    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_slot]}
 
 
 def _cone(axes, theta_e):
@@ -397,10 +403,15 @@ class _Family:
     The table row every per-profile evaluation goes through: ``make`` gives
     the :mod:`profiles` (or :class:`measured.Measured`) object for the
     gathered angles of some lanes; ``texture`` is the gobo or None.
+    ``precompute`` builds the profile of every fixture once (per update), and
+    ``at`` gathers one fixture's from it: what the selection loops evaluate,
+    so that no loop step converts angles to ``tau`` (a dual profile's ``k``,
+    a ramp's ends) again.
     """
 
     def __init__(self, profile, names, measured, texture):
         self.profile, self.names, self.measured, self.texture = profile, names, measured, texture
+        self.built, self.state = None, {}
 
     def make(self, angles, mask):
         """The profile for angles ``angles`` (dict name -> Float per lane), valid on ``mask``'s lanes."""
@@ -408,6 +419,28 @@ class _Family:
             return self.measured
         values = {n: dr.select(mask, angles[n], SAFE_ANGLES[n]) for n in self.names}
         return profiles.make_profile(self.profile, check=False, **values)
+
+    def precompute(self, angles, mask):
+        """The profile over all fixtures (``angles`` detached, one entry each; ``mask``: this family's).
+
+        Its per-fixture arrays become opaque kernel parameters, read by :meth:`at`.
+        """
+        if self.measured is not None:
+            return
+        self.built = self.make(angles, mask)
+        width = dr.width(mask)
+        self.state = {k: v for k, v in vars(self.built).items() if dr.is_jit_v(v) and dr.width(v) == width}
+        for value in self.state.values():
+            dr.make_opaque(value)
+
+    def at(self, i, active=True):
+        """Fixture ``i``'s profile (lanes of this family), gathered from :meth:`precompute`'s arrays."""
+        if self.measured is not None:
+            return self.measured
+        prof = copy.copy(self.built)
+        for name, value in self.state.items():
+            setattr(prof, name, dr.gather(type(value), value, i, active))
+        return prof
 
     def describe(self):
         if self.measured is not None:
@@ -420,6 +453,25 @@ def _family_key(fixture):
     mkey = None if measured is None else (str(measured.photometry.path), measured.efficacy)
     return (fixture['profile'], tuple(n for n in ANGLE_PARAMETERS if n in fixture['angles']),
             mkey, None if fixture['texture'] is None else id(fixture['texture']))
+
+
+def _seed(sample):
+    """The state of a per-lane stream of variates from a variate ``sample`` in [0, 1) (its bits, scrambled)."""
+    state, _ = _next_uniform(dr.reinterpret_array(mi.UInt32, mi.Float(sample)) ^ 0x9E3779B9)
+    return state
+
+
+def _next_uniform(state):
+    """``(state, u)``: the next state of a 32-bit LCG and a uniform ``u`` in [0, 1) from it.
+
+    PCG's RXS-M-XS output permutation of an LCG (O'Neill 2014), in 32-bit integer
+    arithmetic, which the vector units run natively (Jarzynski and Olano, "Hash
+    Functions for GPU Rendering", JCGT 2020, ``pcg``). The top 24 bits give ``u``.
+    """
+    state = state * 747796405 + 2891336453
+    word = ((state >> ((state >> 28) + 4)) ^ state) * 277803737
+    word = (word >> 22) ^ word
+    return state, mi.Float(word >> 8) * (1.0 / 16777216.0)
 
 
 def _luminance(spectrum):
@@ -572,7 +624,11 @@ class QuadRig(DeltaLight):
                 keys[key] = len(self.m_families)
                 self.m_families.append(_Family(f['profile'], key[1], f['measured'], f['texture']))
             kind[i] = keys[key]
-        self.m_kind = mi.UInt32(kind)
+        self.m_kind, self.m_kind_np = mi.UInt32(kind), kind
+        # All fixtures sorted by family, family g at by_family[start[g]:start[g + 1]] (_segments).
+        self.m_by_family = mi.UInt32(np.argsort(kind, kind='stable'))
+        self.m_family_start = mi.UInt32(np.concatenate([[0], np.cumsum(np.bincount(kind, minlength=len(self.m_families)))]))
+        dr.make_opaque(self.m_by_family, self.m_family_start)
         self.m_fixture_presets = [f['fixture'] for f in fixtures]
         used = [n_ for n_ in ANGLE_PARAMETERS if any(n_ in f['angles'] for f in fixtures)]
         self.m_angles = {name: mi.Float([f['angles'].get(name, 0.0) for f in fixtures]) for name in used}
@@ -681,9 +737,10 @@ class QuadRig(DeltaLight):
                       'lum': mi.Float(lum), 'flux': mi.Float(flux), 'peak': mi.Float(peak)}
         radiant_flux = lum * flux
         dr.eval(radiant_flux, u_end)
-        for fam in self.m_families:  # a measured table's Dr.Jit arrays, made before any kernel is traced
-            if fam.measured is not None:
+        for g, fam in enumerate(self.m_families):  # a measured table's Dr.Jit arrays, made before any
+            if fam.measured is not None:          # kernel is traced
                 fam.measured._tables(mi.Float(0.0))
+            fam.precompute(det, self.m_kind == g)
         f_np = np.array(radiant_flux, dtype=np.float64)
         total = float(f_np.sum())
         self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
@@ -717,6 +774,14 @@ class QuadRig(DeltaLight):
                 if dr.is_array_v(value):
                     dr.make_opaque(value)
         self.m_cones = (positions, axes, theta_e)
+        # What the selection loops read per fixture: its position and world-to-local linear map
+        # (inverted here once, not per loop step).
+        to_local = np.linalg.inv(np.transpose(m[:3, :3, :], (2, 0, 1)))  # (n, 3, 3)
+        self.m_select = {'position': mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)]),
+                         'to_local': mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
+                                                   for c in range(3)])}
+        for value in self.m_select.values():
+            dr.make_opaque(value)
         self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
@@ -755,12 +820,12 @@ class QuadRig(DeltaLight):
         if self.m_domain is None:
             # No point is inside (lo > hi): every lane takes the tree.
             grid = {'lo': np.full(3, np.inf), 'size': np.ones(3), 'res': np.ones(3, np.int64),
-                    'start': np.zeros(2, np.int64), 'fixtures': np.zeros(1, np.int64)}
+                    'start': np.zeros(len(self.m_families) + 1, np.int64), 'fixtures': np.zeros(1, np.int64)}
             inner = (np.full(3, np.inf), np.full(3, -np.inf))
         else:
             lo, hi = self.m_domain
             margin = GRID_MARGIN[0] * float(np.linalg.norm(hi - lo)) + GRID_MARGIN[1]
-            grid = build_light_grid(*self.m_cones, (lo - margin, hi + margin))
+            grid = build_light_grid(*self.m_cones, (lo - margin, hi + margin), kind=self.m_kind_np)
             inner = (lo - 0.5 * margin, hi + 0.5 * margin)
         self.m_grid_stats = {'cells': int(np.prod(grid['res'])), 'entries': int(grid['start'][-1])}
 
@@ -840,82 +905,109 @@ class QuadRig(DeltaLight):
         return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
 
     # -- choosing a fixture ----------------------------------------------------
-    def _falloff(self, kind, angles, d):
-        """``D`` toward local unit ``d`` by each lane's family: one symbolic call per family (``dr.switch``).
-
-        The exact loops visit one fixture per step in every lane, so a step's lanes share a
-        family and the call runs one profile, where selecting among all families runs each.
-        """
-        targets = [lambda angles, x, y, z, fam=fam: mi.Float(fam.make(angles, True).value_direction(x, y, z))
+    def _falloff(self, fam, i, d):
+        """``D`` of fixture ``i`` toward local unit ``d``: by family ``fam``'s precomputed profile, or
+        (``fam`` None) by each lane's family through one symbolic call (``dr.switch``)."""
+        if fam is not None:
+            return mi.Float(fam.at(i).value_direction(d.x, d.y, d.z))
+        targets = [lambda i, x, y, z, fam=fam: mi.Float(fam.at(i).value_direction(x, y, z))
                    for fam in self.m_families]
         if len(targets) == 1:
-            return targets[0](angles, d.x, d.y, d.z)
-        return dr.switch(kind, targets, angles, d.x, d.y, d.z)
+            return targets[0](i, d.x, d.y, d.z)
+        kind = dr.gather(mi.UInt32, self.m_kind, i)
+        return dr.switch(kind, targets, i, d.x, d.y, d.z)
 
-    def _exact_importance(self, j, p, n, has_n, active):
-        """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``."""
-        det = self.m_det
-        frame = self._frame(det['matrix'], j, active)
-        to_point = mi.Vector3f(p - frame.translation())
+    def _exact_importance(self, j, p, n, has_n, active, fam=None):
+        """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``.
+
+        ``fam``: the family of every lane's ``j``, when the caller knows it (see :meth:`_segments`).
+        """
+        to_point = mi.Vector3f(p - dr.gather(mi.Point3f, self.m_select['position'], j, active))
         r2 = dr.squared_norm(to_point)
-        d = dr.normalize(frame.inverse() @ to_point)
-        angles = self._gather_angles(det['angles'], j, active)
-        kind = dr.gather(mi.UInt32, self.m_kind, j, active)
-        falloff = self._falloff(dr.select(active, kind, 0), angles, d)
+        d = dr.normalize(dr.gather(mi.Matrix3f, self.m_select['to_local'], j, active) @ to_point)
+        falloff = self._falloff(fam, dr.select(active, j, 0), d)
         cos = dr.select(has_n, dr.abs(dr.dot(n, to_point)) * dr.rsqrt(r2), 1.0)
-        value = dr.gather(mi.Float, det['lum'], j, active) * falloff * cos / r2
+        value = dr.gather(mi.Float, self.m_det['lum'], j, active) * falloff * cos / r2
         return dr.select(active & (r2 > 0), value, 0.0)
 
-    def _exact_total(self, p, n, has_n, active, first=0, count=None, table=None):
-        """Sum of :meth:`_exact_importance` over fixtures ``table[first:first + count]`` (the tree's order, all by default)."""
-        order = self.m_tree['order'] if table is None else table
-        count = self.m_count_opaque if count is None else count
+    # A list of fixtures to scan is a list of segments ``(family or None, table, first, count)``:
+    # fixtures ``table[first:first + count]``, all of ``family`` when it is given. The light
+    # grid's cells and the list of all fixtures are sorted by family, so that each loop step
+    # evaluates one profile directly: a ``dr.switch`` per step costs three times the step.
 
-        def body(k, total):
-            j = dr.gather(mi.UInt32, order, first + k, active)
-            return k + 1, total + self._exact_importance(j, p, n, has_n, active)
-        _, total = dr.while_loop((mi.UInt32(0), mi.Float(0.0)),
-                                 lambda k, total: active & (k < count), body,
-                                 label='quadrig_exact_total')
-        return total
+    def _segments(self, active, cell=None):
+        """The segments of every fixture (``cell`` None) or of the grid cell ``cell`` (UInt32 per lane)."""
+        families = len(self.m_families)
+        out = []
+        for g, fam in enumerate(self.m_families):
+            if cell is None:
+                start, table, at = self.m_family_start, self.m_by_family, mi.UInt32(g)
+            else:
+                start, table, at = self.m_grid['start'], self.m_grid['fixtures'], cell * families + g
+            first = dr.gather(mi.UInt32, start, at, active)
+            count = dr.gather(mi.UInt32, start, at + 1, active) - first
+            out.append((fam, table, first, dr.select(active, count, 0)))
+        return out
 
-    def _select_exact(self, p, n, has_n, sample, active, first=0, count=None, table=None):
-        """A fixture of ``table[first:first + count]`` with probability importance / total (two loops).
+    def _scan(self, p, n, has_n, active, segments, sample=None):
+        """Sum of :meth:`_exact_importance` over ``segments``; with ``sample``, also choose one of them.
 
-        ``table``: fixture indices, the tree's order by default (with ``first = 0`` and
-        ``count = None``: every fixture). Returns → (fixture index, probability, valid).
+        Weighted reservoir sampling (Chao 1982): step ``k`` keeps fixture ``j_k`` with
+        probability ``w_k / (w_1 + ... + w_k)``, so that the fixture kept at the end was
+        chosen with probability ``w_j / total``, as inverting the cdf would give, at one
+        evaluation per fixture instead of two (a sum, then a search). Each step's variate
+        comes from a stream seeded by ``sample`` (:func:`_next_uniform`), so the choice is
+        exact in distribution at any list length; rescaling one variate per step would
+        lose its bits over hundreds of fixtures.
+
+        Returns → (total, chosen fixture, its importance).
         """
-        order = self.m_tree['order'] if table is None else table
-        count = self.m_count_opaque if count is None else count
-        total = self._exact_total(p, n, has_n, active, first, count, table)
-        target = sample * total
+        state = mi.UInt32(0) if sample is None else _seed(sample)
+        total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
+        for fam, table, first, count in segments:
+            def body(k, total, chosen, w_chosen, state, fam=fam, table=table, first=first):
+                j = dr.gather(mi.UInt32, table, first + k, active)
+                w = self._exact_importance(j, p, n, has_n, active, fam)
+                total = total + w
+                if sample is None:
+                    return k + 1, total, chosen, w_chosen, state
+                state, u = _next_uniform(state)
+                take = (w > 0) & (u * total < w)
+                return k + 1, total, dr.select(take, j, chosen), dr.select(take, w, w_chosen), state
+            _, total, chosen, w_chosen, state = dr.while_loop(
+                (mi.UInt32(0), total, chosen, w_chosen, state),
+                lambda k, *rest, count=count: active & (k < count), body,
+                label='quadrig_select' if sample is not None else 'quadrig_total')
+        return total, chosen, w_chosen
 
-        def body(k, acc, chosen, w_chosen, found):
-            j = dr.gather(mi.UInt32, order, first + k, active)
-            w = self._exact_importance(j, p, n, has_n, active)
-            acc = acc + w
-            take = ~found & (w > 0)
-            chosen = dr.select(take, j, chosen)  # the last positive one so far, should rounding
-            w_chosen = dr.select(take, w, w_chosen)  # leave acc below the target
-            found = found | ((w > 0) & (acc > target))
-            return k + 1, acc, chosen, w_chosen, found
-        _, _, chosen, w_chosen, _ = dr.while_loop(
-            (mi.UInt32(0), mi.Float(0.0), mi.UInt32(0), mi.Float(0.0), mi.Bool(False)),
-            lambda k, acc, chosen, w_chosen, found: active & (k < count) & ~found, body,
-            label='quadrig_exact_select')
+    def _select_exact(self, p, n, has_n, sample, active, segments=None):
+        """A fixture of ``segments`` (default: all) with probability importance / total.
+
+        Returns → (fixture index, probability, valid).
+        """
+        segments = self._segments(active) if segments is None else segments
+        total, chosen, w_chosen = self._scan(p, n, has_n, active, segments, sample)
         valid = active & (total > 0) & (w_chosen > 0)
-        return chosen, dr.select(valid, w_chosen / total, 0.0), valid
+        return chosen, dr.select(valid, w_chosen / dr.select(valid, total, 1.0), 0.0), valid
+
+    def _exact_total(self, p, n, has_n, active, segments=None):
+        """Sum of :meth:`_exact_importance` over ``segments`` (default: all fixtures)."""
+        segments = self._segments(active) if segments is None else segments
+        return self._scan(p, n, has_n, active, segments)[0]
+
+    def _cluster(self, node, active):
+        """The segment of a tree node's fixtures (the tree's order keeps every node's contiguous)."""
+        first = dr.gather(mi.UInt32, self.m_tree['first'], node, active)
+        count = dr.gather(mi.UInt32, self.m_tree['count'], node, active)
+        return [(None, self.m_tree['order'], first, dr.select(active, count, 0))]
 
     def _grid_cell(self, p, active):
-        """``(in_grid, first, count)``: whether ``p`` lies in the scene's box, and its cell's list of fixtures."""
+        """``(in_grid, cell)``: whether ``p`` lies in the scene's box, and the index of its grid cell."""
         g = self.m_grid
         inside = active & dr.all((p >= g['dmin']) & (p <= g['dmax']))
         res = g['res']
         cell = mi.Point3u(dr.clip(mi.Point3i(dr.floor((p - g['lo']) / g['size'])), 0, mi.Point3i(res) - 1))
-        flat = cell.x + res.x * (cell.y + res.y * cell.z)
-        first = dr.gather(mi.UInt32, g['start'], flat, inside)
-        count = dr.gather(mi.UInt32, g['start'], flat + 1, inside) - first
-        return inside, first, dr.select(inside, count, 0)
+        return inside, cell.x + res.x * (cell.y + res.y * cell.z)
 
     def _select_grid(self, p, n, has_n, sample, active):
         """In the scene's box: exactly among the fixtures its cell lists (:meth:`_select_exact`); elsewhere the tree.
@@ -923,15 +1015,15 @@ class QuadRig(DeltaLight):
         A cell lists every fixture that can light a point of it, so the choice equals the
         exact selection over all fixtures at the cost of the cell's list.
         """
-        inside, first, count = self._grid_cell(p, active)
-        i, prob, ok = self._select_exact(p, n, has_n, sample, inside, first, count, self.m_grid['fixtures'])
+        inside, cell = self._grid_cell(p, active)
+        i, prob, ok = self._select_exact(p, n, has_n, sample, inside, self._segments(inside, cell))
         j, prob_t, ok_t = self._select_tree(p, n, has_n, sample, active & ~inside)
         return dr.select(inside, i, j), dr.select(inside, prob, prob_t), dr.select(inside, ok, ok_t)
 
     def _grid_pdf(self, i, p, n, has_n, active):
         """Probability that :meth:`_select_grid` chooses fixture ``i``: its exact share in the cell, or the tree's."""
-        inside, first, count = self._grid_cell(p, active)
-        total = self._exact_total(p, n, has_n, inside, first, count, self.m_grid['fixtures'])
+        inside, cell = self._grid_cell(p, active)
+        total = self._exact_total(p, n, has_n, inside, self._segments(inside, cell))
         w = self._exact_importance(i, p, n, has_n, inside)
         exact = dr.select(total > 0, w / dr.select(total > 0, total, 1.0), 0.0)
         return dr.select(inside, exact, self._tree_pdf(i, p, n, has_n, active & ~inside))
@@ -1016,18 +1108,14 @@ class QuadRig(DeltaLight):
             return dr.select(go_left, left, right), prob, u, ok
         node, prob, u, ok = dr.while_loop((mi.UInt32(0), mi.Float(1.0), mi.Float(sample), mi.Bool(active)),
                                           cond, body, label='quadrig_tree_select')
-        first = dr.gather(mi.UInt32, t['first'], node, ok)
-        count = dr.gather(mi.UInt32, t['count'], node, ok)
-        fixture, p_cluster, ok = self._select_exact(p, n, has_n, u, ok, first, count)
+        fixture, p_cluster, ok = self._select_exact(p, n, has_n, u, ok, self._cluster(node, ok))
         return fixture, dr.select(ok, prob * p_cluster, 0.0), ok
 
     def _tree_pdf(self, i, p, n, has_n, active):
         """Probability that :meth:`_select_tree` chooses fixture ``i``: exact share in its cluster times the walk's."""
         t = self.m_tree
         cluster = dr.gather(mi.UInt32, t['cluster_of'], i, active)
-        first = dr.gather(mi.UInt32, t['first'], cluster, active)
-        count = dr.gather(mi.UInt32, t['count'], cluster, active)
-        total = self._exact_total(p, n, has_n, active, first, count)
+        total = self._exact_total(p, n, has_n, active, self._cluster(cluster, active))
         share = self._exact_importance(i, p, n, has_n, active) / dr.select(total > 0, total, 1.0)
 
         def body(node, prob):
@@ -1071,9 +1159,9 @@ class QuadRig(DeltaLight):
         active = mi.Bool(active)
         if self.m_sampler != 'tree':
             return self._select_exact(p, n, has_n, mi.Float(sample.x), active)
-        inside, first, count = self._grid_cell(p, active)
-        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), inside, first, count,
-                                                     self.m_grid['fixtures'])
+        inside, cell = self._grid_cell(p, active)
+        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), inside,
+                                                     self._segments(inside, cell))
         active = active & ~inside
         m = TREE_CANDIDATES
         total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
