@@ -115,10 +115,12 @@ def array_bytes(emitter):
         elif dr.is_array_v(value):
             total += dr.width(value) * _flat_size(value) * 4
     for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det', 'm_tree',
-                 'm_grid'):
+                 'm_grid', 'm_select', 'm_by_family', 'm_family_start'):
         value = getattr(emitter, name, None)
         if value is not None:
             visit(value)
+    for family in emitter.m_families:  # each family's precomputed profile of every fixture
+        visit(family.state)
     return total
 
 
@@ -208,30 +210,32 @@ def run(quick, log):
                f"{fmt_ratio(entry['tree_over_exact_time'])})" if 'exact' in errors else '')
             + f"; rig {summary(times['rig'])['median'] * 1e3:.1f} ms, {entry['bytes_per_fixture']:.0f} B/fixture")
 
-    # Warm time per sample and first render, the largest rig against the smallest of the same
-    # profile families: the kernels grow with the number of families (each family's profile is
-    # evaluated for every lane and selected), not with the number of fixtures.
+    # Warm time per sample and first render, the largest rig against 1 fixture (the issue's
+    # measure) and against the smallest rig with the same profile families: the kernels grow with
+    # the number of families (one loop per family in the selection, each family's profile for the
+    # chosen fixture), not with the number of fixtures. A rig of 1 also reads its width-1 arrays
+    # without gathers, a kernel smaller than any rig's.
     big = counts[-1]
-    # (2, not 1: Dr.Jit reads a width-1 array without a gather, a kernel smaller than any rig's.)
-    pairs = {'mixed': (len(KINDS), None), 'soft': (2, KINDS[:1])}
-    for label, (small, kinds) in pairs.items():
+    pairs = [('mixed', 'mixed', 1, None), ('mixed', 'mixed', len(KINDS), None), ('soft', 'soft', 1, KINDS[:1])]
+    for label, first_kinds, small, kinds in pairs:
+        key = f'{label}, {big} / {small}'
         scenes = {small: rig_scene(small, res, spp, kinds=kinds), big: rig_scene(big, res, spp, kinds=kinds)}
         times = interleave({n: (lambda s=s: render(s, spp, seed=3)[1]) for n, s in scenes.items()}, reps)
-        results['time_per_sample'][label] = {'ratio': ratio(times, big, small), 'small': small,
-                                             'seconds': {n: summary(t) for n, t in times.items()}}
+        results['time_per_sample'][key] = {'ratio': ratio(times, big, small), 'small': small, 'big': big,
+                                           'label': label, 'seconds': {n: summary(t) for n, t in times.items()}}
         log(f"warm render {big} / {small} fixtures ({label} profiles): "
-            f"{fmt_ratio(results['time_per_sample'][label]['ratio'])}")
+            f"{fmt_ratio(results['time_per_sample'][key]['ratio'])}")
         first = {n: [] for n in (small, big)}
         for _ in range(1 if quick else 3):
             for n in (small, big):
-                first[n].append(first_render(n, res, spp, label))
-        results['first_render'][label] = {
+                first[n].append(first_render(n, res, spp, first_kinds))
+        results['first_render'][key] = {
             'ratio': summary([a['render_s'] / b['render_s'] for a, b in zip(first[big], first[small])]),
             'small': small,
             'render_s': {n: summary([r['render_s'] for r in v]) for n, v in first.items()},
             'load_s': {n: summary([r['load_s'] for r in v]) for n, v in first.items()}}
         log(f"first render (trace, compile, run; fresh process, empty kernel cache) {big} / {small} "
-            f"fixtures ({label}): {fmt_ratio(results['first_render'][label]['ratio'])} "
+            f"fixtures ({label}): {fmt_ratio(results['first_render'][key]['ratio'])} "
             f"({first[big][0]['render_s']:.2f} s against {first[small][0]['render_s']:.2f} s); loading the "
             f"scene {first[big][0]['load_s']:.2f} s against {first[small][0]['load_s']:.2f} s")
     return results
@@ -254,9 +258,9 @@ def write_results(results, path):
                      f"{fmt_ratio(e['tree_over_exact_time']) if 'tree_over_exact_time' in e else '-'} | "
                      f"{e['bytes_per_fixture']:.0f} |")
     lines.append('')
-    for label, t in results['time_per_sample'].items():
-        f = results['first_render'][label]
-        big = max(f['load_s'])
+    for key, t in results['time_per_sample'].items():
+        f = results['first_render'][key]
+        big, label = t['big'], t['label']
         lines.append(f"- {label} profiles, {big} against {t['small']} fixtures: warm render time "
                      f"{fmt_ratio(t['ratio'])} (median [quartiles] of interleaved rounds); first render (trace, "
                      f"compile, run; fresh process, empty kernel cache) {fmt_ratio(f['ratio'])}; loading the "
