@@ -138,9 +138,10 @@ def assert_same_mean(a, b, what):
 @pytest.mark.parametrize('integrator, sampler, medium, count', [
     ('path', 'tree', False, 8), ('path', 'exact', False, 8), ('ptracer', 'tree', False, 8),
     ('volpath', 'tree', True, 8), ('path', 'tree', False, 40), ('volpath', 'tree', True, 40),
-    ('path', 'grid', False, 40), ('volpath', 'grid', True, 40)])
-def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, integrator, sampler, medium,
-                                                             count):
+    ('path', 'grid', False, 40), ('volpath', 'grid', True, 40), ('path', 'resample', False, 8),
+    ('path', 'resample', False, 40), ('volpath', 'resample', True, 40)])
+def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_file, monkeypatch, integrator, sampler,
+                                                             medium, count):
     """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
 
     Reference: the sum of renders of each fixture as the only ``quadspot`` of the scene (8
@@ -148,9 +149,14 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
     40: a random rig of four profiles, so that the tree's walk and its resampling run. ``grid``:
     the tree sampler with the scene's box given (attach_scene): the light grid on the plane, the
-    tree for medium points off it.
+    tree for medium points off it. ``resample``: the grid with every cell resampled from its
+    distribution (``CELL_EXACT_MAX = 0``), as the long lists of large rigs are.
     """
+    from mi_quadspot.emitters import quadrig
     from mi_quadspot.emitters.quadrig import attach_scene
+    if sampler == 'resample':
+        monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+        sampler = 'grid'
     fixtures = mixed_fixtures(ies_file) if count == 8 else \
         {k: v for k, v in _random_rig(count, 5, 'tree').items() if k not in ('type', 'sampler')}
     spp = 64 if integrator == 'ptracer' else 16
@@ -354,6 +360,63 @@ def test_light_grid_cells_list_every_fixture_that_lights_them():
             listed[np.ix_(rows, members)] = True
         assert np.all(listed[lit]), f'{np.sum(lit & ~listed)} lit (point, fixture) pairs not listed'
         assert listed.sum() < 0.8 * listed.size, 'the cells list almost every fixture: no culling'
+
+
+def test_cell_draws_follow_the_cell_distribution(variant_llvm):
+    """Draws from a grid cell's list (guide table and cdf) have the frequencies of the cell's probabilities.
+
+    Reference: the probabilities as differences of the stored cdf, and the weights they were made
+    from (each listed fixture at least CELL_FLOOR of the largest: all can be drawn); binomial errors.
+    """
+    from mi_quadspot.emitters.quadrig import CELL_FLOOR
+    emitter = _attached_rig(40, 1)
+    families = len(emitter.m_families)
+    start = np.array(emitter.m_grid['start'])[::families]
+    cell = int(np.argmax(np.diff(start)))
+    first, end = int(start[cell]), int(start[cell + 1])
+    assert end - first >= 10, f'the longest list has {end - first} fixtures: a poor test'
+    cdf = np.array(emitter.m_grid['cdf'])[first:end].astype(np.float64)
+    pmf = np.diff(np.concatenate([[0.0], cdf]))
+    assert cdf[-1] == 1.0 and np.all(pmf > 0) and pmf.min() >= 0.5 * CELL_FLOOR * pmf.max()
+    count = 200000
+    xi = dr.arange(mi.Float, count) / count + 0.5 / count
+    fixture, prob, valid = emitter._cell_candidate(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
+    drawn = np.array(emitter.m_grid['drawn'])[first:end]
+    assert np.all(np.array(valid))
+    freq = np.array([np.mean(np.array(fixture) == j) for j in drawn])
+    se = np.sqrt(pmf * (1 - pmf) / count) + 1e-12
+    assert np.all(np.abs(freq - pmf) <= Z_MAX * se + 2.0 / count), np.abs(freq - pmf).max()
+    by_fixture = dict(zip(drawn.tolist(), pmf.tolist()))
+    assert np.allclose(np.array(prob), [by_fixture[j] for j in np.array(fixture)], rtol=1e-5)
+
+
+def test_resampled_choice_estimates_the_exact_total(variant_llvm, monkeypatch):
+    """Resampling a cell's draws: the mean of w_i / p_i at a point equals the exact sum of the w_i.
+
+    Reference: the exact total over all 40 fixtures at the point (the rig's exact selection's
+    normaliser), against the mean of 200000 resampled choices with its standard error; the
+    estimator of unoccluded light is I_i D_i / r^2 / p_i, whose luminance this is.
+    """
+    from mi_quadspot.emitters import quadrig
+    monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+    emitter = _attached_rig(40, 1)
+    for x, y in ((0.1, -0.05), (-0.4, 0.3)):
+        count = 200000
+        it = _points_at(x, y, count)
+        rng = np.random.default_rng(3)
+        sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
+        index, prob, valid = emitter._choose(it, sample, mi.Bool(True))
+        p, n, has_n = emitter._reference_point(it)
+        w = np.array(emitter._exact_importance(index, p, n, has_n, valid))
+        est = np.where(np.array(valid), w / np.where(np.array(valid), np.array(prob), 1.0), 0.0)
+        one = _points_at(x, y, 1)
+        p1, n1, h1 = emitter._reference_point(one)
+        total = float(emitter._exact_total(p1, n1, h1, mi.Bool(True))[0])
+        lit = int((_selection_table(emitter, one)[0] > 0).sum())
+        assert total > 0 and lit >= 3, f'{lit} fixtures light ({x}, {y}): a poor test'
+        se = est.std() / math.sqrt(count)
+        assert abs(est.mean() - total) <= Z_MAX * se, (x, y, est.mean(), total, se)
+        assert est.std() < total, 'the resampled estimate is noisier than its mean'
 
 
 @pytest.mark.parametrize('sampler', ['tree', 'exact', 'grid'])
@@ -606,6 +669,52 @@ def test_forward_backward_and_finite_differences_agree(variant_llvm, integrator)
         err = max(abs(forward - fd), abs(backward - fd)) / abs(fd)
         assert np.isfinite([forward, backward, fd]).all() and abs(fd) > 0 and err < 0.03, \
             f'{integrator} d/d {name}: forward {forward:.6g}, backward {backward:.6g}, FD {fd:.6g}'
+
+
+def test_cutoff_angle_derivative_carries_the_moving_step(variant_llvm):
+    """d/d cutoff_angle of a rig fixture whose cutoff cuts its beam at D > 0: forward = backward = FD within 1%.
+
+    Reference: central finite differences with a step of 0.2 degrees across the moving step, at
+    256 x 256 pixels and 64 spp (as for a single quadspot in test_gradients). The warn profile's D
+    inside the cone does not depend on the cutoff: AD through D alone gives 0, the step's
+    boundary term (quadspot.cutoff_edge) all of it.
+    """
+    from mi_quadspot.emitters.quadrig import rig_dict
+    res, spp, h = 256, 64, 0.2
+    entry = rig_dict([dict(name='cut', position=[0.1, 0.0, 1.5], target=[0.0, 0.0, 0.0], profile='warn',
+                           beam_angle=24.0, cutoff_angle=44.0, intensity=3.0),
+                      dict(name='other', position=[-0.7, -0.7, 1.0], target=[-0.7, -0.7, 0.0], field_angle=20.0)])
+    entry['sampler'] = 'exact'
+    scene = mi.load_dict(ortho_scene(entry, 'path', res, spp))
+    params = mi.traverse(scene)
+    base = mi.Float(params['rig.cutoff_angle'])
+    weight = mi.TensorXf(np.random.default_rng(5).uniform(0.5, 1.5, (res, res, 3)).astype(np.float32))
+
+    def set_angle(t):
+        params['rig.cutoff_angle'] = base + t * mi.Float([1.0, 0.0])
+        params.update()
+
+    def functional(image):
+        return dr.mean((image * weight).array)
+    t = mi.Float(0.0)
+    dr.enable_grad(t)
+    set_angle(t)
+    f = functional(mi.render(scene, params, seed=3))
+    dr.forward(t)
+    forward = dr.grad(f)[0]
+    t = mi.Float(0.0)
+    dr.enable_grad(t)
+    set_angle(t)
+    dr.backward(functional(mi.render(scene, params, seed=3)))
+    backward = dr.grad(t)[0]
+    values = []
+    for sign in (1, -1):
+        set_angle(mi.Float(sign * h))
+        values.append(float(functional(mi.render(scene, seed=5))[0]))
+    fd = (values[0] - values[1]) / (2 * h)
+    err = max(abs(forward - fd), abs(backward - fd)) / abs(fd)
+    assert np.isfinite([forward, backward, fd]).all() and abs(fd) > 0 and err < 0.01, \
+        f'd/d cutoff_angle: forward {forward:.6g}, backward {backward:.6g}, FD {fd:.6g}'
 
 
 def test_fit_aim_and_field_angle_of_eight_fixtures(variant_llvm):

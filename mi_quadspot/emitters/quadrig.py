@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
+from .quadspot import cutoff_band, cutoff_edge
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 
 __all__ = ['QuadRig', 'rig_dict', 'read_quadspot', 'build_light_tree', 'build_light_grid', 'attach_scene']
@@ -60,6 +61,18 @@ TREE_CANDIDATES = 4
 TREE_CONES = 16
 #: About how many cells the light grid has over the scene's box (see build_light_grid).
 GRID_CELLS = 4096
+#: A cell listing at most this many fixtures chooses among them exactly; a longer list is
+#: resampled (_choose). The exact choice costs the list's length, about 3 ns per fixture and lane
+#: here against about 100-180 ns for the rest of a one-bounce path sample, and adds no noise; the
+#: resampled one costs about CELL_CANDIDATES times 10 ns and adds some (bench_rig: 1.2x the exact
+#: selection's RMSE at 300 fixtures, where a quarter of the cells resample, 1.7x at 3000).
+CELL_EXACT_MAX = 64
+#: Candidates drawn from a long cell's distribution and resampled by their exact contributions
+#: (4: 1.4x the exact selection's RMSE at 300 fixtures, 6: 1.2x, 8: 1.16x, at 1.9x, 2.1x and 2.3x
+#: the time per sample of one fixture for 3000; bench_rig's scene, quick).
+CELL_CANDIDATES = 6
+#: The smallest weight of a listed fixture in its cell's distribution, relative to the largest.
+CELL_FLOOR = 1e-3
 #: Margin of the scene's box (relative to its diagonal, absolute, m): the grid covers the box grown
 #: by it and takes points within half of it, far above float32 rounding of the cell lookup.
 GRID_MARGIN = (1e-4, 1e-5)
@@ -413,11 +426,12 @@ class _Family:
         self.profile, self.names, self.measured, self.texture = profile, names, measured, texture
         self.built, self.state = None, {}
 
-    def make(self, angles, mask):
-        """The profile for angles ``angles`` (dict name -> Float per lane), valid on ``mask``'s lanes."""
+    def make(self, angles, mask, without=None):
+        """The profile for angles ``angles`` (dict name -> Float per lane), valid on ``mask``'s lanes
+        (``without``: an angle left out, e.g. the cutoff for the open profile)."""
         if self.measured is not None:
             return self.measured
-        values = {n: dr.select(mask, angles[n], SAFE_ANGLES[n]) for n in self.names}
+        values = {n: dr.select(mask, angles[n], SAFE_ANGLES[n]) for n in self.names if n != without}
         return profiles.make_profile(self.profile, check=False, **values)
 
     def precompute(self, angles, mask):
@@ -723,7 +737,12 @@ class QuadRig(DeltaLight):
         index = dr.arange(mi.UInt32, n)
         det = {name: dr.detach(v) for name, v in self.m_angles.items()}
         flux = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.flux()), det)
-        u_end = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.u_end), det)
+        # What the selection evaluates: the profiles, with each cutoff cone widened across the band
+        # that carries its step's derivative (cutoff_edge), so that a fixture is chosen wherever
+        # its derivative is non-zero too (a point just outside the cone, lit by no other fixture,
+        # then draws this one and adds 0 to the image).
+        importance = self._widened_cutoffs(det)
+        u_end = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.u_end), importance)
         # W/sr per unit of intensity at the distribution's peak (D = 1 for every family): 1 for the
         # analytic profiles, a measured table's peak over its efficacy.
         peak = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.intensity_scale), det)
@@ -740,7 +759,7 @@ class QuadRig(DeltaLight):
         for g, fam in enumerate(self.m_families):  # a measured table's Dr.Jit arrays, made before any
             if fam.measured is not None:          # kernel is traced
                 fam.measured._tables(mi.Float(0.0))
-            fam.precompute(det, self.m_kind == g)
+            fam.precompute(importance, self.m_kind == g)
         f_np = np.array(radiant_flux, dtype=np.float64)
         total = float(f_np.sum())
         self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
@@ -776,16 +795,38 @@ class QuadRig(DeltaLight):
         self.m_cones = (positions, axes, theta_e)
         # What the selection loops read per fixture: its position and world-to-local linear map
         # (inverted here once, not per loop step).
-        to_local = np.linalg.inv(np.transpose(m[:3, :3, :], (2, 0, 1)))  # (n, 3, 3)
+        linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
+        to_local = np.linalg.inv(linear)
         self.m_select = {'position': mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)]),
+                         'axis': mi.Vector3f(*[mi.Float(axes[:, k]) for k in range(3)]),
                          'to_local': mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
                                                    for c in range(3)])}
+        # Rotations times a uniform scale keep angles: a rotationally symmetric profile then needs
+        # the angle to the world beam axis only (see _exact_importance).
+        gram = np.einsum('nki,nkj->nij', linear, linear)
+        scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
+        self.m_similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
         for value in self.m_select.values():
             dr.make_opaque(value)
         self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
         dr.make_opaque(self.m_kind, self.m_by_power)
+
+    def _widened_cutoffs(self, angles):
+        """``angles`` with every cutoff angle widened by the band of :func:`quadspot.cutoff_band`."""
+        if 'cutoff_angle' not in angles:
+            return angles
+
+        def widened(fam, prof, lanes):
+            u_cutoff = profiles.angle_to_u(dr.select(lanes, angles['cutoff_angle'], SAFE_ANGLES['cutoff_angle']))
+            if 'cutoff_angle' not in fam.names:
+                return angles['cutoff_angle']
+            band = cutoff_band(fam.make(angles, lanes, without='cutoff_angle'), u_cutoff)
+            return dr.select(band > 0, profiles.u_to_angle(u_cutoff + band), angles['cutoff_angle'])
+        out = dict(angles)
+        out['cutoff_angle'] = mi.Float(self._per_family(self.m_kind, widened, angles))
+        return out
 
     def set_scene_bounds(self, bbox):
         """Build the light grid over the scene's box (what ``Emitter.set_scene`` does for C++ emitters).
@@ -838,8 +879,72 @@ class QuadRig(DeltaLight):
                        'fixtures': mi.UInt32(np.maximum(grid['fixtures'], 0))}
         if len(grid['fixtures']) == 0:
             self.m_grid['fixtures'] = mi.UInt32([0])
+        cdf, drawn, guide = self._cell_cdf(grid) if grid['start'][-1] > 0 else ([1.0], [0], [0])
+        self.m_grid.update(cdf=mi.Float(cdf), drawn=mi.UInt32(np.asarray(drawn, np.uint32)),
+                           guide=mi.UInt32(np.asarray(guide, np.uint32)))
         for value in self.m_grid.values():  # parameters of the kernels, never literals
             dr.make_opaque(value)
+
+    def _cell_cdf(self, grid):
+        """Each cell's distribution over its list (for :meth:`_cell_candidate`): the cdf per entry, 1 at a cell's last.
+
+        An entry weighs the fixture's importance at the cell's centre and corners, their mean,
+        with the cosine to the box's plane where the box is flat (a floor: the cosine to the
+        plane's normal; without it, 3x the noise at 300 fixtures), none in a 3D box, and at least
+        ``CELL_FLOOR`` of the cell's largest weight: every listed fixture can be drawn, as
+        unbiased resampling needs wherever it may light a point of the cell.
+
+        Returns → (cdf per entry in the drawing order, fixture per entry in that order, the
+        guide table per entry).
+        """
+        families = len(self.m_families)
+        start = grid['start'][::families]  # the cells' ranges over all their families
+        entries = int(start[-1])
+        cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+        res = grid['res']
+        index = np.stack([cell % res[0], (cell // res[0]) % res[1], cell // (res[0] * res[1])], axis=1)
+        corners = np.array([[0.5, 0.5, 0.5]] + [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+        if np.any(res == 1):  # a flat axis: its corners are the cell's own plane (the box's)
+            corners = np.unique(np.where(res == 1, 0.5, corners), axis=0)
+        fixture = mi.UInt32(grid['fixtures'].astype(np.uint32))
+        weight = mi.Float(0.0)
+        # A flat box (a floor, a cyclorama) is a plane: its points' normal is its flat axis.
+        lo, hi = self.m_domain
+        flat = (hi - lo) <= 1e-3 * float(np.linalg.norm(hi - lo))
+        normal = mi.Vector3f(*[float(v) for v in flat]) if flat.sum() == 1 else mi.Vector3f(0.0)
+        for offset in corners:
+            at = grid['lo'] + (index + offset) * grid['size']
+            p = mi.Point3f(*[mi.Float(at[:, k]) for k in range(3)])
+            # The mean: the largest favours beams whose edge crosses the cell (2.2x the exact
+            # selection's noise at 300 fixtures against 1.7x, bench_rig).
+            weight = weight + self._exact_importance(fixture, p, normal, mi.Bool(flat.sum() == 1), mi.Bool(True))
+        q = np.array(weight, dtype=np.float64)
+        peak = np.maximum.reduceat(q, start[:-1][np.diff(start) > 0]) if entries else q
+        floor = np.zeros(len(start) - 1)
+        floor[np.diff(start) > 0] = CELL_FLOOR * peak
+        q = np.maximum(q, floor[cell])
+        q[q <= 0] = 1.0  # a cell none of whose corners any listed beam reaches: uniform
+        total = np.add.reduceat(q, start[:-1][np.diff(start) > 0])
+        sums = np.zeros(len(start) - 1)
+        sums[np.diff(start) > 0] = total
+        # By family, strongest first within each: the stratified draws of _resample then fall one
+        # in each band of weight, and mostly in one family across neighbouring lanes (one profile
+        # per symbolic call, where lanes of all families would call each).
+        order = np.lexsort((-q, self.m_kind_np[grid['fixtures']], cell))
+        q, drawn = q[order], grid['fixtures'][order]
+        cum = np.cumsum(q)
+        base = np.concatenate([[0.0], cum])[start[:-1]]
+        cdf = (cum - base[cell]) / sums[cell]
+        cdf[start[1:][np.diff(start) > 0] - 1] = 1.0
+        # Guide table (Chen and Asau 1974): entry first + b of a cell of L entries is the first
+        # whose cdf exceeds b / L, where a search for u in [b / L, (b + 1) / L) starts; it then
+        # steps on about once. In one sorted search, the keys cell + cdf rising over all cells.
+        length = np.diff(start)[cell]
+        bucket = np.arange(entries) - start[:-1][cell]
+        keys = cell + cdf.astype(np.float32).astype(np.float64)  # the float32 values the kernel compares
+        guide = np.searchsorted(keys, cell + bucket / length, side='right')
+        guide = np.minimum(guide, start[1:][cell] - 1)
+        return cdf, drawn, guide
 
     # -- evaluation per family ----------------------------------------------
     def _per_family(self, kind, fn, angles, mask=True):
@@ -898,24 +1003,43 @@ class QuadRig(DeltaLight):
         angles = self._gather_angles(self.m_angles, i, active)
         kind = dr.gather(mi.UInt32, self.m_kind, i, active)
 
+        tracked = dr.grad_enabled(angles) or dr.grad_enabled(d)
+
         def one(fam, prof, lanes):
             falloff = mi.Float(prof.value_direction(d.x, d.y, d.z))
-            return falloff * self._gobo(fam, prof, d, time, lanes & (falloff > 0))
+            in_band = False
+            if tracked and 'cutoff_angle' in fam.names:  # the step's derivative, as a quadspot's
+                u_cutoff = profiles.angle_to_u(dr.select(lanes, angles['cutoff_angle'], SAFE_ANGLES['cutoff_angle']))
+                edge, in_band = cutoff_edge(fam.make(angles, lanes, without='cutoff_angle'), u_cutoff,
+                                            mi.Float(profiles.versine(d.x, d.y, d.z)))
+                falloff = falloff + edge
+            return falloff * self._gobo(fam, prof, d, time, lanes & ((falloff > 0) | in_band))
         value = self._per_family(kind, one, angles, active)
         return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
 
     # -- choosing a fixture ----------------------------------------------------
-    def _falloff(self, fam, i, d):
-        """``D`` of fixture ``i`` toward local unit ``d``: by family ``fam``'s precomputed profile, or
-        (``fam`` None) by each lane's family through one symbolic call (``dr.switch``)."""
-        if fam is not None:
-            return mi.Float(fam.at(i).value_direction(d.x, d.y, d.z))
-        targets = [lambda i, x, y, z, fam=fam: mi.Float(fam.at(i).value_direction(x, y, z))
-                   for fam in self.m_families]
-        if len(targets) == 1:
-            return targets[0](i, d.x, d.y, d.z)
-        kind = dr.gather(mi.UInt32, self.m_kind, i)
-        return dr.switch(kind, targets, i, d.x, d.y, d.z)
+    def _falloff(self, fam, i, to_point, r2):
+        """``D`` of fixture ``i`` toward world vector ``to_point`` (squared length ``r2``), by family
+        ``fam``'s precomputed profile, or (``fam`` None) by each lane's family through one symbolic
+        call (``dr.switch``)."""
+        if fam is None and len(self.m_families) > 1:
+            # Every family's D, the lane's selected: cheaper here than a symbolic call
+            # (dr.switch), whose calls inside the loops cost 1.3x this (bench_rig, 3000 fixtures).
+            kind = dr.gather(mi.UInt32, self.m_kind, i)
+            out = mi.Float(0.0)
+            for g, family in enumerate(self.m_families):
+                out = dr.select(kind == g, self._falloff(family, i, to_point, r2), out)
+            return out
+        fam = self.m_families[0] if fam is None else fam
+        if fam.measured is None and self.m_similar:
+            # Rotationally symmetric: D of the angle to the beam axis, its sine from the cross
+            # product (accurate near the axis, where 1 - cos is not), 6 gathers fewer than a frame.
+            axis = dr.gather(mi.Vector3f, self.m_select['axis'], i)
+            inv_r = dr.rsqrt(r2)
+            u = profiles.versine(dr.norm(dr.cross(axis, to_point)) * inv_r, 0.0, dr.dot(axis, to_point) * inv_r)
+            return mi.Float(fam.at(i).value(u))
+        d = dr.normalize(dr.gather(mi.Matrix3f, self.m_select['to_local'], i) @ to_point)
+        return mi.Float(fam.at(i).value_direction(d.x, d.y, d.z))
 
     def _exact_importance(self, j, p, n, has_n, active, fam=None):
         """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``.
@@ -924,8 +1048,7 @@ class QuadRig(DeltaLight):
         """
         to_point = mi.Vector3f(p - dr.gather(mi.Point3f, self.m_select['position'], j, active))
         r2 = dr.squared_norm(to_point)
-        d = dr.normalize(dr.gather(mi.Matrix3f, self.m_select['to_local'], j, active) @ to_point)
-        falloff = self._falloff(fam, dr.select(active, j, 0), d)
+        falloff = self._falloff(fam, dr.select(active, j, 0), to_point, r2)
         cos = dr.select(has_n, dr.abs(dr.dot(n, to_point)) * dr.rsqrt(r2), 1.0)
         value = dr.gather(mi.Float, self.m_det['lum'], j, active) * falloff * cos / r2
         return dr.select(active & (r2 > 0), value, 0.0)
@@ -933,7 +1056,7 @@ class QuadRig(DeltaLight):
     # A list of fixtures to scan is a list of segments ``(family or None, table, first, count)``:
     # fixtures ``table[first:first + count]``, all of ``family`` when it is given. The light
     # grid's cells and the list of all fixtures are sorted by family, so that each loop step
-    # evaluates one profile directly: a ``dr.switch`` per step costs three times the step.
+    # evaluates one profile directly: a ``dr.switch`` per step cost three times the step.
 
     def _segments(self, active, cell=None):
         """The segments of every fixture (``cell`` None) or of the grid cell ``cell`` (UInt32 per lane)."""
@@ -1148,28 +1271,72 @@ class QuadRig(DeltaLight):
     def _choose(self, it, sample, active):
         """The fixture for a shadow ray and its effective probability (the weight is contribution / it).
 
-        ``exact``: :meth:`select_fixture`. ``tree``: resampled importance sampling (Talbot et al.
-        2005) of ``TREE_CANDIDATES`` walks of the tree, their sample rotated by ``k / M`` (each
-        one alone distributed as the walk, which keeps the estimator unbiased): candidate ``k``
-        with tree probability ``p_k`` and exact importance ``w_k`` is kept with probability
-        ``(w_k / p_k) / sum_j (w_j / p_j)`` (a reservoir on ``sample.y``), and the effective
-        probability is ``w_i / ((1 / M) sum_j w_j / p_j)``.
+        ``exact``: :meth:`select_fixture`. ``tree``, in a grid cell listing at most
+        ``CELL_EXACT_MAX`` fixtures: exactly among them; in a longer one, resampled from
+        ``CELL_CANDIDATES`` draws of the cell's distribution (:meth:`_cell_candidate`);
+        outside the grid, resampled from ``TREE_CANDIDATES`` walks of the tree
+        (:meth:`_resample`).
         """
         p, n, has_n = self._reference_point(it)
         active = mi.Bool(active)
         if self.m_sampler != 'tree':
             return self._select_exact(p, n, has_n, mi.Float(sample.x), active)
         inside, cell = self._grid_cell(p, active)
-        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), inside,
-                                                     self._segments(inside, cell))
-        active = active & ~inside
-        m = TREE_CANDIDATES
-        total, chosen, w_chosen = mi.Float(0.0), mi.UInt32(0), mi.Float(0.0)
-        u = mi.Float(sample.y)
-        for k in range(m):
-            xi = sample.x + k / m
+        first, end = self._cell_range(cell, inside)
+        short = inside & (end - first <= CELL_EXACT_MAX)
+        i_grid, p_grid, ok_grid = self._select_exact(p, n, has_n, mi.Float(sample.x), short,
+                                                     self._segments(short, cell))
+        i_cell, p_cell, ok_cell = self._resample(
+            p, n, has_n, sample, inside & ~short, CELL_CANDIDATES,
+            lambda xi, lanes: self._cell_candidate(first, end, xi, lanes))
+        i_tree, p_tree, ok_tree = self._resample(
+            p, n, has_n, sample, active & ~inside, TREE_CANDIDATES,
+            lambda xi, lanes: self._select_tree(p, n, has_n, xi, lanes))
+        return (dr.select(short, i_grid, dr.select(inside, i_cell, i_tree)),
+                dr.select(short, p_grid, dr.select(inside, p_cell, p_tree)),
+                dr.select(short, ok_grid, dr.select(inside, ok_cell, ok_tree)))
+
+    def _cell_range(self, cell, active):
+        """``(first, end)``: the range of grid cell ``cell``'s list over all its families."""
+        families = len(self.m_families)
+        first = dr.gather(mi.UInt32, self.m_grid['start'], cell * families, active)
+        end = dr.gather(mi.UInt32, self.m_grid['start'], (cell + 1) * families, active)
+        return first, dr.select(active, end, first)
+
+    def _cell_candidate(self, first, end, xi, active):
+        """A fixture of the cell's list ``[first, end)`` drawn from its distribution (:meth:`_cell_cdf`).
+
+        The first entry whose cdf exceeds ``xi``, from the cell's guide table. Returns → (fixture
+        index, its probability, valid).
+        """
+        cdf = self.m_grid['cdf']
+        length = end - first
+        bucket = dr.minimum(mi.UInt32(xi * mi.Float(length)), length - 1)
+        start = dr.gather(mi.UInt32, self.m_grid['guide'], first + bucket, active)
+        at = dr.while_loop((start,), lambda at: active & (at < end - 1) & (dr.gather(mi.Float, cdf, at, active) <= xi),
+                           lambda at: (at + 1,), label='quadrig_cell_search')[0]
+        below = dr.select(at > first, dr.gather(mi.Float, cdf, at - 1, active & (at > first)), 0.0)
+        prob = dr.gather(mi.Float, cdf, at, active) - below
+        fixture = dr.gather(mi.UInt32, self.m_grid['drawn'], at, active)
+        return fixture, prob, active & (prob > 0)
+
+    def _resample(self, p, n, has_n, sample, active, m, candidate):
+        """Resampled importance sampling (Talbot et al. 2005) of ``m`` candidates by their exact contributions.
+
+        ``candidate(xi, lanes)`` → (fixture, probability, valid) draws one, given a variate; the
+        ``m`` draws take ``sample.x`` rotated by ``k / m`` (each one alone distributed as a draw,
+        which keeps the estimator unbiased, and together stratified). Candidate ``k`` with
+        probability ``p_k`` and exact importance ``w_k`` is kept with probability
+        ``(w_k / p_k) / sum_j (w_j / p_j)`` (a reservoir on ``sample.y``), and the effective
+        probability is ``w_i / ((1 / m) sum_j w_j / p_j)``. Where no candidate lights the point
+        the sample is lost (weight 0), not biased.
+        """
+        x = mi.Float(sample.x)
+
+        def body(k, total, chosen, w_chosen, u):
+            xi = x + mi.Float(k) * (1.0 / m)
             xi = dr.select(xi >= 1, xi - 1, xi)
-            i, prob, ok = self._select_tree(p, n, has_n, xi, active)
+            i, prob, ok = candidate(xi, active)
             w = dr.select(ok, self._exact_importance(i, p, n, has_n, ok), 0.0)
             r = dr.select(ok & (w > 0), w / dr.select(ok, prob, 1.0), 0.0)
             total = total + r
@@ -1178,11 +1345,13 @@ class QuadRig(DeltaLight):
             u = dr.select(take, u / dr.select(keep > 0, keep, 1.0),
                           (u - keep) / dr.select(keep < 1, 1 - keep, 1.0))
             u = dr.clip(u, 0.0, dr.one_minus_epsilon(mi.Float))
-            chosen = dr.select(take, i, chosen)
-            w_chosen = dr.select(take, w, w_chosen)
+            return k + 1, total, dr.select(take, i, chosen), dr.select(take, w, w_chosen), u
+        # A loop, not m copies of the candidate's code: the kernel does not grow with m.
+        _, total, chosen, w_chosen, _ = dr.while_loop(
+            (mi.UInt32(0), mi.Float(0.0), mi.UInt32(0), mi.Float(0.0), mi.Float(sample.y)),
+            lambda k, *rest: active & (k < m), body, label='quadrig_resample')
         valid = active & (total > 0) & (w_chosen > 0)
-        prob = dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0)
-        return dr.select(inside, i_grid, chosen), dr.select(inside, p_grid, prob), dr.select(inside, ok_grid, valid)
+        return chosen, dr.select(valid, w_chosen * m / dr.select(valid, total, 1.0), 0.0), valid
 
     def selection_pdf(self, it, index, active=True):
         """Probability that :meth:`select_fixture` chooses fixture ``index`` (UInt32) at ``it``."""

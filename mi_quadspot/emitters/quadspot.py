@@ -37,6 +37,36 @@ def _check_unknown(props):
 CUTOFF_EDGE_WIDTH = 0.05
 
 
+def cutoff_band(open_profile, u_cutoff):
+    """Half-width (in versine) of the band across a cutoff cone where :func:`cutoff_edge` acts.
+
+    ``CUTOFF_EDGE_WIDTH`` times the cutoff's versine, kept inside the open
+    profile's support, so that ``D_open`` is smooth across the band (the
+    kernel then sees no kink); negative where the cutoff cuts nothing.
+    """
+    xp = profiles.namespace(u_cutoff, open_profile.u_support)
+    return xp.minimum(CUTOFF_EDGE_WIDTH * u_cutoff, 0.5 * (open_profile.u_support - u_cutoff))
+
+
+def cutoff_edge(open_profile, u_cutoff, u):
+    """Zero, carrying the derivative of the step in ``D`` at a cutoff cone (see QuadSpot._cutoff_edge).
+
+    Parameter ``open_profile``: the profile without its cutoff; ``u_cutoff``:
+    the cutoff's versine; ``u``: the versine toward the lit point (Floats,
+    attached where derivatives are wanted). Returns → (term, mask of the band
+    where it may be non-zero).
+    """
+    width = dr.detach(cutoff_band(open_profile, u_cutoff))
+    x = dr.clip((u_cutoff - u) / width, -1.0, 1.0)
+    s = 0.5 + x * (0.75 - 0.25 * x * x)  # cubic smooth step from 0 (x = -1) to 1 (x = 1)
+    # No step where the cutoff lies outside the profile's own outer cone (D is 0 there).
+    # (The width is detached: a derivative of the kernel's width would add a spurious term.)
+    cuts = dr.detach(u_cutoff) < dr.detach(open_profile.u_support)
+    in_band = cuts & (dr.abs(dr.detach(u_cutoff) - u) < width)
+    term = dr.select(in_band, mi.Float(open_profile.value(u)) * (s - dr.detach(s)), 0.0)
+    return term, in_band
+
+
 def _float_property(props, name, single=True):
     """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number.
 
@@ -574,19 +604,8 @@ class QuadSpot(DeltaLight):
         u = mi.Float(profiles.versine(d.x, d.y, d.z))
         if not (self._angles_tracked() or dr.grad_enabled(u)):
             return 0.0, False  # a primal render: the term is zero there
-        open_angles = {k: v for k, v in self.m_angles.items() if k != 'cutoff_angle'}
-        open_profile = self.m_source.build(open_angles)
-        u_cutoff = profiles.angle_to_u(self.m_angles['cutoff_angle'])
-        # Inside the support, so that D_open is smooth across the band (the kernel then sees no
-        # kink); detached, as a derivative of the kernel's width would add a spurious term.
-        width = dr.detach(dr.minimum(CUTOFF_EDGE_WIDTH * u_cutoff, 0.5 * (open_profile.u_support - u_cutoff)))
-        x = dr.clip((u_cutoff - u) / width, -1.0, 1.0)
-        s = 0.5 + x * (0.75 - 0.25 * x * x)  # cubic smooth step from 0 (x = -1) to 1 (x = 1)
-        # No step where the cutoff lies outside the profile's own outer cone (D is 0 there).
-        cuts = dr.detach(u_cutoff) < dr.detach(open_profile.u_support)
-        in_band = cuts & (dr.abs(dr.detach(u_cutoff) - u) < width)
-        term = dr.select(in_band, mi.Float(open_profile.value(u)) * (s - dr.detach(s)), 0.0)
-        return term, in_band
+        open_profile = self.m_source.build({k: v for k, v in self.m_angles.items() if k != 'cutoff_angle'})
+        return cutoff_edge(open_profile, profiles.angle_to_u(self.m_angles['cutoff_angle']), u)
 
     def _gobo(self, profile, local_dir, si, active):
         if self.m_texture is None:
