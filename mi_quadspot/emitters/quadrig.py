@@ -561,7 +561,10 @@ class QuadRig(DeltaLight):
     calls; Mitsuba 3.9.1 never calls a Python emitter's ``set_scene``): the
     same ``p_i`` as ``exact``, computed over the fixtures the light grid lists
     for the point's cell (each cell lists every fixture whose outer cone
-    reaches its bounding sphere, so the others contribute 0 there); a point
+    reaches its bounding sphere, so the others contribute 0 there), for
+    cells of at most 64 fixtures; a longer list is drawn from six times by
+    the cell's precomputed distribution and resampled by the exact
+    contributions (``_resample``; ``p_i`` the effective probability); a point
     in no fixture's cone gets ``p_i = 0`` for all. Outside the box (or
     without it): walks down a light tree
     by pbrt-v4's bounds importance (zero for any subtree whose cones do
@@ -1260,7 +1263,11 @@ class QuadRig(DeltaLight):
         return it.p, n, dr.squared_norm(n) > 0  # medium interactions carry no normal
 
     def select_fixture(self, it, sample, active=True):
-        """Choose a fixture for reference interaction ``it`` with the rig's sampler.
+        """Choose a fixture for reference interaction ``it`` with the rig's sampler's exact probabilities.
+
+        ``tree``: exactly among the grid cell's list (as shadow rays do for lists of at most
+        ``CELL_EXACT_MAX``), the tree's walk outside the grid; :meth:`selection_pdf` gives the
+        probabilities. Shadow rays go through ``_choose``, which resamples long lists.
 
         Parameter ``sample`` (Float in [0, 1)). Returns → (index UInt32, probability Float, valid Bool).
         """
