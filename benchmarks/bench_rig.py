@@ -216,6 +216,9 @@ def run(quick, log):
     # chosen fixture), not with the number of fixtures. A rig of 1 also reads its width-1 arrays
     # without gathers, a kernel smaller than any rig's.
     big = counts[-1]
+    # At the full size even with --quick: at 80 x 60 x 4 a render's fixed cost hides the cost per
+    # sample (this ratio read 2.25 there when it was 10.6 here).
+    res, spp = (160, 120), 16
     pairs = [('mixed', 'mixed', 1, None), ('mixed', 'mixed', len(KINDS), None), ('soft', 'soft', 1, KINDS[:1])]
     for label, first_kinds, small, kinds in pairs:
         key = f'{label}, {big} / {small}'
@@ -257,6 +260,8 @@ def write_results(results, path):
                      f"{e.get('tree_over_exact_rmse', float('nan')):.2f} | "
                      f"{fmt_ratio(e['tree_over_exact_time']) if 'tree_over_exact_time' in e else '-'} | "
                      f"{e['bytes_per_fixture']:.0f} |")
+    lines.append('')
+    lines.append('Warm time per sample and first render at 160 x 120 pixels, 16 spp:')
     lines.append('')
     for key, t in results['time_per_sample'].items():
         f = results['first_render'][key]
