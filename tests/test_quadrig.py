@@ -381,7 +381,7 @@ def test_cell_draws_follow_the_cell_distribution(variant_llvm):
     count = 200000
     xi = dr.arange(mi.Float, count) / count + 0.5 / count
     fixture, prob, valid = emitter._cell_candidate(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
-    drawn = np.array(emitter.m_grid['drawn'])[first:end]
+    drawn = np.array(emitter.m_grid['fixtures'])[first:end]
     assert np.all(np.array(valid))
     freq = np.array([np.mean(np.array(fixture) == j) for j in drawn])
     se = np.sqrt(pmf * (1 - pmf) / count) + 1e-12

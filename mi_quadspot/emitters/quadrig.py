@@ -443,9 +443,7 @@ class _Family:
             return
         self.built = self.make(angles, mask)
         width = dr.width(mask)
-        self.state = {k: v for k, v in vars(self.built).items() if dr.is_jit_v(v) and dr.width(v) == width}
-        for value in self.state.values():
-            dr.make_opaque(value)
+        self.state = {k: _table(v, width) for k, v in vars(self.built).items() if dr.is_jit_v(v) and dr.width(v) == width}
 
     def at(self, i, active=True):
         """Fixture ``i``'s profile (lanes of this family), gathered from :meth:`precompute`'s arrays."""
@@ -467,6 +465,20 @@ def _family_key(fixture):
     mkey = None if measured is None else (str(measured.photometry.path), measured.efficacy)
     return (fixture['profile'], tuple(n for n in ANGLE_PARAMETERS if n in fixture['angles']),
             mkey, None if fixture['texture'] is None else id(fixture['texture']))
+
+
+def _table(value, width=None):
+    """``value`` as an opaque kernel parameter of ``width`` entries (default its own), at least two.
+
+    A width-1 ``value`` is a uniform value, spread to every entry. Dr.Jit reads a width-1 array
+    without a gather: a rig of one fixture compiled other, smaller kernels than every larger rig
+    (a first render of 0.24 s against 0.57 s for two, bench_rig); a second entry is never read.
+    """
+    width = max(dr.width(value) if width is None else width, 2)
+    if dr.width(value) != width:
+        value = dr.gather(type(value), value, dr.minimum(dr.arange(mi.UInt32, width), dr.width(value) - 1))
+    dr.make_opaque(value)
+    return value
 
 
 def _seed(sample):
@@ -642,10 +654,11 @@ class QuadRig(DeltaLight):
                 self.m_families.append(_Family(f['profile'], key[1], f['measured'], f['texture']))
             kind[i] = keys[key]
         self.m_kind, self.m_kind_np = mi.UInt32(kind), kind
+        self.m_kind_table = _table(mi.UInt32(kind))  # what kernels gather (m_kind: per-fixture maths)
         # All fixtures sorted by family, family g at by_family[start[g]:start[g + 1]] (_segments).
-        self.m_by_family = mi.UInt32(np.argsort(kind, kind='stable'))
-        self.m_family_start = mi.UInt32(np.concatenate([[0], np.cumsum(np.bincount(kind, minlength=len(self.m_families)))]))
-        dr.make_opaque(self.m_by_family, self.m_family_start)
+        self.m_by_family = _table(mi.UInt32(np.argsort(kind, kind='stable')))
+        self.m_family_start = _table(mi.UInt32(np.concatenate(
+            [[0], np.cumsum(np.bincount(kind, minlength=len(self.m_families)))])))
         self.m_fixture_presets = [f['fixture'] for f in fixtures]
         used = [n_ for n_ in ANGLE_PARAMETERS if any(n_ in f['angles'] for f in fixtures)]
         self.m_angles = {name: mi.Float([f['angles'].get(name, 0.0) for f in fixtures]) for name in used}
@@ -792,9 +805,10 @@ class QuadRig(DeltaLight):
         # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
         # same for one fixture as for thousands, and before and after an update.
         for group in (self.m_det['angles'], self.m_det, self.m_tree):
-            for value in group.values():
-                if dr.is_array_v(value):
-                    dr.make_opaque(value)
+            for key, value in group.items():
+                if dr.is_array_v(value):  # per fixture, per tree node
+                    group[key] = value if key == 'matrix' else _table(value, n if group is not self.m_tree else None)
+                    dr.make_opaque(group[key])
         self.m_cones = (positions, axes, theta_e)
         # What the selection loops read per fixture: its position and world-to-local linear map
         # (inverted here once, not per loop step).
@@ -809,11 +823,11 @@ class QuadRig(DeltaLight):
         gram = np.einsum('nki,nkj->nij', linear, linear)
         scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
         self.m_similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
-        for value in self.m_select.values():
-            dr.make_opaque(value)
+        self.m_select = {key: _table(value) for key, value in self.m_select.items()}
         self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
+        self.m_by_power_table = _table(mi.Bool(self.m_by_power))
         dr.make_opaque(self.m_kind, self.m_by_power)
 
     def _widened_cutoffs(self, angles):
@@ -878,13 +892,14 @@ class QuadRig(DeltaLight):
         self.m_grid = {'lo': point(grid['lo']), 'size': point(grid['size']),
                        'res': mi.Point3u(*[mi.UInt32([int(grid['res'][k])]) for k in range(3)]),
                        'dmin': point(inner[0]), 'dmax': point(inner[1]),
-                       'start': mi.UInt32(grid['start']),
-                       'fixtures': mi.UInt32(np.maximum(grid['fixtures'], 0))}
-        if len(grid['fixtures']) == 0:
-            self.m_grid['fixtures'] = mi.UInt32([0])
-        cdf, drawn, guide = self._cell_cdf(grid) if grid['start'][-1] > 0 else ([1.0], [0], [0])
-        self.m_grid.update(cdf=mi.Float(cdf), drawn=mi.UInt32(np.asarray(drawn, np.uint32)),
+                       'start': mi.UInt32(grid['start'])}
+        # The lists in the drawing order of the cells' distributions, which keeps each cell's
+        # families contiguous (the segments of ``start``) and orders only within them.
+        fixtures, cdf, guide = self._cell_cdf(grid) if grid['start'][-1] > 0 else ([0], [1.0], [0])
+        self.m_grid.update(fixtures=mi.UInt32(np.asarray(fixtures, np.uint32)), cdf=mi.Float(cdf),
                            guide=mi.UInt32(np.asarray(guide, np.uint32)))
+        for key in ('start', 'fixtures', 'cdf', 'guide'):  # gathered: two entries at least
+            self.m_grid[key] = _table(self.m_grid[key])
         for value in self.m_grid.values():  # parameters of the kernels, never literals
             dr.make_opaque(value)
 
@@ -897,8 +912,8 @@ class QuadRig(DeltaLight):
         ``CELL_FLOOR`` of the cell's largest weight: every listed fixture can be drawn, as
         unbiased resampling needs wherever it may light a point of the cell.
 
-        Returns → (cdf per entry in the drawing order, fixture per entry in that order, the
-        guide table per entry).
+        Returns → (the lists in the drawing order: by cell, family, then weight, strongest
+        first; the cdf per entry in that order; the guide table per entry).
         """
         families = len(self.m_families)
         start = grid['start'][::families]  # the cells' ranges over all their families
@@ -947,7 +962,7 @@ class QuadRig(DeltaLight):
         keys = cell + cdf.astype(np.float32).astype(np.float64)  # the float32 values the kernel compares
         guide = np.searchsorted(keys, cell + bucket / length, side='right')
         guide = np.minimum(guide, start[1:][cell] - 1)
-        return cdf, drawn, guide
+        return drawn, cdf, guide
 
     # -- evaluation per family ----------------------------------------------
     def _per_family(self, kind, fn, angles, mask=True):
@@ -983,7 +998,7 @@ class QuadRig(DeltaLight):
     def _flux_of(self, i, angles, active):
         """Flux of fixture ``i``'s distribution (sr), attached when angles are."""
         if any(dr.grad_enabled(v) for v in self.m_angles.values()):
-            return self._per_family(dr.gather(mi.UInt32, self.m_kind, i, active),
+            return self._per_family(dr.gather(mi.UInt32, self.m_kind_table, i, active),
                                     lambda fam, prof, m: mi.Float(prof.flux()), angles, active)
         return dr.gather(mi.Float, self.m_det['flux'], i, active)
 
@@ -994,7 +1009,7 @@ class QuadRig(DeltaLight):
         peak = dr.gather(mi.Float, self.m_det['peak'], i, active)
         if self.m_power is None:
             return value * peak
-        by_power = dr.gather(mi.Bool, self.m_by_power, i, active)
+        by_power = dr.gather(mi.Bool, self.m_by_power_table, i, active)
         power = dr.gather(mi.Float, self.m_power, i, active)
         flux = self._flux_of(i, angles, active)
         return value * dr.select(by_power, power / dr.select(by_power, flux, 1.0), peak)
@@ -1004,7 +1019,7 @@ class QuadRig(DeltaLight):
         frame = self._frame(self.m_to_world.matrix, i, active)
         d = dr.normalize(frame.inverse() @ mi.Vector3f(to_point))
         angles = self._gather_angles(self.m_angles, i, active)
-        kind = dr.gather(mi.UInt32, self.m_kind, i, active)
+        kind = dr.gather(mi.UInt32, self.m_kind_table, i, active)
 
         tracked = dr.grad_enabled(angles) or dr.grad_enabled(d)
 
@@ -1028,7 +1043,7 @@ class QuadRig(DeltaLight):
         if fam is None and len(self.m_families) > 1:
             # Every family's D, the lane's selected: cheaper here than a symbolic call
             # (dr.switch), whose calls inside the loops cost 1.3x this (bench_rig, 3000 fixtures).
-            kind = dr.gather(mi.UInt32, self.m_kind, i)
+            kind = dr.gather(mi.UInt32, self.m_kind_table, i)
             out = mi.Float(0.0)
             for g, family in enumerate(self.m_families):
                 out = dr.select(kind == g, self._falloff(family, i, to_point, r2), out)
@@ -1324,7 +1339,7 @@ class QuadRig(DeltaLight):
                            lambda at: (at + 1,), label='quadrig_cell_search')[0]
         below = dr.select(at > first, dr.gather(mi.Float, cdf, at - 1, active & (at > first)), 0.0)
         prob = dr.gather(mi.Float, cdf, at, active) - below
-        fixture = dr.gather(mi.UInt32, self.m_grid['drawn'], at, active)
+        fixture = dr.gather(mi.UInt32, self.m_grid['fixtures'], at, active)
         return fixture, prob, active & (prob > 0)
 
     def _resample(self, p, n, has_n, sample, active, m, candidate):
@@ -1399,7 +1414,7 @@ class QuadRig(DeltaLight):
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         i, xi, pmf = self.m_emission.sample_reuse_pmf(sample2.x, active)
         angles = self._gather_angles(self.m_angles, i, active)
-        kind = dr.gather(mi.UInt32, self.m_kind, i, active)
+        kind = dr.gather(mi.UInt32, self.m_kind_table, i, active)
 
         def one(fam, prof, lanes):
             return tuple(mi.Float(c) for c in prof.sample_direction(xi, sample2.y))
