@@ -119,8 +119,9 @@ def array_bytes(emitter):
         value = getattr(emitter, name, None)
         if value is not None:
             visit(value)
-    for family in emitter.m_families:  # each family's precomputed profile of every fixture
-        visit(family.state)
+    for family in emitter.m_families:  # each family's precomputed profiles of every fixture
+        for _, state in family.built.values():
+            visit(state)
     return total
 
 

@@ -424,7 +424,7 @@ class _Family:
 
     def __init__(self, profile, names, measured, texture):
         self.profile, self.names, self.measured, self.texture = profile, names, measured, texture
-        self.built, self.state = None, {}
+        self.built = {}  # name -> (profile over all fixtures, its per-fixture arrays)
 
     def make(self, angles, mask, without=None):
         """The profile for angles ``angles`` (dict name -> Float per lane), valid on ``mask``'s lanes
@@ -434,24 +434,27 @@ class _Family:
         values = {n: dr.select(mask, angles[n], SAFE_ANGLES[n]) for n in self.names if n != without}
         return profiles.make_profile(self.profile, check=False, **values)
 
-    def precompute(self, angles, mask):
+    def precompute(self, angles, mask, name='select'):
         """The profile over all fixtures (``angles`` detached, one entry each; ``mask``: this family's).
 
-        Its per-fixture arrays become opaque kernel parameters, read by :meth:`at`.
+        Its per-fixture arrays become opaque kernel parameters, read by :meth:`at`. ``name``:
+        ``select`` (what the selection evaluates) or ``emit`` (the profiles as given).
         """
         if self.measured is not None:
             return
-        self.built = self.make(angles, mask)
+        built = self.make(angles, mask)
         width = dr.width(mask)
-        self.state = {k: _table(v, width) for k, v in vars(self.built).items() if dr.is_jit_v(v) and dr.width(v) == width}
+        self.built[name] = (built, {k: _table(v, width) for k, v in vars(built).items()
+                                    if dr.is_jit_v(v) and dr.width(v) == width})
 
-    def at(self, i, active=True):
+    def at(self, i, active=True, name='select'):
         """Fixture ``i``'s profile (lanes of this family), gathered from :meth:`precompute`'s arrays."""
         if self.measured is not None:
             return self.measured
-        prof = copy.copy(self.built)
-        for name, value in self.state.items():
-            setattr(prof, name, dr.gather(type(value), value, i, active))
+        built, state = self.built[name]
+        prof = copy.copy(built)
+        for key, value in state.items():
+            setattr(prof, key, dr.gather(type(value), value, i, active))
         return prof
 
     def describe(self):
@@ -776,6 +779,7 @@ class QuadRig(DeltaLight):
             if fam.measured is not None:          # kernel is traced
                 fam.measured._tables(mi.Float(0.0))
             fam.precompute(importance, self.m_kind == g)
+            fam.precompute(det, self.m_kind == g, 'emit')
         f_np = np.array(radiant_flux, dtype=np.float64)
         total = float(f_np.sum())
         self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
@@ -965,12 +969,17 @@ class QuadRig(DeltaLight):
         return drawn, cdf, guide
 
     # -- evaluation per family ----------------------------------------------
-    def _per_family(self, kind, fn, angles, mask=True):
-        """``fn(family, profile, lanes)`` of each lane's family, selected by ``kind`` (the one table)."""
+    def _per_family(self, kind, fn, angles, mask=True, index=None):
+        """``fn(family, profile, lanes)`` of each lane's family, selected by ``kind`` (the one table).
+
+        The profile is made from ``angles``, or (``index`` given) gathered precomputed for fixture
+        ``index`` (:meth:`_Family.at`), which spares converting angles where none is differentiated.
+        """
         result = None
         for g, fam in enumerate(self.m_families):
             lanes = (kind == g) & mask
-            value = fn(fam, fam.make(angles, lanes), lanes)
+            prof = fam.make(angles, lanes) if index is None else fam.at(dr.select(lanes, index, 0), lanes, 'emit')
+            value = fn(fam, prof, lanes)
             if result is None:
                 result = value
             elif isinstance(value, tuple):
@@ -1032,7 +1041,7 @@ class QuadRig(DeltaLight):
                                             mi.Float(profiles.versine(d.x, d.y, d.z)))
                 falloff = falloff + edge
             return falloff * self._gobo(fam, prof, d, time, lanes & ((falloff > 0) | in_band))
-        value = self._per_family(kind, one, angles, active)
+        value = self._per_family(kind, one, angles, active, index=None if dr.grad_enabled(angles) else i)
         return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
 
     # -- choosing a fixture ----------------------------------------------------
@@ -1418,13 +1427,14 @@ class QuadRig(DeltaLight):
 
         def one(fam, prof, lanes):
             return tuple(mi.Float(c) for c in prof.sample_direction(xi, sample2.y))
-        local = mi.Vector3f(*self._per_family(kind, one, angles, active))
+        at = None if dr.grad_enabled(angles) else i
+        local = mi.Vector3f(*self._per_family(kind, one, angles, active, index=at))
 
         def gobo(fam, prof, lanes):
             return mi.Spectrum(self._gobo(fam, prof, local, time, lanes)) * mi.Float(prof.flux())
         frame = self._frame(self.m_to_world.matrix, i, active)
         # Sampling proportional to D makes I D / pdf the flux of the fixture for every ray.
-        weight = self._axis_intensity(i, angles, active) * self._per_family(kind, gobo, angles, active)
+        weight = self._axis_intensity(i, angles, active) * self._per_family(kind, gobo, angles, active, index=at)
         ray = mi.Ray3f(frame.translation(), dr.normalize(frame @ local), time, mi.Color0f())
         return ray, dr.select(active & (pmf > 0), weight / dr.select(pmf > 0, pmf, 1.0), 0.0)
 
