@@ -1047,26 +1047,27 @@ class QuadRig(DeltaLight):
     # -- choosing a fixture ----------------------------------------------------
     def _falloff(self, fam, i, to_point, r2):
         """``D`` of fixture ``i`` toward world vector ``to_point`` (squared length ``r2``), by family
-        ``fam``'s precomputed profile, or (``fam`` None) by each lane's family through one symbolic
-        call (``dr.switch``)."""
-        if fam is None and len(self.m_families) > 1:
-            # Every family's D, the lane's selected: cheaper here than a symbolic call
-            # (dr.switch), whose calls inside the loops cost 1.3x this (bench_rig, 3000 fixtures).
-            kind = dr.gather(mi.UInt32, self.m_kind_table, i)
-            out = mi.Float(0.0)
-            for g, family in enumerate(self.m_families):
-                out = dr.select(kind == g, self._falloff(family, i, to_point, r2), out)
-            return out
-        fam = self.m_families[0] if fam is None else fam
-        if fam.measured is None and self.m_similar:
+        ``fam``'s precomputed profile, or (``fam`` None) by each lane's family: every family's
+        ``D`` and the lane's selected, cheaper here than a symbolic call (``dr.switch``), whose
+        calls inside the loops cost 1.3x this (bench_rig, 3000 fixtures)."""
+        families = self.m_families if fam is None else [fam]
+        u = d = None
+        if any(f.measured is None for f in families) and self.m_similar:
             # Rotationally symmetric: D of the angle to the beam axis, its sine from the cross
             # product (accurate near the axis, where 1 - cos is not), 6 gathers fewer than a frame.
             axis = dr.gather(mi.Vector3f, self.m_select['axis'], i)
             inv_r = dr.rsqrt(r2)
             u = profiles.versine(dr.norm(dr.cross(axis, to_point)) * inv_r, 0.0, dr.dot(axis, to_point) * inv_r)
-            return mi.Float(fam.at(i).value(u))
-        d = dr.normalize(dr.gather(mi.Matrix3f, self.m_select['to_local'], i) @ to_point)
-        return mi.Float(fam.at(i).value_direction(d.x, d.y, d.z))
+        if any(f.measured is not None or not self.m_similar for f in families):
+            d = dr.normalize(dr.gather(mi.Matrix3f, self.m_select['to_local'], i) @ to_point)
+        kind = dr.gather(mi.UInt32, self.m_kind_table, i) if len(families) > 1 else None
+        out = mi.Float(0.0)
+        for g, family in enumerate(families):
+            prof = family.at(i)
+            value = mi.Float(prof.value(u) if family.measured is None and self.m_similar
+                             else prof.value_direction(d.x, d.y, d.z))
+            out = value if kind is None else dr.select(kind == g, value, out)
+        return out
 
     def _exact_importance(self, j, p, n, has_n, active, fam=None):
         """Luminance of fixture ``j``'s exact contribution at ``p``: I D / r^2, times |cos| to ``n``.
