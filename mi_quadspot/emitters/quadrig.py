@@ -63,13 +63,15 @@ TREE_CONES = 16
 GRID_CELLS = 4096
 #: A cell listing at most this many fixtures chooses among them exactly; a longer list is
 #: resampled (_choose). The exact choice costs the list's length, about 3 ns per fixture and lane
-#: here against about 100-180 ns for the rest of a one-bounce path sample, and adds no noise; the
-#: resampled one costs about CELL_CANDIDATES times 10 ns and adds some (bench_rig: 1.2x the exact
-#: selection's RMSE at 300 fixtures, where a quarter of the cells resample, 1.7x at 3000).
-CELL_EXACT_MAX = 64
+#: here (against 100-180 ns for the rest of a one-bounce path sample), and adds no noise; the
+#: resampled one costs about CELL_CANDIDATES times 12 ns and had 1.4x the exact selection's RMSE
+#: at 300 fixtures (2x the variance) and 1.85x at 3000 (bench_rig, 160 x 120 x 16). At equal time
+#: the exact choice wins up to lists of about 80 to 160 entries there.
+CELL_EXACT_MAX = 128
 #: Candidates drawn from a long cell's distribution and resampled by their exact contributions
-#: (4: 1.4x the exact selection's RMSE at 300 fixtures, 6: 1.2x, 8: 1.16x, at 1.9x, 2.1x and 2.3x
-#: the time per sample of one fixture for 3000; bench_rig's scene, quick).
+#: (with every cell of 64 or more resampled, 4: 1.4x the exact selection's RMSE at 300 fixtures,
+#: 6: 1.2x, 8: 1.16x, at 1.9x, 2.1x and 2.3x the time per sample of one fixture for 3000;
+#: bench_rig's scene at 80 x 60 x 4).
 CELL_CANDIDATES = 6
 #: The smallest weight of a listed fixture in its cell's distribution, relative to the largest.
 CELL_FLOOR = 1e-3
@@ -577,7 +579,7 @@ class QuadRig(DeltaLight):
     same ``p_i`` as ``exact``, computed over the fixtures the light grid lists
     for the point's cell (each cell lists every fixture whose outer cone
     reaches its bounding sphere, so the others contribute 0 there), for
-    cells of at most 64 fixtures; a longer list is drawn from six times by
+    cells of at most 128 fixtures; a longer list is drawn from six times by
     the cell's precomputed distribution and resampled by the exact
     contributions (``_resample``; ``p_i`` the effective probability); a point
     in no fixture's cone gets ``p_i = 0`` for all. Outside the box (or
@@ -823,7 +825,7 @@ class QuadRig(DeltaLight):
                          'to_local': mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
                                                    for c in range(3)])}
         # Rotations times a uniform scale keep angles: a rotationally symmetric profile then needs
-        # the angle to the world beam axis only (see _exact_importance).
+        # the angle to the world beam axis only (see _falloff).
         gram = np.einsum('nki,nkj->nij', linear, linear)
         scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
         self.m_similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
@@ -912,7 +914,8 @@ class QuadRig(DeltaLight):
 
         An entry weighs the fixture's importance at the cell's centre and corners, their mean,
         with the cosine to the box's plane where the box is flat (a floor: the cosine to the
-        plane's normal; without it, 3x the noise at 300 fixtures), none in a 3D box, and at least
+        plane's normal; without it 3.0x the exact selection's RMSE at 300 fixtures, with it 1.7x,
+        at 4 draws, bench_rig's scene), none in a 3D box, and at least
         ``CELL_FLOOR`` of the cell's largest weight: every listed fixture can be drawn, as
         unbiased resampling needs wherever it may light a point of the cell.
 

@@ -406,8 +406,8 @@ class QuadSpot(DeltaLight):
         self.m_needs_sample_2 = True   # direction, as Mitsuba's spot
         self.m_needs_sample_3 = False
         # The matrix made opaque before the transform derives its inverse from it: from literals,
-        # every fixture position would be a kernel of its own to compile (15 ms each, a rig of 3000
-        # took 23 s to load), from memory it is one kernel for all.
+        # every fixture position would be a kernel of its own to compile (15 ms each: a rig of 3000
+        # took 21 s to load), from memory it is one kernel for all.
         matrix = mi.Matrix4f(props.get('to_world').matrix) if 'to_world' in props else dr.identity(mi.Matrix4f)
         dr.make_opaque(matrix)
         self.m_to_world = mi.AffineTransform4f(matrix)
