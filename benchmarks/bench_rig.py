@@ -19,6 +19,7 @@ Run ``python benchmarks/bench_rig.py [--quick]``; it prints the results and
 writes ``benchmarks/RESULTS_rig.md``.
 """
 
+import gc
 import json
 import math
 import os
@@ -177,26 +178,32 @@ def run(quick, log):
         rig = rig_scene(count, res, spp)
         reference_scene = rig_scene(count, res, spp, 'exact' if count <= exact_max else 'tree')
         reference, _ = render(reference_scene, spp * REF_SPP_FACTOR, seed=1000)
-        entry = {}
-        cases = {'rig': lambda: render(rig, spp, seed=1)[1]}
+        reference_scene = None
+        gc.collect()
+        images, times = {}, {}
         if count <= separate_max:
+            # Timed alone, then dropped: Dr.Jit traces a symbolic call for every live emitter of the
+            # variant, so N separate quadspots alive slow every other scene's renders too (a rig
+            # of 1 took 0.096 s instead of 0.037 s next to 300 of them).
             separate = separate_scene(count, res, spp)
-            cases['separate'] = lambda: render(separate, spp, seed=1)[1]
+            times.update(interleave({'separate': lambda: render(separate, spp, seed=1)[1]}, reps))
+            images['separate'] = render(separate, spp, seed=2)[0]
+            separate = None
+            gc.collect()
+        cases = {'rig': lambda: render(rig, spp, seed=1)[1]}
         if count <= exact_max:
             exact = rig_scene(count, res, spp, 'exact')
             cases['exact'] = lambda: render(exact, spp, seed=1)[1]
-        times = interleave(cases, reps)
-        images = {'rig': render(rig, spp, seed=2)[0]}
-        if 'separate' in cases:
-            images['separate'] = render(separate, spp, seed=2)[0]
+        times.update(interleave(cases, reps))
+        images['rig'] = render(rig, spp, seed=2)[0]
         if 'exact' in cases:
             images['exact'] = render(exact, spp, seed=2)[0]
         errors = {k: rel_rmse(v, reference) for k, v in images.items()}
         entry = {'rel_rmse': errors, 'seconds': {k: summary(v) for k, v in times.items()}}
-        if 'separate' in cases:
+        if 'separate' in times:
             t = ratio(times, 'rig', 'separate')
             entry['equal_time_rmse_ratio'] = errors['rig'] / errors['separate'] * math.sqrt(t['median'])
-            if 'exact' in cases:
+            if 'exact' in times:
                 t = ratio(times, 'exact', 'separate')
                 entry['equal_time_rmse_ratio_exact'] = errors['exact'] / errors['separate'] * math.sqrt(t['median'])
         if 'exact' in cases:
@@ -216,6 +223,11 @@ def run(quick, log):
     # the number of families (one loop per family in the selection, each family's profile for the
     # chosen fixture), not with the number of fixtures. A rig of 1 also reads its width-1 arrays
     # without gathers, a kernel smaller than any rig's.
+    # Drop the scenes above first (see the separate quadspots): 300 of them alive slowed every
+    # render below by the same amount and drew the ratios toward 1 (1.33 measured so, 1.9-2.3
+    # without them).
+    rig = exact = None
+    gc.collect()
     big = counts[-1]
     # At the full size even with --quick: at 80 x 60 x 4 a render's fixed cost hides the cost per
     # sample (this ratio read 2.25 there when it was 10.6 here).

@@ -68,11 +68,13 @@ GRID_CELLS = 4096
 #: at 300 fixtures (2x the variance) and 1.85x at 3000 (bench_rig, 160 x 120 x 16). At equal time
 #: the exact choice wins up to lists of about 80 to 160 entries there.
 CELL_EXACT_MAX = 128
-#: Candidates drawn from a long cell's distribution and resampled by their exact contributions
-#: (with every cell of 64 or more resampled, 4: 1.4x the exact selection's RMSE at 300 fixtures,
-#: 6: 1.2x, 8: 1.16x, at 1.9x, 2.1x and 2.3x the time per sample of one fixture for 3000;
-#: bench_rig's scene at 80 x 60 x 4).
-CELL_CANDIDATES = 6
+#: Candidates drawn from a long cell's distribution and resampled by their exact contributions.
+#: Each costs about 12 ns per shadow ray. bench_rig, 3000 fixtures, 160 x 120 x 16: 5 give 1.96x
+#: the exact selection's RMSE at 1.94x the time per sample of one fixture, 6 give 1.85x at 2.07x
+#: (about 9% less noise at equal time, but beyond twice one fixture's cost per sample); with
+#: every list of more than 64 resampled, 4, 6 and 8 had 1.4x, 1.2x and 1.16x the exact RMSE at
+#: 300 fixtures (80 x 60 x 4).
+CELL_CANDIDATES = 5
 #: The smallest weight of a listed fixture in its cell's distribution, relative to the largest.
 CELL_FLOOR = 1e-3
 #: Margin of the scene's box (relative to its diagonal, absolute, m): the grid covers the box grown
@@ -579,7 +581,7 @@ class QuadRig(DeltaLight):
     same ``p_i`` as ``exact``, computed over the fixtures the light grid lists
     for the point's cell (each cell lists every fixture whose outer cone
     reaches its bounding sphere, so the others contribute 0 there), for
-    cells of at most 128 fixtures; a longer list is drawn from six times by
+    cells of at most 128 fixtures; a longer list is drawn from five times by
     the cell's precomputed distribution and resampled by the exact
     contributions (``_resample``; ``p_i`` the effective probability); a point
     in no fixture's cone gets ``p_i = 0`` for all. Outside the box (or
