@@ -520,6 +520,26 @@ def test_kernels_do_not_depend_on_the_number_of_fixtures(variant_llvm):
         assert a == b, f'kernel code differs: {len(a)} against {len(b)} functions'
 
 
+def test_quadspots_at_other_positions_load_with_the_same_kernels(variant_llvm):
+    """Building a quadspot launches the same kernels whatever its position and angles (kernel history hashes).
+
+    Reference: the kernel history of two constructions. A literal per position made each fixture
+    a kernel of its own to compile (15 ms each): 3000 nested quadspots took 21 s to load.
+    """
+    def hashes(origin, angle):
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            dr.kernel_history()
+            mi.load_dict({'type': 'quadspot', 'field_angle': angle, 'intensity': {'type': 'rgb', 'value': 2.0},
+                          'to_world': look_at(origin, [0.0, 0.0, 0.0])})
+            return sorted(str(k['hash']) for k in dr.kernel_history([dr.KernelType.JIT]))
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+    first = hashes([0.3, 0.2, 2.0], 24.0)
+    assert first, 'no kernel launched: a poor test'
+    assert hashes([-1.7, 0.9, 3.1], 31.0) == first
+
+
 def test_invalid_update_raises_and_leaves_the_rig_as_it_was(variant_llvm, ies_file):
     """A field angle narrower than the beam, or a negative intensity, raises naming the fixture; arrays restored."""
     from mi_quadspot import ProfileError

@@ -64,9 +64,10 @@ GRID_CELLS = 4096
 #: A cell listing at most this many fixtures chooses among them exactly; a longer list is
 #: resampled (_choose). The exact choice costs the list's length, about 3 ns per fixture and lane
 #: here (against 100-180 ns for the rest of a one-bounce path sample), and adds no noise; the
-#: resampled one costs about CELL_CANDIDATES times 12 ns and had 1.4x the exact selection's RMSE
-#: at 300 fixtures (2x the variance) and 1.85x at 3000 (bench_rig, 160 x 120 x 16). At equal time
-#: the exact choice wins up to lists of about 80 to 160 entries there.
+#: resampled one costs about 12 ns per draw and, with lists of more than 64 resampled, had 1.4x
+#: the exact selection's RMSE at 300 fixtures (2x the variance) and 1.85x at 3000 (bench_rig,
+#: 160 x 120 x 16, 6 draws). At equal time the exact choice wins up to lists of about 80 to 160
+#: entries there.
 CELL_EXACT_MAX = 128
 #: Candidates drawn from a long cell's distribution and resampled by their exact contributions.
 #: Each costs about 12 ns per shadow ray. bench_rig, 3000 fixtures, 160 x 120 x 16: 5 give 1.96x
