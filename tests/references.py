@@ -37,6 +37,15 @@ PHOTOMETRY_DIR = shared_folder('photometry', os.environ.get('MI_QUADSPOT_PHOTOME
 STAGE_DIR = shared_folder('stage')
 
 
+def shared_file(folder, name):
+    """The path of the shared test file ``folder / name``, or skip the test, saying which file is absent."""
+    import pytest
+    path = Path(folder) / name
+    if not path.is_file():
+        pytest.skip(f'{path} is absent (the shared test files next to the clone)')
+    return path
+
+
 # ---------------------------------------------------------------------------
 # The paper's closed forms, literally, in the cosines of half angles.
 # ---------------------------------------------------------------------------

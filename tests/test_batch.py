@@ -30,7 +30,7 @@ distributed = pytest.importorskip('distributed')
 
 ROOT = Path(__file__).resolve().parent.parent
 STAGE = ROOT / 'scenes' / 'stage.xml'
-from references import PHOTOMETRY_DIR as PHOTOMETRY, STAGE_DIR  # outside the checkout; tests skip without them
+from references import PHOTOMETRY_DIR as PHOTOMETRY, STAGE_DIR, shared_file  # outside the checkout; tests skip without them
 SIZE = [32, 18]
 #: scenes/stage.xml as written: <rgb name="intensity"> of each light.
 STAGE_INTENSITY = {'key': [230, 195, 150], 'fill': [28, 34, 48]}
@@ -456,7 +456,7 @@ def test_ies_directory_fits_every_file_and_skips_unreadable_ones(client, tmp_pat
     from mi_quadspot.batch import fit_directory
     chosen = ['dt106_led_track.ies', 'ledvance_floodlight_sym30.ldt']
     for name in chosen:
-        shutil.copy(PHOTOMETRY / name, tmp_path / name)
+        shutil.copy(shared_file(PHOTOMETRY, name), tmp_path / name)
     (tmp_path / 'readme.txt').write_text('not a photometric file\n')
     (tmp_path / 'broken.ies').write_text('IESNA:LM-63-2002\nTILT=NONE\n1 1000 1\n')
     result = fit_directory(tmp_path, client)
@@ -498,7 +498,7 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
 
 
 def test_cli_ies_directory_prints_one_json(tmp_path):
-    shutil.copy(PHOTOMETRY / 'parallel_beam.ies', tmp_path / 'parallel_beam.ies')
+    shutil.copy(shared_file(PHOTOMETRY, 'parallel_beam.ies'), tmp_path / 'parallel_beam.ies')
     (tmp_path / 'notes.txt').write_text('a note, not a luminaire\n')
     code, out, err = run_cli('ies', tmp_path, '--json', '--workers', '1')
     assert code == 1, err  # a file was skipped
@@ -541,9 +541,7 @@ def test_mvr_plot_job_dims_a_rig_fixture_by_name(client, tmp_path):
     Reference: light transport is linear in the emitted power, so a look with the plot's only
     fixture at dimmer 0.5 renders exactly half the full look (same seeds, same samples).
     """
-    plot = STAGE_DIR / 'basic_fixture.mvr'
-    if not plot.is_file():
-        pytest.skip(f'{plot} is absent (the shared stage-plot test files)')
+    plot = shared_file(STAGE_DIR, 'basic_fixture.mvr')
     from mi_quadspot.stage import fixture_dicts, read_mvr
     name = fixture_dicts(read_mvr(plot, load_geometry=False))[0]['name']
     job = parse_job({'scene': str(plot), 'spp': 4, 'resolution': [24, 16],
