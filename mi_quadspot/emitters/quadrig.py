@@ -6,7 +6,9 @@ fixtures, and ``params.update()`` of any array reruns the same kernels.
 ``sample_direction`` chooses one fixture per shadow ray by its importance
 at the lit point: exactly over all fixtures, or exactly over those a light
 grid over the scene's box lists for the point's cell (every fixture whose
-outer cone reaches the cell; tiled light culling), with a light tree
+outer cone reaches the cell; tiled light culling), or, for a long list, by
+resampling draws of the cell's precomputed distribution (Talbot et al. 2005),
+with a light tree
 (Conty Estevez and Kulla, "Importance Sampling of Many Lights with Adaptive
 Tree Splitting", HPG 2018; pbrt-v4's ``BVHLightSampler``) for points outside
 that box; ``sample_ray`` chooses one in proportion to its flux.  See :class:`QuadRig` for the user
