@@ -778,21 +778,24 @@ class QuadRig(DeltaLight):
         lum = _luminance(intensity) * scale
         # Detached copies for importance: choices never carry derivatives (p_i is a constant of
         # the estimator I D / r^2 / p_i, whose expectation is the sum over fixtures).
-        self.m_det = {'angles': det, 'matrix': mi.Matrix4f(dr.detach(self.m_to_world.matrix)),
-                      'lum': mi.Float(lum), 'flux': mi.Float(flux), 'peak': mi.Float(peak)}
+        self.m_det = {'lum': _table(mi.Float(lum), n), 'flux': _table(mi.Float(flux), n),
+                      'peak': _table(mi.Float(peak), n)}
         radiant_flux = lum * flux
         dr.eval(radiant_flux, u_end)
         for g, fam in enumerate(self.m_families):  # a measured table's Dr.Jit arrays, made before any
             if fam.measured is not None:          # kernel is traced
                 fam.measured._tables(mi.Float(0.0))
             fam.precompute(importance, self.m_kind == g)
-            fam.precompute(det, self.m_kind == g, 'emit')
+            if 'cutoff_angle' in fam.names:  # the selection's cutoff is widened: the given one apart
+                fam.precompute(det, self.m_kind == g, 'emit')
+            else:
+                fam.built['emit'] = fam.built.get('select')
         f_np = np.array(radiant_flux, dtype=np.float64)
         total = float(f_np.sum())
         self.m_emission = mi.DiscreteDistribution(mi.Float(f_np if total > 0 else np.ones(n)))
         self.m_total_flux = total
         # Light tree.
-        m = np.array(self.m_det['matrix'], dtype=np.float64).reshape(4, 4, n)
+        m = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4, n)
         positions = m[:3, 3, :].T
         axes = m[:3, 2, :].T
         axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-30)
@@ -815,26 +818,21 @@ class QuadRig(DeltaLight):
             'cluster_of': mi.UInt32(tree['cluster_of'])}
         # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
         # same for one fixture as for thousands, and before and after an update.
-        for group in (self.m_det['angles'], self.m_det, self.m_tree):
-            for key, value in group.items():
-                if dr.is_array_v(value):  # per fixture, per tree node
-                    group[key] = value if key == 'matrix' else _table(value, n if group is not self.m_tree else None)
-                    dr.make_opaque(group[key])
+        self.m_tree = {key: _table(value) for key, value in self.m_tree.items()}
         self.m_cones = (positions, axes, theta_e)
         # What the selection loops read per fixture: its position and world-to-local linear map
         # (inverted here once, not per loop step).
         linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
         to_local = np.linalg.inv(linear)
-        self.m_select = {'position': mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)]),
-                         'axis': mi.Vector3f(*[mi.Float(axes[:, k]) for k in range(3)]),
-                         'to_local': mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
-                                                   for c in range(3)])}
+        self.m_select = {'position': _table(mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)])),
+                         'axis': _table(mi.Vector3f(*[mi.Float(axes[:, k]) for k in range(3)])),
+                         'to_local': _table(mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
+                                                          for c in range(3)]))}
         # Rotations times a uniform scale keep angles: a rotationally symmetric profile then needs
         # the angle to the world beam axis only (see _falloff).
         gram = np.einsum('nki,nkj->nij', linear, linear)
         scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
         self.m_similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
-        self.m_select = {key: _table(value) for key, value in self.m_select.items()}
         self._build_grid()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)
@@ -949,14 +947,13 @@ class QuadRig(DeltaLight):
             # selection's noise at 300 fixtures against 1.7x, bench_rig).
             weight = weight + self._exact_importance(fixture, p, normal, mi.Bool(flat.sum() == 1), mi.Bool(True))
         q = np.array(weight, dtype=np.float64)
-        peak = np.maximum.reduceat(q, start[:-1][np.diff(start) > 0]) if entries else q
+        listing = np.diff(start) > 0  # cells with a list (reduceat needs non-empty ranges)
         floor = np.zeros(len(start) - 1)
-        floor[np.diff(start) > 0] = CELL_FLOOR * peak
+        floor[listing] = CELL_FLOOR * np.maximum.reduceat(q, start[:-1][listing])
         q = np.maximum(q, floor[cell])
         q[q <= 0] = 1.0  # a cell none of whose corners any listed beam reaches: uniform
-        total = np.add.reduceat(q, start[:-1][np.diff(start) > 0])
         sums = np.zeros(len(start) - 1)
-        sums[np.diff(start) > 0] = total
+        sums[listing] = np.add.reduceat(q, start[:-1][listing])
         # By family, strongest first within each: the stratified draws of _resample then fall one
         # in each band of weight, and mostly in one family across neighbouring lanes (one profile
         # per symbolic call, where lanes of all families would call each).
@@ -965,7 +962,7 @@ class QuadRig(DeltaLight):
         cum = np.cumsum(q)
         base = np.concatenate([[0.0], cum])[start[:-1]]
         cdf = (cum - base[cell]) / sums[cell]
-        cdf[start[1:][np.diff(start) > 0] - 1] = 1.0
+        cdf[start[1:][listing] - 1] = 1.0
         # Guide table (Chen and Asau 1974): entry first + b of a cell of L entries is the first
         # whose cdf exceeds b / L, where a search for u in [b / L, (b + 1) / L) starts; it then
         # steps on about once. In one sorted search, the keys cell + cdf rising over all cells.
