@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / 'mi_quadspot'
 #: Layers from the bottom (the mathematics) to the top (the command line); a module may import
 #: from its own layer and the ones below.
 LAYERS = [
-    {'xp'},
+    {'xp', 'names'},
     {'profiles', 'photometry', 'gobo'},
     {'measured', 'fixtures'},
     {'emitters'},
