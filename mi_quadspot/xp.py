@@ -175,10 +175,14 @@ def sin_minus_x_cos(x):
 
 
 def x_sin_minus_vers(x):
-    """``x sin(x) - (1 - cos x)`` (``= int_0^x t cos t dt``), by its series below 0.5."""
+    """``x sin(x) - (1 - cos x)`` (``= int_0^x t cos t dt``), by its series below 0.5.
+
+    The series is ``sum_n (-1)^n x^(2n+2) / ((2n)! (2n+2))``: each term is the one before times
+    ``-x^2 / ((2n+1)(2n+4))``, hence the factors 4, 18, 40, 70, 108.
+    """
     xp = namespace(x)
     x2 = x * x
-    series = x2 / 2 * (1 - x2 / 4 * (1 - x2 / 15 * (1 - x2 / 28 * (1 - x2 / 45))))
+    series = x2 / 2 * (1 - x2 / 4 * (1 - x2 / 18 * (1 - x2 / 40 * (1 - x2 / 70 * (1 - x2 / 108)))))
     s = xp.sin(0.5 * x)
     return xp.select(x < 0.5, series, x * xp.sin(x) - 2 * s * s)
 
