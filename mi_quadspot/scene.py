@@ -142,6 +142,10 @@ def load_scene(path, variant=DEFAULT_VARIANT, parameters=None, resolution=None):
         raise SceneError(f"scene file '{path}' is a folder; give the scene's .xml file")
     if not path.is_file():
         raise SceneError(f"scene file '{path}' does not exist")
+    if path.suffix.lower() == '.mvr':
+        raise SceneError(f"'{path}' is an MVR stage plot, not a Mitsuba XML scene: list it with "
+                         f"'quadspot mvr {path} --list', render it with 'quadspot mvr {path} -o OUT.exr' "
+                         f"(from Python: mi_quadspot.stage.load_stage)")
     if resolution is not None:
         check_render_size(*resolution, what='--resolution')
     parameters = dict(parameters or {})

@@ -20,6 +20,8 @@ import numpy as np
 SQRT2, SQRT10 = math.sqrt(2.0), math.sqrt(10.0)
 
 _ROOT = Path(__file__).resolve().parents[1]
+#: The repository's root folder (the clone).
+ROOT = _ROOT
 
 
 def shared_folder(name, override=None):

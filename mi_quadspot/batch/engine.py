@@ -88,6 +88,15 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
     stream = stream or sys.stderr
     outdir = Path(outdir).resolve()
     outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        with files.lock_folder(outdir):
+            return _run(job, outdir, client, threads, force, progress, on_result, stream)
+    except files.FolderBusy as error:
+        raise JobError(str(error)) from None
+
+
+def _run(job, outdir, client, threads, force, progress, on_result, stream):
+    """:func:`run_batch` with ``outdir`` held."""
     files.remove_stale_temporaries(outdir)
     settings, job_key = job.settings(), job.key()
     looks = [look.to_dict() for look in job.looks]
@@ -99,15 +108,14 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
         raise JobError(f"{job.source}: " + '; '.join(shown) + (f' (and {more} more)' if more > 0 else ''))
     values = prepared['values']
 
-    previous = {entry.get('name'): entry for entry in files.read_manifest(outdir).get('looks', [])
-                if isinstance(entry, dict)}
+    previous = files.finished_looks(outdir)
     entries, futures = {}, {}
     result = BatchResult(manifest={}, exit_code=0)
     for look in job.looks:
         digest = look_digest(job_key, look.name, values[look.name])
         old = previous.get(look.name)
-        if (not force and old and old.get('status') == 'ok' and old.get('digest') == digest
-                and all(old.get(k) and (outdir / old[k]).is_file() for k in ('file', 'png'))):
+        if (not force and old and old['digest'] == digest
+                and all((outdir / old[k]).is_file() for k in ('file', 'png'))):
             entries[look.name] = old
             result.skipped.append(look.name)
             continue

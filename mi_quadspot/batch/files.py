@@ -1,5 +1,7 @@
 """Files of a batch: atomic writes, the manifest, the contact sheet."""
 
+import contextlib
+import fcntl
 import json
 import os
 import re
@@ -8,11 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ['atomic_write', 'write_json', 'read_manifest', 'remove_stale_temporaries', 'contact_sheet',
-           'MANIFEST', 'CONTACT']
+__all__ = ['atomic_write', 'write_json', 'read_manifest', 'finished_looks', 'lock_folder', 'FolderBusy',
+           'remove_stale_temporaries', 'contact_sheet', 'MANIFEST', 'CONTACT', 'LOCK']
 
 MANIFEST = 'manifest.json'
 CONTACT = 'contact.png'
+#: Held (flock) by the batch writing into a folder: a second batch into it is refused.
+LOCK = '.quadspot-batch.lock'
 _TEMPORARY = re.compile(r'^\..+\.[0-9a-f]{32}\.tmp(\.\w+)?$')
 
 
@@ -53,6 +57,66 @@ def read_manifest(folder):
         return data if isinstance(data, dict) else {}
     except (OSError, ValueError):
         return {}
+
+
+def finished_looks(folder):
+    """``{name: entry}`` of the looks an earlier run in ``folder`` recorded as ``ok``, where the entry
+    can be trusted: a string name, digest and status, and the files the worker writes for that
+    name (``<name>.exr``, ``<name>.png``) and no others, so that a manifest edited or written by
+    something else never makes a rerun skip a look or read a file outside the folder.  Entries
+    of any other shape are left out: their looks are rendered again."""
+    looks = read_manifest(folder).get('looks')
+    trusted = {}
+    for entry in looks if isinstance(looks, list) else ():
+        if not isinstance(entry, dict):
+            continue
+        name = entry.get('name')
+        if (isinstance(name, str) and entry.get('status') == 'ok' and isinstance(entry.get('digest'), str)
+                and entry.get('file') == f'{name}.exr' and entry.get('png') == f'{name}.png'
+                and '/' not in name and '\\' not in name and not name.startswith('.')):
+            trusted[name] = entry
+    return trusted
+
+
+class FolderBusy(RuntimeError):
+    """Another batch holds the output folder."""
+
+
+@contextlib.contextmanager
+def lock_folder(folder):
+    """Hold :data:`LOCK` in ``folder`` (an exclusive ``flock``) for the block, or FolderBusy at once
+    when another process holds it.  The lock goes with the process (a killed batch leaves a file
+    that locks nothing); the file is removed on release, and a holder checks after locking that the
+    file it locked is still the one in the folder (another may have just removed it)."""
+    path = Path(folder) / LOCK
+    for _ in range(3):
+        handle = open(path, 'a+')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or 'another process'
+            handle.close()
+            raise FolderBusy(f"output folder '{folder}' is in use by another quadspot batch ({holder}); "
+                             f"wait for it to finish or give another folder") from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(handle.fileno()).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        handle.close()  # locked a file its holder had just removed: take the new one
+    else:
+        raise FolderBusy(f"output folder '{folder}': its lock file {LOCK} keeps changing")
+    try:
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f'pid {os.getpid()}\n')
+        handle.flush()
+        yield path
+    finally:
+        path.unlink(missing_ok=True)
+        handle.close()
 
 
 def remove_stale_temporaries(folder):

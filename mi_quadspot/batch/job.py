@@ -27,9 +27,22 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP']
+__all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP',
+           'MAX_LOOKS', 'MAX_SPP', 'MAX_NAME_LENGTH']
 
 DEFAULT_SPP = 64
+#: The most looks one job expands to (sweep values and fade frames counted before any is made):
+#: each look costs memory in the client and the workers (its resolved values) and a manifest
+#: entry. A show longer than an hour at 25 frames per second is several jobs.
+MAX_LOOKS = 100_000
+#: Mitsuba's samplers count samples per pixel in 32 bits; a pass's wavefront (pixels x samples
+#: per pixel of the pass) is checked against the scene's film once it is loaded.
+MAX_SPP = 2 ** 32 - 1
+#: Look names become ``<name>.exr``, written as ``.<name>.<32 hex digits>.tmp.exr`` first: within
+#: the 255 bytes of a file name on common file systems.
+MAX_NAME_LENGTH = 200
+#: Largest integer a job value may have (float64 represents it exactly up to here).
+_MAX_EXACT_INT = 2 ** 53
 DEFAULT_VARIANT = 'llvm_ad_rgb'
 
 #: Separates a fixture address from a fixture attribute: ``key@dimmer``.  Never in a traverse key.
@@ -102,16 +115,22 @@ def load_job(path):
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode('utf-8')
     except OSError as error:
         raise JobError(f"job file '{path}': {error.strerror or error}") from error
+    except UnicodeDecodeError as error:
+        raise JobError(f"job file '{path}': the byte at offset {error.start} is not UTF-8 text "
+                       f"({error.object[error.start:error.start + 1]!r}); a job file is UTF-8 JSON or TOML") from None
     try:
         if path.suffix.lower() == '.toml':
             import tomllib
             data = tomllib.loads(text)
         else:
             data = json.loads(text)
-    except ValueError as error:  # json.JSONDecodeError and tomllib.TOMLDecodeError
+    except RecursionError:
+        raise JobError(f"job file '{path}': lists or objects nested too deeply to read "
+                       f"(a job nests a few levels)") from None
+    except ValueError as error:  # json.JSONDecodeError, tomllib.TOMLDecodeError, too long integers
         raise JobError(f"job file '{path}': {error}") from error
     return parse_job(data, base=path.resolve().parent, source=str(path))
 
@@ -131,14 +150,21 @@ def parse_job(data, base='.', source='<job>'):
         raise JobError(f'{source}: "defines" sets $parameters of an XML scene; the MVR plot {scene!r} '
                        f'has none')
     scene = str((Path(base) / scene).resolve())
-    spp = _positive_int(data.get('spp', DEFAULT_SPP), 'spp', source)
-    passes = None if data.get('passes') is None else _positive_int(data['passes'], 'passes', source)
+    spp = _positive_int(data.get('spp', DEFAULT_SPP), 'spp', source, maximum=MAX_SPP)
+    passes = None if data.get('passes') is None else _positive_int(data['passes'], 'passes', source,
+                                                                   maximum=MAX_SPP)
     resolution = data.get('resolution')
     if resolution is not None:
         if (not isinstance(resolution, list) or len(resolution) != 2
                 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in resolution)):
-            raise JobError(f'{source}: "resolution" = {resolution!r}: expected [width, height] in pixels')
+            raise JobError(f'{source}: "resolution" = {_shown(resolution)}: expected [width, height] in pixels')
         resolution = tuple(resolution)
+        from ..scene import SceneError, check_render_size
+        per_pass = -(-spp // min(passes or min(spp, 16), spp))
+        try:
+            check_render_size(*resolution, per_pass, what='"resolution"')
+        except SceneError as error:
+            raise JobError(f'{source}: {error} (spp {spp} in {passes or min(spp, 16)} passes)') from None
     variant = data.get('variant', DEFAULT_VARIANT)
     if not isinstance(variant, str):
         raise JobError(f'{source}: "variant" = {variant!r}: expected a Mitsuba variant name')
@@ -158,7 +184,15 @@ def expand_looks(entries, source='<job>'):
     looks, where = [], {}
     plain = {}
 
+    count = sum(_look_count(entry) for entry in entries)
+    if count > MAX_LOOKS:
+        raise JobError(f"{source}: the looks expand to {count:,} images (sweep values and fade frames); "
+                       f"a job renders at most {MAX_LOOKS:,}: split the show into several jobs")
+
     def add(look, index):
+        if len(look.name) > MAX_NAME_LENGTH:
+            raise JobError(f"{source}: look {index + 1}: name {look.name[:40]!r}... has {len(look.name)} "
+                           f"characters; at most {MAX_NAME_LENGTH} (it becomes a file name)")
         if not _NAME.fullmatch(look.name) or look.name.lower() in _RESERVED:
             raise JobError(f"{source}: look {index + 1}: name {look.name!r} cannot be a file name "
                            f"(letters, digits, _ . + -; not 'contact' or 'manifest')")
@@ -219,7 +253,7 @@ def expand_looks(entries, source='<job>'):
                 raise JobError(f"{context}: fade names the look {other!r}, which is not a look of this "
                                f"job with values (looks: {known})")
         if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
-            raise JobError(f'{context}: "frames" = {frames!r}: expected a whole number of frames >= 1')
+            raise JobError(f'{context}: "frames" = {_shown(frames)}: expected a whole number of frames >= 1')
         width = len(str(frames))
         for k in range(1, frames + 1):
             # Frame k of n is at t = k/n: frame 0 would be look A itself, which the job renders already.
@@ -257,6 +291,26 @@ def _changes(entry, context):
     return changes
 
 
+def _look_count(entry):
+    """How many images a job entry becomes, read before any is made (0 for what the checks refuse)."""
+    if not isinstance(entry, dict):
+        return 0
+    frames = entry.get('frames')
+    if 'fade' in entry and isinstance(frames, int) and not isinstance(frames, bool):
+        return max(frames, 0)
+    sweep = entry.get('sweep')
+    if isinstance(sweep, dict) and len(sweep) == 1:
+        values = next(iter(sweep.values()))
+        return len(values) if isinstance(values, list) else 0
+    return 1
+
+
+def _shown(value, limit=60):
+    """``repr(value)`` cut to ``limit`` characters: a 400-digit number or a huge list stays readable."""
+    text = repr(value)
+    return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
+
+
 def _check_target(key, context):
     if not isinstance(key, str) or not key or key.count(ATTRIBUTE_SEPARATOR) > 1:
         raise JobError(f'{context}: {key!r} is not a traverse key or a fixture@attribute')
@@ -265,19 +319,24 @@ def _check_target(key, context):
 def _check_value(value, context):
     """Numbers (not booleans) or nested lists of them, finite."""
     if isinstance(value, bool) or not isinstance(value, (int, float, list)):
-        raise JobError(f'{context} = {value!r}: expected a number or a list of numbers')
+        raise JobError(f'{context} = {_shown(value)}: expected a number or a list of numbers')
     if isinstance(value, list):
         if not value:
             raise JobError(f'{context} = []: expected a number or a list of numbers')
         for item in value:
             _check_value(item, context)
+    elif isinstance(value, int) and abs(value) > _MAX_EXACT_INT:
+        raise JobError(f'{context} = {_shown(value)}: too large; numbers are rendered in float32 '
+                       f'(at most about 3.4e38)')
     elif not math.isfinite(value):
         raise JobError(f'{context} = {value!r}: must be finite')
 
 
-def _positive_int(value, name, source, minimum=1):
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise JobError(f'{source}: "{name}" = {value!r}: expected a whole number >= {minimum}')
+def _positive_int(value, name, source, minimum=1, maximum=None):
+    if (not isinstance(value, int) or isinstance(value, bool) or value < minimum
+            or (maximum is not None and value > maximum)):
+        allowed = f'from {minimum} to {maximum:,}' if maximum is not None else f'>= {minimum}'
+        raise JobError(f'{source}: "{name}" = {_shown(value)}: expected a whole number {allowed}')
     return value
 
 

@@ -21,7 +21,8 @@ import numpy as np
 # Today's homes of the renderer's pieces (mi_quadspot.scene after the restructure): here only.
 from .. import exr, photometry
 from ..fit import fit_profiles
-from ..scene import load_scene, one_line_error, render_metadata, render_passes
+from ..scene import (SceneError, check_render_size, film_channels, load_scene, one_line_error,
+                     render_metadata, render_passes)
 
 from .files import atomic_write
 from .job import Look
@@ -125,6 +126,14 @@ def prepare_looks(settings, job_key, looks, threads=None):
     except Exception as error:
         return {'values': {}, 'errors': [f"scene '{settings['scene']}': {one_line_error(error)}"]}
     values, errors = {}, []
+    try:  # the wavefront of a pass and the film's memory, against this scene's film, before any look
+        spp = settings['spp']
+        passes = min(settings['passes'] or min(spp, 16), spp)
+        size = state.scene.sensors()[0].film().crop_size()
+        check_render_size(size[0], size[1], -(-spp // passes), film_channels(state.scene),
+                          what=f'the film (spp {spp} in {passes} passes)')
+    except SceneError as error:
+        return {'values': {}, 'errors': [str(error)]}
     with _LOCK:
         state.seen_kernels()  # e.g. the colour matching functions of cct: not a look's
     for entry in looks:

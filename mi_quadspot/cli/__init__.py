@@ -7,6 +7,7 @@ shows the traceback; Ctrl-C exits with 130.
 """
 
 import argparse
+import contextlib
 import os
 import sys
 
@@ -24,14 +25,64 @@ beam angle at 50% of the axis intensity, field angle at 10%."""
 COMMANDS = (info, render, plot, fit, ies, mvr, batch)
 
 
+def versions():
+    """The versions a bug report needs: mi_quadspot, Mitsuba, Dr.Jit, the libLLVM Dr.Jit loaded (and
+    from where), Python.  Returns → dict of str."""
+    import platform
+    import mitsuba as mi
+    import drjit as dr
+    import mi_quadspot
+    try:
+        llvm = '.'.join(map(str, dr.detail.llvm_version())) if dr.has_backend(dr.JitBackend.LLVM) else 'not loaded'
+    except Exception as error:  # a missing libLLVM: say so rather than fail the report
+        llvm = f'not loaded ({one_line_error(error)})'
+    path = os.environ.get('DRJIT_LIBLLVM_PATH')
+    return {'mi_quadspot': mi_quadspot.__version__, 'mitsuba': mi.__version__, 'drjit': dr.__version__,
+            'libLLVM': llvm + (f' ({path})' if path else ''), 'python': platform.python_version()}
+
+
+class _Version(argparse.Action):
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(', '.join(f'{name} {version}' for name, version in versions().items()))
+        parser.exit()
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='quadspot', description=DESCRIPTION, parents=[COMMON],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--version', action=_Version,
+                        help='print the versions of mi_quadspot, Mitsuba, Dr.Jit, libLLVM and Python, and exit')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
     for command in COMMANDS:
         command.add_parser(sub)
     return parser
+
+
+@contextlib.contextmanager
+def _quiet(quiet):
+    """``-q``: only results and errors reach stderr, not the warnings of NumPy, Dask or other
+    libraries (the commands print this package's own notes on the input themselves).  Warning
+    filters and log levels are restored afterwards: ``main`` may run inside a larger program."""
+    if not quiet:
+        yield
+        return
+    import logging
+    import warnings
+    loggers = [logging.getLogger(name) for name in ('distributed', 'dask', 'tornado', 'asyncio')]
+    levels = [logger.level for logger in loggers]
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        for logger in loggers:
+            logger.setLevel(logging.CRITICAL)
+        try:
+            yield
+        finally:
+            for logger, level in zip(loggers, levels):
+                logger.setLevel(level)
 
 
 def main(argv=None):
@@ -40,7 +91,8 @@ def main(argv=None):
     debug = '--debug' in argv
     args = build_parser().parse_args(argv)
     try:
-        code = args.func(args)
+        with _quiet(getattr(args, 'quiet', False)):
+            code = args.func(args)
     except KeyboardInterrupt:
         if debug:
             raise

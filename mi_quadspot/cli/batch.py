@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from ..batch.cluster import connect, dashboard_link
+from ..batch.cluster import PER_CORE, ClusterError, connect, dashboard_link, max_threads, max_workers, parse_scheduler
 from ..batch.engine import run_batch
 from ..batch.job import JobError, load_job
 from .common import CLIError, add_subcommand
@@ -45,12 +45,20 @@ def add_parser(subparsers):
 
 def run(args):
     """Run ``quadspot batch``; returns the exit code (0, 1 some looks failed, 130 interrupted)."""
-    for name in ('workers', 'threads_per_worker'):
+    limits = {'workers': max_workers(), 'threads_per_worker': (max_threads(), f'{PER_CORE} per core')}
+    for name, (most, why) in limits.items():
         value = getattr(args, name)
-        if value is not None and value < 1:
-            raise CLIError(f"--{name.replace('_', '-')} {value}: must be at least 1")
+        if value is not None and not 1 <= value <= most:
+            raise CLIError(f"--{name.replace('_', '-')} {value}: from 1 to {most} on this machine ({why})")
     if args.scheduler and args.workers:
         raise CLIError('--workers starts an embedded cluster; with --scheduler the cluster has its own workers')
+    if not args.output.strip():
+        raise CLIError("-o '': name the output folder (OUTDIR), e.g. -o out/show")
+    if args.scheduler:
+        try:
+            parse_scheduler(args.scheduler)
+        except ClusterError as error:
+            raise CLIError(str(error)) from None
     try:
         job = load_job(args.job)
     except JobError as error:

@@ -56,12 +56,17 @@ def _print_listing(plot, stream):
     stream.write(f'{len(plot.beams)} beams from {plot.fixtures} fixtures, {len(plot.skipped)} skipped\n')
 
 
+#: Densest haze ``--haze`` takes (sigma_t, 1/m): stage haze is 0.001-0.1/m, thick fog about 1/m.
+MAX_HAZE = 1000.0
+
+
 def _options(args):
     resolution = parse_resolution(args.resolution) if args.resolution else (640, 480)
     if args.spp < 1:
         raise CLIError(f'--spp {args.spp}: must be at least 1')
-    if args.haze is not None and not args.haze > 0:
-        raise CLIError(f'--haze {args.haze}: sigma_t is an extinction per metre and must be positive')
+    if args.haze is not None and not 0 < args.haze <= MAX_HAZE:
+        raise CLIError(f'--haze {args.haze}: sigma_t is an extinction per metre, from 0 (exclusive) to '
+                       f'{MAX_HAZE:g} (at {MAX_HAZE:g}/m light fades to 1/e within {100 / MAX_HAZE:g} cm)')
     return {'camera': args.camera, 'resolution': resolution, 'spp': args.spp, 'haze': args.haze,
             'rig': {'auto': 'auto', 'rig': True, 'separate': False}[args.lights]}
 
