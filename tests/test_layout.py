@@ -20,7 +20,7 @@ LAYERS = [
     {'profiles', 'photometry', 'gobo'},
     {'measured', 'fixtures'},
     {'emitters'},
-    {'exr', 'scene', 'fit', 'plots'},
+    {'exr', 'scene', 'fit', 'plots', 'lux'},
     {'stage', 'batch'},
     {'cli', '__main__', '__init__'},
 ]
