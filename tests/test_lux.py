@@ -185,3 +185,118 @@ def test_flux_conservation_over_a_zoom_range(variant_llvm, profile, field_angles
         lumens = np.trapezoid(np.trapezoid(grid.lux, grid.u, axis=1), grid.v)
         assert abs(lumens / (power * LM_PER_W) - 1) < 0.005, (profile, field, lumens)
         assert grid.lux[0, 0] == 0 and grid.lux[-1, -1] == 0  # the beam lies inside the floor
+
+
+def test_integrating_sphere_indirect_part_within_its_standard_error(variant_llvm):
+    """Inside a closed diffuse sphere (radius 2 m, reflectance 0.5) around a 1000 cd isotropic source, the
+    indirect illuminance is the same at every point and for every normal: ``rho Phi / ((1 - rho) A)``
+    = 250 lx (the wall sees itself uniformly; Phi = 4 pi 1000 lm, A = 4 pi R^2). The path-traced part
+    (``--indirect``) agrees within 4 of its standard errors, pooled and point by point; the direct part
+    is ``I cos / d^2``."""
+    radius, rho = 2.0, 0.5
+    scene = mi.load_dict({'type': 'scene',
+                          'light': {'type': 'point', 'position': [0, 0, 0], 'intensity': 1000 / LM_PER_W},
+                          'wall': {'type': 'sphere', 'radius': radius,
+                                   'bsdf': {'type': 'twosided', 'bsdf': {'type': 'diffuse', 'reflectance': rho}}}})
+    grid = grid_of(scene, 'z=-1', (-0.8, -0.8, 0.8, 0.8), 0.4, indirect=256, seed=3)
+    expected = rho * (4 * math.pi * 1000) / ((1 - rho) * 4 * math.pi * radius ** 2)
+    assert grid.indirect is not None and grid.stderr.shape == grid.indirect.shape == (5, 5)
+    pooled = np.sqrt(np.sum(grid.stderr ** 2)) / grid.stderr.size
+    assert pooled < 0.01 * expected, pooled  # the check below can fail
+    assert abs(grid.indirect.mean() - expected) < 4 * pooled, (grid.indirect.mean(), pooled)
+    z = np.abs(grid.indirect - expected) / grid.stderr
+    assert np.all(z < 4.5) and np.mean(z < 2) > 0.8, z
+    direct = inverse_square_cosine(1000.0, np.zeros(3), grid.points, np.array([0.0, 0, 1.0]))
+    assert np.max(np.abs(grid.direct - direct) / direct) < 2e-5
+    assert np.allclose(grid.lux, grid.direct + grid.indirect)
+
+
+# --------------------------------------------------------------------------------------------------
+# The command line
+# --------------------------------------------------------------------------------------------------
+
+SCENE_XML = """<scene version="3.0.0">
+    <emitter type="point"><point name="position" x="0" y="0" z="3"/><float name="intensity" value="{w}"/></emitter>
+    <shape type="rectangle"><transform name="to_world"><scale x="6" y="6"/></transform></shape>
+</scene>
+"""
+
+
+@pytest.fixture
+def point_scene(tmp_path):
+    path = tmp_path / 'point.xml'
+    path.write_text(SCENE_XML.format(w=1000 / LM_PER_W))
+    return path
+
+
+def strict_json(text):
+    def refuse(name):
+        raise ValueError(f'non-standard JSON constant {name}')
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_cli_writes_heat_map_csv_and_json_with_the_documented_fields(variant_llvm, point_scene, tmp_path, capsys):
+    """``quadspot lux SCENE -o lux.png --csv --json FILE``: a PNG, ``x_m,y_m,z_m,lux`` rows and strict JSON
+    (unit, points, lux, normal, min, mean, max, uniformities, indirect null) whose values are the
+    CIE 171 point source's ``I cos / d^2`` at the points written, and figures computed here from them."""
+    from mi_quadspot import cli
+    png, js = tmp_path / 'out' / 'lux.png', tmp_path / 'out' / 'lux.json'
+    code = cli.main(['lux', str(point_scene), '--plane', 'z=0', '--region=-3,-2,3,2', '--grid', '0.5',
+                     '-o', str(png), '--csv', '--json', str(js)])
+    assert code == 0
+    from PIL import Image
+    with Image.open(png) as image:
+        assert image.format == 'PNG' and image.size[0] > 500
+    with open(png.with_suffix('.csv'), newline='') as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ['x_m', 'y_m', 'z_m', 'lux'] and len(rows) == 1 + 13 * 9
+    table = np.array(rows[1:], dtype=float)
+    expected = inverse_square_cosine(1000.0, np.array([0.0, 0, 3]), table[:, :3], np.array([0.0, 0, 1]))
+    assert np.max(np.abs(table[:, 3] - expected) / expected) < 1e-5
+    doc = strict_json(js.read_text())
+    for key in ('unit', 'points', 'lux', 'normal', 'min', 'mean', 'max', 'uniformity_min_mean',
+                'uniformity_min_max', 'indirect'):
+        assert key in doc, key
+    assert doc['unit'] == 'lx' and doc['indirect'] is None and doc['normal'] == [0, 0, 1]
+    points, values = np.array(doc['points']), np.array(doc['lux'])
+    expected = inverse_square_cosine(1000.0, np.array([0.0, 0, 3]), points, np.array([0.0, 0, 1]))
+    assert points.shape == (117, 3) and np.max(np.abs(values - expected) / expected) < 2e-5
+    assert doc['min'] == pytest.approx(expected.min(), rel=2e-5)
+    assert doc['mean'] == pytest.approx(expected.mean(), rel=2e-5)
+    assert doc['max'] == pytest.approx(1000 / 9, rel=2e-5)
+    assert doc['uniformity_min_mean'] == pytest.approx(expected.min() / expected.mean(), rel=5e-5)
+    assert doc['uniformity_min_max'] == pytest.approx(expected.min() / expected.max(), rel=5e-5)
+    assert 'pairs' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('args, named', [
+    (['--plane', 'w=3'], '--plane'),
+    (['--plane', '1,2,3'], '--plane'),
+    (['--plane', '0,0,0,0,0,0'], '--plane'),
+    (['--grid', '0'], '--grid'),
+    (['--grid', 'abc'], '--grid'),
+    (['--grid', '1e-6'], '--grid 1e-06'),  # 6e12 points: refused from the memory before any work
+    (['--region=1,1,0,0'], '--region'),
+    (['--indirect', '1'], '--indirect'),
+    (['--normal-toward', '0,0'], '--normal-toward'),
+    (['--normal-toward', '0,0,5'], '--normal-toward'),  # straight above the grid's point (0, 0)
+])
+def test_cli_bad_input_is_one_line_error_exit_2(variant_llvm, point_scene, tmp_path, capsys, args, named):
+    """Bad input: exit code 2 and one line ``quadspot: error: ...`` naming the option (and the value)."""
+    from mi_quadspot import cli
+    code = cli.main(['lux', str(point_scene), '--region=-3,-3,3,3', '-o', str(tmp_path / 'x.png'), *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith('quadspot: error:') and '\n' not in err, err
+    assert named in err, err
+    assert not (tmp_path / 'x.png').exists()
+
+
+def test_cli_area_light_needs_indirect(variant_llvm, tmp_path, capsys):
+    """An emitter that the exact part cannot compute (an area light) is named, and ``--indirect`` offered."""
+    from mi_quadspot import cli
+    path = tmp_path / 'area.xml'
+    path.write_text('<scene version="3.0.0"><shape type="rectangle" id="panel"><emitter type="area"/>'
+                    '</shape></scene>')
+    code = cli.main(['lux', str(path), '--region=-1,-1,1,1', '--json'])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and 'panel' in err and '--indirect' in err and '\n' not in err, err

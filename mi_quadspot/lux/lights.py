@@ -92,11 +92,13 @@ def exact_lights(scene, indirect=False):
     unless ``indirect`` (then the path-traced part carries its light)."""
     lights, others = [], []
     for index, emitter in enumerate(scene.emitters()):
+        shape = emitter.get_shape() if hasattr(emitter, 'get_shape') else None
         name = emitter.id() or f'emitter{index}'
         if mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
             lights.append(Light(emitter, name, _kind(emitter), light_positions(emitter)))
         else:
-            others.append(f"'{name}' ({_kind(emitter)})")
+            on = f" on shape '{shape.id()}'" if shape is not None and shape.id() else ''
+            others.append(f"'{name}' ({_kind(emitter)}{on})")
     if others and not indirect:
         raise LuxError(
             f"emitter {', '.join(others)}: the exact direct part covers point lights only (quadspot, "
