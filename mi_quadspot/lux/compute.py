@@ -38,8 +38,9 @@ __all__ = ['EFFICACY', 'CHUNK_LANES', 'BYTES_PER_LANE', 'direct_lux', 'indirect_
 EFFICACY = DEFAULT_EFFICACY
 #: Points x fixtures (or points x samples) evaluated in one Dr.Jit launch.
 CHUNK_LANES = 2 ** 21
-#: Bytes of memory per lane of a chunk (the gathered point, normal, ray and results, float32, in
-#: the wavefronts of Dr.Jit's evaluation), an upper estimate.
+#: Bytes of memory per lane of a chunk, an upper estimate with a margin: Dr.Jit fuses the lane's
+#: work into one kernel, and the peak resident memory of a 3000-fixture grid grew by 4-27 bytes a
+#: lane at chunks of 2^18-2^22 lanes.
 BYTES_PER_LANE = 160
 
 

@@ -133,7 +133,7 @@ def check_grid_size(region, spacing, fixtures, available, pair_bytes=0):
     need = points * BYTES_PER_POINT + pair_bytes
     if available is not None and need > available:
         raise LuxError(
-            f"--grid {spacing:g}: {nu:,} x {nv:,} = {points:,} points x {fixtures:,} fixtures "
+            f"--grid {spacing:g}: {nu:,} x {nv:,} = {points:,} points x {fixtures:,} fixture{'' if fixtures == 1 else 's'} "
             f"need at least {need / 2**30:.1f} GiB ({BYTES_PER_POINT} bytes a point), "
             f"{available / 2**30:.1f} GiB of memory is available; use a coarser grid or a smaller --region")
     return nu, nv
