@@ -89,17 +89,21 @@ def test_cie171_point_source_1000cd_3m_horizontal_and_vertical_planes(variant_ll
 
 @pytest.mark.parametrize('profile, angles', [
     ('soft', dict(field_angle=40.0)), ('hard', dict(beam_angle=30.0)),
-    ('dual', dict(beam_angle=20.0, field_angle=40.0)), ('measured', None)])
+    ('dual', dict(beam_angle=20.0, field_angle=40.0)), ('measured', None),
+    ('spot', dict(cutoff_angle=25.0, beam_width=15.0))])
 def test_tilted_spot_illuminance_is_its_profiles_closed_form(variant_llvm, tmp_path, profile, angles):
     """A spot 4 m up aimed obliquely at the floor: ``E = I0 D(rho) cos / d^2`` with ``D`` from the paper's
     closed forms (``references.Reference``: eqs. 3/8 soft, 12/17 hard, the dual solved from both angles),
-    or, for ``measured``, the IES candela table interpolated linearly in the vertical angle by NumPy."""
+    or, for ``measured``, the IES candela table interpolated linearly in the vertical angle by NumPy;
+    Mitsuba's own ``spot`` (half angles c, b) is the ``linear`` ramp with beam c + b, field 1.8 c + 0.2 b."""
     position, target = np.array([1.0, -2.0, 4.0]), np.array([0.0, 0.5, 0.0])
     if profile == 'measured':
         table_angles = np.arange(0, 45, 5.0)
         table = 2000 * np.cos(np.radians(table_angles)) ** 8 * (table_angles < 40)  # dark from 40 degrees
         emitter = {'type': 'quadspot', 'profile': 'measured',
                    'filename': write_ies(tmp_path / 'm.ies', table_angles, table)}
+    elif profile == 'spot':
+        emitter = {'type': 'spot', 'intensity': 3.0, **angles}
     else:
         emitter = {'type': 'quadspot', 'profile': profile, 'intensity': 3.0, **angles}
     emitter['to_world'] = look_at(position, target)
@@ -110,12 +114,33 @@ def test_tilted_spot_illuminance_is_its_profiles_closed_form(variant_llvm, tmp_p
     rho = (d @ axis) / np.linalg.norm(d, axis=-1)
     if profile == 'measured':
         candela = np.interp(np.degrees(np.arccos(np.clip(rho, -1, 1))), table_angles, table, right=0.0)
+    elif profile == 'spot':
+        c, b = angles['cutoff_angle'], angles['beam_width']
+        candela = 3.0 * LM_PER_W * Reference('linear', beam_angle=c + b, field_angle=1.8 * c + 0.2 * b).D(rho)
     else:
         candela = 3.0 * LM_PER_W * Reference(profile, **angles).D(rho)
     expected = inverse_square_cosine(candela, position, grid.points, np.array([0.0, 0, 1]))
     assert expected.max() > 50 and (expected == 0).any()  # the beam and its edge lie on the grid
     err = np.max(np.abs(grid.lux - expected)) / expected.max()
     assert err < 2e-4, (profile, err)
+
+
+def test_vertical_illuminance_toward_the_camera(variant_llvm):
+    """Television's vertical illuminance: at face height (1.5 m) a meter held upright facing the camera at
+    (1, -8, 1.7) horizontally reads ``I cos / d^2`` with ``cos`` to that horizontal normal (0 where the
+    source is behind the meter), for the 1000 cd source 3 m up."""
+    scene = mi.load_dict({'type': 'scene', 'light': {'type': 'point', 'position': [0, 0, 3],
+                                                     'intensity': 1000 / LM_PER_W}})
+    grid = grid_of(scene, 'z=1.5', (-3, -3, 3, 3), 0.5, normal_toward='1,-8,1.7')
+    toward = np.array([1.0, -8, 1.7]) - grid.points
+    toward[..., 2] = 0
+    normals = toward / np.linalg.norm(toward, axis=-1, keepdims=True)
+    d = np.array([0.0, 0, 3]) - grid.points
+    dist = np.linalg.norm(d, axis=-1)
+    expected = 1000 * np.clip(np.sum(d * normals, axis=-1) / dist, 0, None) / dist ** 2
+    assert (expected == 0).any() and expected.max() > 100
+    assert np.max(np.abs(grid.lux - expected)) / expected.max() < 2e-5
+    assert grid.to_json()['normal_toward'] == '1,-8,1.7' and len(grid.to_json()['normal']) == grid.lux.size
 
 
 def segment_hits_box(a, b, lo, hi):
