@@ -325,3 +325,38 @@ def test_cli_area_light_needs_indirect(variant_llvm, tmp_path, capsys):
     code = cli.main(['lux', str(path), '--region=-1,-1,1,1', '--json'])
     err = capsys.readouterr().err.strip()
     assert code == 2 and 'panel' in err and '--indirect' in err and '\n' not in err, err
+
+
+def test_batch_looks_get_their_lux_grids(variant_llvm, tmp_path):
+    """``quadspot batch`` looks with ``"lux": {...}``: each look writes ``lux/<look>.json`` and ``.png`` beside
+    its image, and the manifest carries the figures; the point source's ``I cos / d^2``, halved in the look
+    that halves its intensity. A bad ``"lux"`` is refused with the job, naming the look and the field."""
+    from distributed import Client, LocalCluster
+    from mi_quadspot.batch import run_batch
+    from mi_quadspot.batch.job import JobError, parse_job
+    scene = tmp_path / 'point.xml'
+    scene.write_text(SCENE_XML.format(w=1000 / LM_PER_W).replace('<emitter type="point">',
+                                                                  '<emitter type="point" id="light">')
+                     .replace('</scene>', '<integrator type="direct"/><sensor type="orthographic"><film type="hdrfilm"><integer name="width" '
+                              'value="8"/><integer name="height" value="8"/></film></sensor></scene>'))
+    lux = {'region': [-3, -2, 3, 2], 'grid': 1.0}
+    job = parse_job({'scene': str(scene), 'spp': 2, 'looks': [
+        {'name': 'full', 'set': {'light.intensity.value': 1000 / LM_PER_W}, 'lux': lux},
+        {'name': 'half', 'set': {'light.intensity.value': 0.5 * 1000 / LM_PER_W}, 'lux': lux},
+        {'name': 'plain', 'set': {'light.intensity.value': 1.0}}]}, source='lux-job')
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        result = run_batch(job, tmp_path / 'out', client, progress=False)
+    assert result.exit_code == 0, [e.get("error") for e in result.manifest["looks"]]
+    entries = {e['name']: e for e in result.manifest['looks']}
+    assert 'lux' not in entries['plain'] or entries['plain']['lux'] is None
+    for name, scale in (('full', 1.0), ('half', 0.5)):
+        doc = strict_json((tmp_path / 'out' / entries[name]['lux']['json']).read_text())
+        points = np.array(doc['points'])
+        expected = scale * inverse_square_cosine(1000.0, np.array([0.0, 0, 3]), points, np.array([0.0, 0, 1]))
+        assert np.max(np.abs(np.array(doc['lux']) - expected) / expected) < 2e-5, name
+        assert entries[name]['lux']['max'] == pytest.approx(scale * 1000 / 9, rel=2e-5)
+        assert (tmp_path / 'out' / entries[name]['lux']['png']).stat().st_size > 10_000
+    with pytest.raises(JobError, match="look 'bad'.*grid"):
+        parse_job({'scene': str(scene), 'looks': [{'name': 'bad', 'set': {'light.intensity.value': 1.0},
+                                                   'lux': {'grid': 0}}]}, source='lux-job')

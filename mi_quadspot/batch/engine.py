@@ -56,9 +56,10 @@ class LookProgress:
             self.stream.flush()
 
 
-def look_digest(job_key, name, values):
-    """A digest of what makes a look's image: the job's settings and scene, the name and the resolved values."""
-    digest = hashlib.sha256(f'{job_key}\0{name}'.encode())
+def look_digest(job_key, name, values, lux=None):
+    """A digest of what makes a look's image: the job's settings and scene, the name and the resolved values
+    (and the options of its lux grid)."""
+    digest = hashlib.sha256(f'{job_key}\0{name}'.encode() + (json.dumps(lux, sort_keys=True).encode() if lux else b''))
     for key in sorted(values):
         digest.update(key.encode())
         digest.update(np.asarray(values[key], dtype=np.float64).tobytes())
@@ -104,7 +105,7 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
     entries, futures = {}, {}
     result = BatchResult(manifest={}, exit_code=0)
     for look in job.looks:
-        digest = look_digest(job_key, look.name, values[look.name])
+        digest = look_digest(job_key, look.name, values[look.name], look.lux)
         old = previous.get(look.name)
         if (not force and old and old.get('status') == 'ok' and old.get('digest') == digest
                 and all(old.get(k) and (outdir / old[k]).is_file() for k in ('file', 'png'))):
@@ -118,7 +119,7 @@ def run_batch(job, outdir, client, threads=None, force=False, progress=True, on_
         entries[look.name] = {'name': look.name, 'status': 'pending', 'digest': digest, 'label': look.label,
                               'changes': changes}
         futures[client.submit(render_look, settings, job_key, look.name, values[look.name], str(outdir),
-                              metadata, threads, pure=False, key=f'look-{look.name}-{digest}')] = look.name
+                              metadata, threads, look.lux, pure=False, key=f'look-{look.name}-{digest}')] = look.name
 
     def manifest():
         counts = {}

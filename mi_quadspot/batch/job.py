@@ -40,7 +40,7 @@ _NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.+-]*')
 _RESERVED = {'contact', 'manifest'}
 
 _JOB_KEYS = {'scene', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks'}
-_LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep'}
+_LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep', 'lux'}
 
 
 class JobError(ValueError):
@@ -60,10 +60,11 @@ class Look:
     changes: dict = field(default_factory=dict)
     fade: tuple = None
     label: str = ''
+    lux: dict = None  # the options of a lux grid beside the image (mi_quadspot.lux.grid.lux_options)
 
     def to_dict(self):
         return {'name': self.name, 'changes': self.changes, 'fade': list(self.fade) if self.fade else None,
-                'label': self.label}
+                'label': self.label, 'lux': self.lux}
 
 
 @dataclass
@@ -180,9 +181,10 @@ def expand_looks(entries, source='<job>'):
         if unknown:
             raise JobError(f"{context}: unknown field(s) {', '.join(map(repr, unknown))}; "
                            f"allowed: {', '.join(sorted(_LOOK_KEYS))}")
+        lux = _lux(entry, context)
         if 'fade' in entry:
-            if set(entry) - {'name', 'fade', 'frames'}:
-                raise JobError(f'{context}: a fade has only "fade" and "frames"')
+            if set(entry) - {'name', 'fade', 'frames', 'lux'}:
+                raise JobError(f'{context}: a fade has only "fade", "frames" and "lux"')
             fades.append((index, name, entry))
             continue
         if 'frames' in entry:
@@ -201,11 +203,11 @@ def expand_looks(entries, source='<job>'):
             for k, value in enumerate(values, 1):
                 _check_value(value, f'{context}: sweep {key!r} value {k}')
                 look = Look(f'{name}_{k:0{width}d}', dict(changes, **{key: value}),
-                            label=f'{key}={_short(value)}')
+                            label=f'{key}={_short(value)}', lux=lux)
                 add(look, index)
                 plain[look.name] = look
         else:
-            look = Look(name, changes, label=', '.join(f'{k}={_short(v)}' for k, v in changes.items()))
+            look = Look(name, changes, label=', '.join(f'{k}={_short(v)}' for k, v in changes.items()), lux=lux)
             add(look, index)
             plain[name] = look
     for index, name, entry in fades:
@@ -225,8 +227,19 @@ def expand_looks(entries, source='<job>'):
             # Frame k of n is at t = k/n: frame 0 would be look A itself, which the job renders already.
             t = k / frames
             add(Look(f'{name}_{k:0{width}d}', fade=(pair[0], pair[1], t),
-                     label=f'{pair[0]} -> {pair[1]} {t:.0%}'), index)
+                     label=f'{pair[0]} -> {pair[1]} {t:.0%}', lux=_lux(entry, context)), index)
     return looks
+
+
+def _lux(entry, context):
+    """A look's ``"lux"`` options checked (:func:`mi_quadspot.lux.grid.lux_options`), or None."""
+    if 'lux' not in entry:
+        return None
+    from ..lux.grid import LuxError, lux_options
+    try:
+        return lux_options(entry['lux'])
+    except LuxError as error:
+        raise JobError(f'{context}: {error}') from None
 
 
 def _changes(entry, context):

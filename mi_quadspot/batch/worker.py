@@ -143,13 +143,15 @@ def prepare_looks(settings, job_key, looks, threads=None):
     return {'values': values, 'errors': errors}
 
 
-def render_look(settings, job_key, name, values, outdir, metadata, threads=None):
+def render_look(settings, job_key, name, values, outdir, metadata, threads=None, lux=None):
     """Render one look and write ``OUTDIR/<name>.exr`` and ``<name>.png`` (a task).
 
     Parameter ``values`` (dict): key -> array, from :func:`prepare_looks`.
     Parameter ``metadata`` (dict): header attributes added to those of ``quadspot render``.
+    Parameter ``lux`` (dict or None): a look's lux options (:func:`mi_quadspot.lux.grid.lux_options`):
+    the illuminance grid of the look too, ``OUTDIR/lux/<name>.json`` and ``.png``.
     Returns → ``{"status": "ok" | "failed", "file", "png", "seconds",
-    "worker", "error", "kernels", "kernels_new"}``: an error while applying
+    "worker", "error", "kernels", "kernels_new"}`` (and ``"lux"``): an error while applying
     or rendering the look is returned, not raised, so that the others go on.
     """
     import drjit as dr
@@ -178,17 +180,39 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None)
             seconds = time.perf_counter() - start
             header = render_metadata(state.scene, settings['scene'], settings['variant'],  # as `quadspot render` ...
                                      settings['defines'], done, spp, passes, seconds, False)
+            grid = _lux_grid(state.scene, lux) if lux else None
         header.update(metadata)  # ... and the look: its name and changes
         outdir = Path(outdir)
         exr_path, png_path = outdir / f'{name}.exr', outdir / f'{name}.png'
         atomic_write(exr_path, lambda p: exr.write_exr(p, image, header))
         atomic_write(png_path, lambda p: exr.write_png_preview(p, image))
+        if grid is not None:
+            result['lux'] = _write_lux(grid, outdir, name)
         result.update(status='ok', file=exr_path.name, png=png_path.name)
     except Exception as error:
         result['error'] = one_line_error(error)
         result['traceback'] = traceback.format_exc(limit=6)
     result['seconds'] = round(time.perf_counter() - start, 4)
     return result
+
+
+def _lux_grid(scene, options):
+    """The look's illuminance grid (:func:`mi_quadspot.lux.lux_grid`) from its checked ``"lux"`` options."""
+    from ..lux import lux_grid, parse_plane
+    return lux_grid(scene, parse_plane(options['plane']), options['region'], options['grid'],
+                    options['normal_toward'], options['indirect'])
+
+
+def _write_lux(grid, outdir, name):
+    """``OUTDIR/lux/<name>.json`` (as ``quadspot lux --json``) and ``.png`` (its heat map), atomically;
+    returns the manifest's ``"lux"`` entry: the files and the figures."""
+    from ..lux import heat_map
+    folder = Path(outdir) / 'lux'
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(grid.to_json(), allow_nan=False)
+    atomic_write(folder / f'{name}.json', lambda p: Path(p).write_text(text))
+    atomic_write(folder / f'{name}.png', lambda p: heat_map(grid, str(p), title=f'look {name}: illuminance'))
+    return {'json': f'lux/{name}.json', 'png': f'lux/{name}.png', **grid.figures()}
 
 
 def fit_file(path):

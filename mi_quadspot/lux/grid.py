@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ['LuxError', 'Plane', 'parse_plane', 'parse_vector', 'parse_region', 'grid_points', 'LuxGrid',
-           'BYTES_PER_POINT', 'check_grid_size']
+           'BYTES_PER_POINT', 'check_grid_size', 'LUX_OPTIONS', 'lux_options']
 
 
 class LuxError(ValueError):
@@ -109,6 +109,46 @@ def parse_region(text):
     if not (u1 > u0 and v1 > v0):
         raise LuxError(f"--region {text!r}: needs x0 < x1 and y0 < y1")
     return u0, v0, u1, v1
+
+
+#: The options of a lux grid as a batch look gives them (``"lux": {...}``), with their defaults.
+LUX_OPTIONS = {'plane': 'z=0', 'region': None, 'grid': 0.25, 'normal_toward': None, 'indirect': None}
+
+
+def lux_options(value):
+    """A batch look's ``"lux"`` object checked (no scene needed) and completed with :data:`LUX_OPTIONS`:
+    ``plane`` (as ``--plane``), ``region`` ([x0, y0, x1, y1]), ``grid`` (m), ``normal_toward``
+    ([x, y, z]), ``indirect`` (spp). LuxError naming the field otherwise."""
+    if value is True or value == {}:
+        value = {}
+    if not isinstance(value, dict):
+        raise LuxError(f'"lux" = {value!r}: expected an object such as {{"plane": "z=0", "grid": 0.25}}')
+    unknown = sorted(set(value) - set(LUX_OPTIONS))
+    if unknown:
+        raise LuxError(f"\"lux\": unknown field(s) {', '.join(map(repr, unknown))}; allowed: "
+                       f"{', '.join(LUX_OPTIONS)}")
+    out = dict(LUX_OPTIONS, **value)
+    parse_plane(out['plane'])
+
+    def numbers(name, count):
+        v = out[name]
+        if v is None:
+            return None
+        if not (isinstance(v, list) and len(v) == count):
+            raise LuxError(f'"lux": "{name}" = {v!r}: expected a list of {count} numbers')
+        return ','.join(repr(float(x)) if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x)
+                        for x in v)
+    region = numbers('region', 4)
+    out['region'] = None if region is None else list(parse_region(region))
+    toward = numbers('normal_toward', 3)
+    out['normal_toward'] = None if toward is None else parse_vector(toward, '"normal_toward"').tolist()
+    grid = out['grid']
+    if isinstance(grid, bool) or not isinstance(grid, (int, float)) or not (math.isfinite(grid) and grid > 0):
+        raise LuxError(f'"lux": "grid" = {grid!r}: the grid spacing must be a positive number of metres')
+    spp = out['indirect']
+    if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 2):
+        raise LuxError(f'"lux": "indirect" = {spp!r}: samples per point, a whole number >= 2 (or null)')
+    return out
 
 
 #: Bytes of memory per grid point held at once: its coordinates, normal and value (float64), the
