@@ -68,10 +68,9 @@ def run(args):
     spacing = _float(args.grid, '--grid', 'the grid spacing must be a positive number of metres')
     if not spacing > 0:
         raise CLIError(f"--grid {args.grid}: the grid spacing must be a positive number of metres")
-    if args.indirect is not None and args.indirect < 2:
-        raise CLIError(f"--indirect {args.indirect}: needs at least 2 samples per point (for the "
-                       f"standard error)")
     try:
+        if args.indirect is not None:
+            lux.grid.check_spp(args.indirect)
         plane = lux.parse_plane(args.plane)
         region = lux.parse_region(args.region) if args.region else None
         if args.normal_toward:

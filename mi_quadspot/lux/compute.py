@@ -28,16 +28,14 @@ import mitsuba as mi
 import numpy as np
 
 from ..measured import DEFAULT_EFFICACY
-from .grid import LuxError, LuxGrid, check_grid_size, grid_points, parse_vector
+from .grid import CHUNK_LANES, LuxError, LuxGrid, check_grid_size, check_spp, grid_points, parse_vector
 from .lights import exact_lights
 
-__all__ = ['EFFICACY', 'CHUNK_LANES', 'BYTES_PER_LANE', 'direct_lux', 'indirect_lux', 'lux_grid',
+__all__ = ['EFFICACY', 'BYTES_PER_LANE', 'direct_lux', 'indirect_lux', 'lux_grid',
            'scene_region', 'scene_outline', 'normals_toward']
 
 #: lm/W: illuminance (lx) = EFFICACY x luminance of the irradiance (W/m^2).
 EFFICACY = DEFAULT_EFFICACY
-#: Points x fixtures (or points x samples) evaluated in one Dr.Jit launch.
-CHUNK_LANES = 2 ** 21
 #: Bytes of memory per lane of a chunk, an upper estimate with a margin: Dr.Jit fuses the lane's
 #: work into one kernel, and the peak resident memory of a 3000-fixture grid grew by 4-27 bytes a
 #: lane at chunks of 2^18-2^22 lanes.
@@ -106,9 +104,7 @@ def indirect_lux(scene, points, normals, spp, seed=0, max_depth=-1, chunk_lanes=
     """Path-traced illuminance (lx) over the hemisphere of ``normals`` at ``points``: ``(mean, stderr)``,
     each (N,) float64, from ``spp`` cosine-weighted rays per point traced by Mitsuba's ``path``
     (``max_depth`` as its own; -1 unbounded, with Russian roulette)."""
-    spp = int(spp)
-    if spp < 2:
-        raise LuxError(f"--indirect {spp}: needs at least 2 samples per point (for the standard error)")
+    spp = check_spp(spp, chunk_lanes)
     integrator = mi.load_dict({'type': 'path', 'max_depth': int(max_depth)})
     count = len(points)
     pts, nrm = _dr_points(points), _dr_points(normals)
@@ -183,6 +179,8 @@ def lux_grid(scene, plane, region=None, spacing=0.25, normal_toward=None, indire
     path-traced part), ``available`` (bytes; default the memory available now).
     """
     from ..scene import available_memory
+    if indirect is not None:
+        check_spp(indirect)
     lights = exact_lights(scene, indirect=bool(indirect))
     fixtures = sum(light.count for light in lights)
     region = scene_region(scene, plane) if region is None else tuple(map(float, region))

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ['LuxError', 'Plane', 'parse_plane', 'parse_vector', 'parse_region', 'grid_points', 'LuxGrid',
-           'BYTES_PER_POINT', 'check_grid_size', 'LUX_OPTIONS', 'lux_options']
+           'BYTES_PER_POINT', 'check_grid_size', 'CHUNK_LANES', 'check_spp', 'LUX_OPTIONS', 'lux_options']
 
 
 class LuxError(ValueError):
@@ -111,6 +111,20 @@ def parse_region(text):
     return u0, v0, u1, v1
 
 
+#: Points x fixtures (or points x samples) evaluated in one Dr.Jit launch.
+CHUNK_LANES = 2 ** 21
+
+
+def check_spp(spp, chunk_lanes=CHUNK_LANES):
+    """``spp`` as an int; LuxError naming ``--indirect`` unless 2 <= spp <= ``chunk_lanes``."""
+    number = isinstance(spp, (int, float, np.integer)) and not isinstance(spp, bool) and math.isfinite(spp)
+    if not number or int(spp) != spp or not 2 <= int(spp) <= chunk_lanes:
+        raise LuxError(f"--indirect {spp}: samples per point, a whole number from 2 (for the standard "
+                       f"error) to {chunk_lanes:,} (one launch of Dr.Jit lanes)")
+    return int(spp)
+
+
+
 #: The options of a lux grid as a batch look gives them (``"lux": {...}``), with their defaults.
 LUX_OPTIONS = {'plane': 'z=0', 'region': None, 'grid': 0.25, 'normal_toward': None, 'indirect': None}
 
@@ -145,9 +159,8 @@ def lux_options(value):
     grid = out['grid']
     if isinstance(grid, bool) or not isinstance(grid, (int, float)) or not (math.isfinite(grid) and grid > 0):
         raise LuxError(f'"lux": "grid" = {grid!r}: the grid spacing must be a positive number of metres')
-    spp = out['indirect']
-    if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 2):
-        raise LuxError(f'"lux": "indirect" = {spp!r}: samples per point, a whole number >= 2 (or null)')
+    if out['indirect'] is not None:
+        out['indirect'] = check_spp(out['indirect'])
     return out
 
 
