@@ -292,6 +292,12 @@ def test_cli_writes_heat_map_csv_and_json_with_the_documented_fields(variant_llv
     assert doc['uniformity_min_mean'] == pytest.approx(expected.min() / expected.mean(), rel=5e-5)
     assert doc['uniformity_min_max'] == pytest.approx(expected.min() / expected.max(), rel=5e-5)
     assert 'pairs' in capsys.readouterr().err
+    # --indirect: the floor alone under the sky sees no surface, so the path-traced part is exactly 0.
+    assert cli.main(['lux', str(point_scene), '--region=-3,-2,3,2', '--grid', '1', '--indirect', '4',
+                     '--json', '-q']) == 0
+    doc = strict_json(capsys.readouterr().out)
+    assert doc['indirect']['spp'] == 4 and len(doc['indirect']['stderr']) == len(doc['lux']) == 35
+    assert max(doc['indirect']['lux']) == 0 and max(doc['indirect']['stderr']) == 0
 
 
 @pytest.mark.parametrize('args, named', [

@@ -259,7 +259,7 @@ class LuxGrid:
         doc['indirect'] = None if self.indirect is None else {
             'spp': int(self.spp), 'stderr': self.stderr.reshape(-1).tolist(),
             'lux': self.indirect.reshape(-1).tolist(),
-            'stderr_mean': float(np.sqrt(np.sum(self.stderr ** 2)) / self.stderr.size)}
+            'stderr_of_mean': float(np.sqrt(np.sum(self.stderr ** 2)) / self.stderr.size)}  # of the grid's mean
         doc['cost'] = dict(self.cost)
         return doc
 

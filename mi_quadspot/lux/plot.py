@@ -44,8 +44,8 @@ def heat_map(grid, output=None, title=None, ax=None):
     bar.set_label('illuminance (lx)')
     levels = iso_levels(figures['min'], figures['max'])
     if levels and len(grid.u) > 1 and len(grid.v) > 1:
-        lines = ax.contour(grid.u, grid.v, lux, levels=levels, colors='white', linewidths=0.7, alpha=0.85)
-        ax.clabel(lines, fmt=lambda x: f'{x:g} lx', fontsize=8, inline=True)
+        iso = ax.contour(grid.u, grid.v, lux, levels=levels, colors='white', linewidths=0.7, alpha=0.85)
+        ax.clabel(iso, fmt=lambda x: f'{x:g} lx', fontsize=8, inline=True)
     for u0, v0, u1, v1 in grid.outline:
         ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec='0.55', lw=0.8, ls='--'))
     if grid.fixtures is not None and len(grid.fixtures):
