@@ -87,6 +87,26 @@ def test_cie171_point_source_1000cd_3m_horizontal_and_vertical_planes(variant_ll
     assert floor.figures()['max'] == pytest.approx(1000 / 9, rel=1e-5)
 
 
+def test_directional_light_is_irradiance_times_cosine_with_shadow(variant_llvm):
+    """Mitsuba's ``directional`` (irradiance 100/683 W/m^2 normal to its direction, 45 degrees from the
+    zenith): ``E = 100 cos 45`` = 70.71 lx on the floor, 0 in the shadow of a box (its footprint moved by
+    the height along the light's horizontal direction, written in the test)."""
+    lo, hi = np.array([-0.5, -0.5, 0.5]), np.array([0.5, 0.5, 1.0])
+    box = mi.ScalarTransform4f().translate(((lo + hi) / 2).tolist()).scale(((hi - lo) / 2).tolist())
+    scene = mi.load_dict({'type': 'scene', 'sun': {'type': 'directional', 'direction': [0, -1, -1],
+                                                   'irradiance': 100 / LM_PER_W},
+                          'box': {'type': 'cube', 'to_world': box}})
+    grid = grid_of(scene, 'z=0', (-2, -2, 2, 2), 0.1)
+    toward = np.array([0.0, 1.0, 1.0]) / math.sqrt(2)  # from the floor to the light
+    shadow = segment_hits_box(grid.points, grid.points + 10 * toward, lo, hi)
+    expected = np.where(shadow, 0.0, 100 * math.cos(math.radians(45)))
+    edge = segment_hits_box(grid.points, grid.points + 10 * toward, lo - 0.002, hi + 0.002) != \
+        segment_hits_box(grid.points, grid.points + 10 * toward, lo + 0.002, hi - 0.002)
+    assert shadow.sum() > 20 and (~edge).mean() > 0.9
+    assert np.max(np.abs(grid.lux - expected)[~edge]) < 2e-5 * 70.71
+    assert grid.cost['fixtures'] == 1 and len(grid.fixtures) == 0
+
+
 @pytest.mark.parametrize('profile, angles', [
     ('soft', dict(field_angle=40.0)), ('hard', dict(beam_angle=30.0)),
     ('dual', dict(beam_angle=20.0, field_angle=40.0)), ('measured', None),

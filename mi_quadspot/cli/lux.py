@@ -17,8 +17,8 @@ examples:
   quadspot lux scenes/stage.xml --plane z=1.5 --normal-toward 0,-8,1.7 -o out/vertical.png
   quadspot lux scenes/stage.xml --region=-4,-3,4,3 --grid 0.5 --indirect 64 -o out/total.png
 
-The direct part (point lights: quadspot, quadrig, Mitsuba's point, spot,
-projector) is exact: I D(w) cos / r^2 with one visibility ray per point and
+The direct part (delta lights: quadspot, quadrig, Mitsuba's point, spot,
+projector, directional) is exact: I D(w) cos / r^2 with one visibility ray per point and
 fixture, so the grid has no noise; --indirect SPP adds the path-traced light
 from the surfaces (and any area or environment emitter) with its standard
 error. Lux = 683 lm/W x the luminance of W/m^2. No --dmx yet (issue: DMX).

@@ -1,9 +1,9 @@
 """The lights whose direct illuminance is computed exactly, and the one adapter onto today's emitters.
 
-Exact: every delta-position light, whose ``I(w) / r^2`` at a point is a closed
-form: ``quadspot`` and each fixture of a ``quadrig`` (this package), and
-Mitsuba's ``point``, ``spot`` and ``projector``. Any other emitter (``area``,
-``envmap``, ``constant``, ``directional``, ...) lights the plane through the
+Exact: every delta light, whose ``I(w) / r^2`` (or irradiance) at a point is a
+closed form: ``quadspot`` and each fixture of a ``quadrig`` (this package), and
+Mitsuba's ``point``, ``spot``, ``projector`` and ``directional``. Any other
+emitter (``area``, ``envmap``, ``constant``, ...) lights the plane through the
 path-traced part only (``indirect``, which sees every radiance arriving over
 the hemisphere); without it such a scene is refused (:func:`exact_lights`).
 """
@@ -27,7 +27,8 @@ __all__ = ['Light', 'exact_lights', 'fixture_intensity', 'light_positions']
 # evaluates an emitter.
 # ---------------------------------------------------------------------------------------------
 def fixture_intensity(emitter, index, p, time=0.0, active=True, positions=None):
-    """The unoccluded ``I_i(w) / r^2`` (W/m^2 per unit cos, ``mi.Spectrum``) that fixture ``index``
+    """The unoccluded ``I_i(w) / r^2`` (W/m^2 per unit cos, ``mi.Spectrum``; a directional light's
+    irradiance, its ``dist`` beyond the scene's bounding sphere) that fixture ``index``
     (UInt32; ignored by a single light) of ``emitter`` sends to the world points ``p`` (Point3f).
 
     ``positions`` (Point3f, one per fixture) is needed for a quadrig. Returns → (value,
@@ -57,16 +58,14 @@ def _is_rig(emitter):
 
 class Light:
     """One emitter of the scene computed exactly: ``emitter``, its ``name`` and ``kind``, its fixtures'
-    world ``positions`` ((F, 3) float64) and, for a rig, their Dr.Jit copy (``table``)."""
+    world ``positions`` ((F, 3) float64; none for a directional light, which is one fixture at
+    infinity) and, for a rig, their Dr.Jit copy (``table``)."""
 
     def __init__(self, emitter, name, kind, positions):
         self.emitter, self.name, self.kind = emitter, name, kind
         self.positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         self.table = mi.Point3f(*[mi.Float(self.positions[:, k]) for k in range(3)])
-
-    @property
-    def count(self):
-        return len(self.positions)
+        self.count = max(1, len(self.positions))
 
     def intensity(self, index, p, active=True):
         """:func:`fixture_intensity` of this light's fixture ``index`` at ``p``."""
@@ -88,20 +87,22 @@ def light_positions(emitter):
 
 
 def exact_lights(scene, indirect=False):
-    """The scene's delta-position lights as :class:`Light` objects; LuxError naming any other emitter
-    unless ``indirect`` (then the path-traced part carries its light)."""
+    """The scene's delta lights as :class:`Light` objects; LuxError naming any other emitter unless
+    ``indirect`` (then the path-traced part carries its light)."""
     lights, others = [], []
     for index, emitter in enumerate(scene.emitters()):
         shape = emitter.get_shape() if hasattr(emitter, 'get_shape') else None
         name = emitter.id() or f'emitter{index}'
         if mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
             lights.append(Light(emitter, name, _kind(emitter), light_positions(emitter)))
+        elif mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaDirection):  # irradiance along ds.d
+            lights.append(Light(emitter, name, _kind(emitter), np.zeros((0, 3))))
         else:
             on = f" on shape '{shape.id()}'" if shape is not None and shape.id() else ''
             others.append(f"'{name}' ({_kind(emitter)}{on})")
     if others and not indirect:
         raise LuxError(
-            f"emitter {', '.join(others)}: the exact direct part covers point lights only (quadspot, "
-            f"quadrig, Mitsuba's point, spot, projector); add --indirect SPP to path trace the light "
-            f"of area, environment and directional emitters")
+            f"emitter {', '.join(others)}: the exact direct part covers delta lights only (quadspot, "
+            f"quadrig, Mitsuba's point, spot, projector, directional); add --indirect SPP to path trace "
+            f"the light of area and environment emitters")
     return lights
