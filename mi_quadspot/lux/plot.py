@@ -48,14 +48,23 @@ def heat_map(grid, output=None, title=None, ax=None):
         ax.clabel(iso, fmt=lambda x: f'{x:g} lx', fontsize=8, inline=True)
     for u0, v0, u1, v1 in grid.outline:
         ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec='0.55', lw=0.8, ls='--'))
-    if grid.fixtures is not None and len(grid.fixtures):
-        uv = grid.plane.to_plane(grid.fixtures)
-        ax.plot(uv[:, 0], uv[:, 1], 'o', ms=4 if len(uv) < 200 else 1.5, mfc='#36c9ff', mec='k', mew=0.4,
-                ls='none', label=f'fixtures ({len(uv)}, projected)')
     lo_u = min([extent[0]] + [r[0] for r in grid.outline])
     hi_u = max([extent[1]] + [r[2] for r in grid.outline])
     lo_v = min([extent[2]] + [r[1] for r in grid.outline])
     hi_v = max([extent[3]] + [r[3] for r in grid.outline])
+    if grid.fixtures is not None and len(grid.fixtures):
+        uv = grid.plane.to_plane(grid.fixtures)
+        # The view grows to show the fixtures within half the region's size around it (a follow spot
+        # far out front would shrink the map); the others are counted in the legend.
+        su, sv = extent[1] - extent[0], extent[3] - extent[2]
+        near = ((uv[:, 0] > extent[0] - su / 2) & (uv[:, 0] < extent[1] + su / 2)
+                & (uv[:, 1] > extent[2] - sv / 2) & (uv[:, 1] < extent[3] + sv / 2))
+        outside = f'; {int((~near).sum())} beyond the view' if not near.all() else ''
+        ax.plot(uv[near, 0], uv[near, 1], 'o', ms=4 if len(uv) < 200 else 1.5, mfc='#36c9ff', mec='k',
+                mew=0.4, ls='none', label=f'fixtures ({len(uv)}, projected{outside})')
+        if near.any():
+            lo_u, hi_u = min(lo_u, uv[near, 0].min()), max(hi_u, uv[near, 0].max())
+            lo_v, hi_v = min(lo_v, uv[near, 1].min()), max(hi_v, uv[near, 1].max())
     pad_u, pad_v = 0.03 * (hi_u - lo_u), 0.03 * (hi_v - lo_v)
     ax.set_xlim(lo_u - pad_u, hi_u + pad_u)
     ax.set_ylim(lo_v - pad_v, hi_v + pad_v)
