@@ -21,7 +21,7 @@ LAYERS = [
     {'measured', 'fixtures'},
     {'emitters'},
     {'exr', 'scene', 'fit', 'plots'},
-    {'stage', 'batch'},
+    {'stage', 'batch', 'dmx'},
     {'cli', '__main__', '__init__'},
 ]
 
