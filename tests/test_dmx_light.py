@@ -127,7 +127,8 @@ def test07_pan_tilt_zoom_in_degrees_and_unrendered_listed_once(rig):
     """Mover: pan 16 bit 0x8000 of -270..270, zoom 128 of 10..40; the spot lists Frost1 and Prism1."""
     b, = beams(rig, 0, u1={1: 0x80, 2: 0x00, 5: 255, 6: 128})
     assert abs(b.pan - (-270 + 32768 / 65535 * 540)) < 1e-9
-    assert abs(b.zoom - (10 + 128 / 255 * 30)) < 1e-9 and b.rgb is None
+    assert abs(b.zoom - (10 + 128 / 255 * 30)) < 1e-9
+    assert np.max(np.abs(np.array(b.rgb) - unit_luminance([1, 1, 1]))) < 1e-4  # no colour channel: the lamp's
     b, = beams(rig, 2, u3={8: 40, 9: 255})
     assert b.unrendered == ['Frost1', 'Prism1']
 

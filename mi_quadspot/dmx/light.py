@@ -37,7 +37,9 @@ fewest beams, wins, except ``Dimmer``: a cell's dimmer times the master's):
                    :func:`iris_cutoff_angle`
 =================  ==========================================================
 
-``rgb`` is linear sRGB with luminance 1 (before the dimmer); the light a beam
+``rgb`` is linear sRGB with luminance 1 (before the dimmer): the source (the
+emitter mix, or the lamp's ``base_rgb`` where the fixture has no ``ColorAdd``
+channel) times the filters; the light a beam
 emits is its flux times ``level = dimmer * color_level * shutter_duty``. Every
 other attribute (prism, frost, focus, animation wheels, effects, media, ...)
 is listed once per fixture in ``unrendered``.
@@ -84,7 +86,7 @@ class BeamValues:
     """What DMX sets on one beam (see the module table); None where no channel sets it."""
     beam: str
     dimmer: float = 1.0
-    rgb: list = None               # linear sRGB, luminance 1; None: the beam's own colour
+    rgb: list = None               # linear sRGB, luminance 1: source (emitters or base_rgb) x filters
     color_level: float = 1.0       # luminance of the colour mix relative to its full (0-1)
     pan: float = None
     tilt: float = None
@@ -276,9 +278,7 @@ def _apply(b, attrs, gdtf_type, base, base_cct):
     filtered = source * filt
     lum = stage_light.luminance(filtered)
     b.color_level *= lum / stage_light.luminance(source) if stage_light.luminance(source) > 0 else 0.0
-    b.rgb = (filtered / lum).tolist() if lum > 0 else list(map(float, source))
-    if not add and np.allclose(filt, 1.0):
-        b.rgb = None  # nothing from DMX: the beam keeps its own colour
+    b.rgb = (filtered / lum if lum > 0 else source / max(stage_light.luminance(source), 1e-12)).tolist()
     for attribute, value in first.items():
         if re.match(r'^Gobo\d+PosRotate$', attribute):
             b.gobo_rotation_speed = float(value.physical)
