@@ -150,5 +150,40 @@ def test09_cto_is_a_mired_shift():
     assert abs(target - 3200) < 1e-6
     a, _ = stage_light.blackbody_rgb(5600.0)
     c, _ = stage_light.blackbody_rgb(3200.0)
-    got = light._cct_filter(5600.0, 1e6 / (1e6 / 5600 + light.MIRED_CTO))
+    got = light._ct_filter(1e6 / (1e6 / 5600 + light.MIRED_CTO), 5600.0)
     assert np.max(np.abs(got - unit_luminance(c / a))) < 1e-3  # Rec. 709 weights to 4 digits
+
+
+def ispiiderx_plot(path, modes):
+    """An MVR with one Robe iSpiiderX (the shared description.xml zipped as its GDTF) per mode, 1.1 upwards."""
+    from references import STAGE_DIR, shared_file
+    description = shared_file(STAGE_DIR, 'robe_ispiiderx_description.xml').read_text(encoding='utf-8')
+    fixtures = [(f'Spiider {i}', f'00000000-0000-0000-0000-0000000002{i:02d}', 'Robe@iSpiiderX.gdtf',
+                 [(0, f'{i + 1}.1')]) for i in range(len(modes))]
+    children = ''.join(dmx_files.fixture_xml(n, u, s, a, i, mode=m) for i, ((n, u, s, a), m)
+                       in enumerate(zip(fixtures, modes)))
+    return dmx_files.write_mvr(path, children, {'Robe@iSpiiderX.gdtf': dmx_files.archive(description)})
+
+
+def test10_the_compiled_program_equals_the_listing(rig, tmp_path):
+    """BeamProgram.evaluate (every beam at once) against fixture_beams (per fixture) on 25 random frames of the
+    test plot and of two iSpiiderX modes (20 beams each): same dimmer, colour, aim, gobo, shutter, iris."""
+    spiider = ispiiderx_plot(tmp_path / 'spiider.mvr', ['Mode 10 - Pattern full RGBW', 'Mode 4 - Full RGBW'])
+    rng = np.random.default_rng(7)
+    for p in (rig[0], patch.read_patch(spiider)):
+        decoder = decode.Decoder(p)
+        program = light.BeamProgram(decoder)
+        assert program.n == sum(len(f.beams) for f in p.fixtures) > 0
+        for _ in range(25):
+            frame = decoder.decode({u: rng.integers(0, 256, 512, dtype=np.uint8) for u in decoder.universes})
+            got = program.evaluate(frame)
+            expected = [b for i, f in enumerate(p.fixtures) for b in light.fixture_beams(f, frame.fixture(i))]
+            for r, b in enumerate(expected):
+                for key in ('dimmer', 'color_level', 'level', 'gobo_rotation', 'gobo_rotation_speed', 'iris'):
+                    assert abs(got[key][r] - getattr(b, key)) < 1e-9, (key, r, got[key][r], getattr(b, key))
+                assert np.max(np.abs(got['rgb'][r] - b.rgb)) < 1e-9, (r, got['rgb'][r], b.rgb)
+                for key in ('pan', 'tilt', 'zoom', 'strobe_hz'):
+                    want = getattr(b, key)
+                    assert (np.isnan(got[key][r]) if want is None else abs(got[key][r] - want) < 1e-9), key
+                assert program.SHUTTER[got['shutter'][r]] == b.shutter
+                assert (program.gobos[got['gobo'][r]] if got['gobo'][r] >= 0 else None) == b.gobo

@@ -96,14 +96,14 @@ class Frame:
                      d.channels[index], not bool(d.live[index]) or d.channel_universe[index] in self.missing)
 
     def fixture(self, key):
-        """``{geometry: {attribute: Value}}`` of a fixture (its index in the patch or its uuid)."""
+        """``{geometry: {attribute: Value}}`` of a fixture (its index in the patch or its uuid), keyed by
+        each channel's (first LogicalChannel's) attribute."""
         d = self.decoder
         index = d.index[key] if isinstance(key, str) else key
         out = {}
         for k in range(d.first[index], d.first[index + 1]):
             v = self.channel(k)
-            logical = v.function.logical if v.function is not None else v.channel.attribute
-            out.setdefault(v.channel.geometry, {})[logical] = v
+            out.setdefault(v.channel.geometry, {})[v.channel.attribute] = v
         return out
 
 

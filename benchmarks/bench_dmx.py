@@ -1,0 +1,181 @@
+"""DMX frames to GDTF values: decoding the 72-beam theatre and a 3000-fixture plot.
+
+    .venv/bin/python benchmarks/bench_dmx.py [--quick]
+
+Plots: ``scene_objects.mvr`` (72 fixtures, one dimmer each, one universe) and
+a written plot of 3000 fixtures of the four test types of tests/dmx_files.py
+(16-bit mover, RGBW wash, CMY/wheel spot, four-cell bar over two breaks),
+packed universe after universe. Per frame (random DMX in every universe,
+rounds interleaved with :func:`common.interleave`, median [quartiles]):
+
+* ``decode``: :meth:`mi_quadspot.dmx.decode.Decoder.decode` (the flat arrays:
+  DMX value, active function, physical value, channel set of every channel);
+* ``program``: decode and :meth:`mi_quadspot.dmx.light.BeamProgram.evaluate`
+  (every beam's dimmer, colour, aim, zoom, gobo, shutter, iris as arrays: what
+  the render loop sets with one ``params.update()``);
+* ``views``: decode and :meth:`Frame.fixture` of every fixture (the
+  ``{geometry: {attribute: Value}}`` dicts);
+* ``listing``: decode, views and :func:`mi_quadspot.dmx.light.fixture_beams`
+  of every fixture (the per-beam listing with warnings).
+
+Also the one-off :func:`read_patch` and :class:`Decoder` build. Writes
+benchmarks/RESULTS_dmx.md.
+"""
+
+import argparse
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / 'tests'))
+
+from common import fmt_ratio, interleave, summary  # noqa: E402
+from references import STAGE_DIR  # noqa: E402  the shared files next to the clone or the worktrees
+
+THEATRE = STAGE_DIR / 'scene_objects.mvr'
+
+#: Footprints of the test types (channels per break).
+TYPES = [('Test@Mover.gdtf', {0: 6}), ('Test@Wash.gdtf', {0: 7}), ('Test@Spot.gdtf', {0: 12}),
+         ('Test@Bar.gdtf', {0: 1, 1: 16})]
+
+
+def big_plot(path, count):
+    """An MVR of ``count`` fixtures cycling the test types, each break packed into the next free address."""
+    import dmx_files
+    fixtures, universe, address = [], 1, 1
+    for i in range(count):
+        spec, footprint = TYPES[i % len(TYPES)]
+        addresses = []
+        for brk, size in footprint.items():
+            if address + size - 1 > 512:
+                universe, address = universe + 1, 1
+            addresses.append((brk, f'{universe}.{address}'))
+            address += size
+        fixtures.append((f'F{i}', f'00000000-0000-0000-0000-{i:012d}', spec, addresses))
+    path, _ = dmx_files.write_plot(path, fixtures)
+    return path, universe
+
+
+def frame_cases(name, p, rng, numpy):
+    from mi_quadspot.dmx import decode, light
+    decoder = decode.Decoder(p)
+    universes = decoder.universes
+
+    def data():
+        return {u: rng.integers(0, 256, 512, dtype=numpy.uint8) for u in universes}
+
+    def case_decode():
+        d = data()
+        t0 = time.perf_counter()
+        decoder.decode(d)
+        return time.perf_counter() - t0
+
+    def case_views():
+        d = data()
+        t0 = time.perf_counter()
+        frame = decoder.decode(d)
+        for i in range(len(p.fixtures)):
+            frame.fixture(i)
+        return time.perf_counter() - t0
+
+    program = light.BeamProgram(decoder)
+
+    def case_program():
+        d = data()
+        t0 = time.perf_counter()
+        program.evaluate(decoder.decode(d))
+        return time.perf_counter() - t0
+
+    def case_beams():
+        d = data()
+        t0 = time.perf_counter()
+        frame = decoder.decode(d)
+        for i, f in enumerate(p.fixtures):
+            light.fixture_beams(f, frame.fixture(i))
+        return time.perf_counter() - t0
+
+    return {f'{name} decode': case_decode, f'{name} program': case_program, f'{name} views': case_views,
+            f'{name} listing': case_beams}
+
+
+def run(quick=False, log=print):
+    import numpy
+    from mi_quadspot.dmx import decode, patch
+    rng = numpy.random.default_rng(1)
+    results = {}
+    with tempfile.TemporaryDirectory() as folder:
+        count = 300 if quick else 3000
+        t0 = time.perf_counter()
+        plot, last = big_plot(Path(folder) / 'big.mvr', count)
+        results['write_s'] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        big = patch.read_patch(plot)
+        results['read_patch_big_s'] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        decode.Decoder(big)
+        results['decoder_big_s'] = time.perf_counter() - t0
+        theatre = patch.read_patch(THEATRE)
+        cases = frame_cases('theatre', theatre, rng, numpy)
+        cases.update(frame_cases('big', big, rng, numpy))
+        times = interleave(cases, reps=5 if quick else 25, warmup=1)
+    results['fixtures'] = {'theatre': len(theatre.fixtures), 'big': len(big.fixtures)}
+    results['channels'] = {'theatre': sum(len(f.channels) for f in theatre.fixtures),
+                           'big': sum(len(f.channels) for f in big.fixtures)}
+    results['beams'] = {'theatre': sum(len(f.beams) for f in theatre.fixtures),
+                        'big': sum(len(f.beams) for f in big.fixtures)}
+    results['universes'] = {'theatre': len(theatre.universes), 'big': len(big.universes)}
+    results['times'] = {k: summary(v) for k, v in times.items()}
+    results['ratio_big_theatre_decode'] = fmt_ratio(
+        summary([b / a for a, b in zip(times['theatre decode'], times['big decode'])]))
+    results['ratio_listing_program_big'] = fmt_ratio(
+        summary([b / a for a, b in zip(times['big program'], times['big listing'])]))
+    for k, s in results['times'].items():
+        log(f"{k:16s} {s['median'] * 1e3:8.3f} ms [{s['q1'] * 1e3:.3f}-{s['q3'] * 1e3:.3f}]")
+    log(f"read_patch {results['fixtures']['big']} fixtures: {results['read_patch_big_s']:.2f} s, "
+        f"Decoder: {results['decoder_big_s']:.3f} s; big/theatre decode ratio "
+        f"{results['ratio_big_theatre_decode']}; big listing/program {results['ratio_listing_program_big']}")
+    return results
+
+
+def write_report(results, path):
+    t = results['times']
+    rows = '\n'.join(f"| {k} | {s['median'] * 1e3:.3f} | {s['q1'] * 1e3:.3f}-{s['q3'] * 1e3:.3f} | "
+                     f"{s['min'] * 1e3:.3f}-{s['max'] * 1e3:.3f} |" for k, s in t.items())
+    text = f"""# DMX decoding (benchmarks/bench_dmx.py)
+
+Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}.
+Plots: theatre = scene_objects.mvr ({results['fixtures']['theatre']} fixtures,
+{results['channels']['theatre']} channels, {results['beams']['theatre']} beams,
+{results['universes']['theatre']} universe); big = {results['fixtures']['big']} fixtures of the four test
+types ({results['channels']['big']} channels, {results['beams']['big']} beams,
+{results['universes']['big']} universes). Random DMX per round, rounds interleaved, {t['big decode']['n']}
+rounds.
+
+| per frame | median ms | quartiles | range |
+|---|---|---|---|
+{rows}
+
+Big / theatre decode time: {results['ratio_big_theatre_decode']}; big listing / program:
+{results['ratio_listing_program_big']} (median [quartiles] of per-round ratios).
+One-off: read_patch of the big plot {results['read_patch_big_s']:.2f} s, Decoder build
+{results['decoder_big_s']:.3f} s.
+"""
+    Path(path).write_text(text)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true')
+    args = parser.parse_args()
+    results = run(args.quick)
+    if not args.quick:
+        write_report(results, HERE / 'RESULTS_dmx.md')
+
+
+if __name__ == '__main__':
+    main()
