@@ -187,3 +187,35 @@ def test10_the_compiled_program_equals_the_listing(rig, tmp_path):
                     assert (np.isnan(got[key][r]) if want is None else abs(got[key][r] - want) < 1e-9), key
                 assert program.SHUTTER[got['shutter'][r]] == b.shutter
                 assert (program.gobos[got['gobo'][r]] if got['gobo'][r] >= 0 else None) == b.gobo
+
+
+def test11_stage_beams_get_their_rows_and_values(rig, tmp_path):
+    """read_mvr's StageBeams of the test plot map one to one to program rows (the bar's four 'Pixel' cells in
+    order); mover dimmer 128: power_W * 128/255; zoom 255: beam 40 degrees, field 40 * 20/15 (the GDTF's
+    ratio), power unchanged (flux kept); spot iris 255: cutoff 2 atan(0.2 tan(field / 2))."""
+    from mi_quadspot.stage import read_mvr
+    p, decoder, _ = rig
+    path, _ = dmx_files.write_plot(tmp_path / 'plot.mvr')
+    plot = read_mvr(path, load_geometry=False)
+    program = light.BeamProgram(decoder)
+    rows = program.rows_for(plot.beams)
+    assert sorted(rows.tolist()) == list(range(len(plot.beams))) == list(range(program.n))
+    for b, r in zip(plot.beams, rows):
+        fi, k = program.beams[r]
+        assert p.fixtures[fi].uuid == b.uuid and p.fixtures[fi].beams[k][0] == b.beam
+    cells = [r for b, r in zip(plot.beams, rows) if b.fixture == 'Bar 1']
+    assert [program.beams[r][1] for r in cells] == [0, 1, 2, 3]
+    data = {u: np.zeros(512, np.uint8) for u in (1, 2, 3)}
+    data[1][4], data[1][5] = 128, 255           # mover dimmer, zoom
+    data[3][6], data[3][7], data[3][8] = 255, 40, 255     # spot iris, shutter open, dimmer
+    values = program.evaluate(decoder.decode(data))
+    mover, spot = plot.beams[0], plot.beams[2]
+    got = light.stage_values(mover, values, rows[0])
+    assert abs(got['power_W'] - mover.power_W * 128 / 255) < 1e-12
+    assert abs(got['beam_angle'] - 40) < 1e-12 and abs(got['field_angle'] - 40 * 20 / 15) < 1e-9
+    data[1][4] = 255
+    full = light.stage_values(mover, program.evaluate(decoder.decode(data)), rows[0])
+    assert abs(full['power_W'] - mover.power_W) < 1e-12 and abs(2 * got['power_W'] / full['power_W'] - 256 / 255) < 1e-12
+    got = light.stage_values(spot, values, rows[2])
+    assert abs(got['cutoff_angle'] - math.degrees(2 * math.atan(0.2 * math.tan(math.radians(spot.field_angle / 2))))) < 1e-9
+    assert light.stage_values(spot, values, -1)['power_W'] == spot.power_W

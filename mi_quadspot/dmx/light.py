@@ -63,7 +63,7 @@ import numpy as np
 
 from ..stage import light as stage_light
 
-__all__ = ['BeamValues', 'BeamProgram', 'fixture_beams', 'iris_cutoff_angle', 'dmx_profile', 'kind_of',
+__all__ = ['BeamValues', 'BeamProgram', 'fixture_beams', 'stage_values', 'iris_cutoff_angle', 'dmx_profile', 'kind_of',
            'STROBE_DUTY', 'MIRED_CTO', 'KINDS', 'DEFAULT_EMITTERS']
 
 #: A strobing shutter is rendered open for this fraction of the time (its mean light).
@@ -579,3 +579,61 @@ class BeamProgram:
         out['strobe_hz'][rows[strobe]] = frame.physical[channels[strobe]]
         out['level'] = out['dimmer'] * out['color_level'] * out['shutter_duty']
         return out
+
+    def rows_for(self, stage_beams):
+        """The program row of each :class:`~mi_quadspot.stage.StageBeam` (-1 where none: a default beam).
+
+        The stage reader lists a fixture's beams in the order of its geometry
+        walk, leaving out those it skips (BeamType None or Glow, a bad angle);
+        its labels can repeat (cells behind GeometryReferences to one
+        geometry). So each fixture's StageBeams are matched in order to the
+        first of its remaining patch beams with the same label.
+        """
+        rows_of = {}
+        for r, (fi, beam) in enumerate(self.beams):
+            fixture = self.decoder.patch.fixtures[fi]
+            rows_of.setdefault(fixture.uuid, []).append((fixture.beams[beam][0], r))
+        cursor = dict.fromkeys(rows_of, 0)
+        out = np.full(len(stage_beams), -1, dtype=np.intp)
+        for i, b in enumerate(stage_beams):
+            candidates = rows_of.get(b.uuid, [])
+            for j in range(cursor.get(b.uuid, 0), len(candidates)):
+                if candidates[j][0] == b.beam:
+                    out[i], cursor[b.uuid] = candidates[j][1], j + 1
+                    break
+        return out
+
+
+def stage_values(beam, values, row, t=0.0):
+    """What a frame's values make of one StageBeam: the fields to set on the rig, in its own units.
+
+    Parameter ``beam`` (:class:`~mi_quadspot.stage.StageBeam`), ``values``
+    (:meth:`BeamProgram.evaluate`), ``row`` (its row, :meth:`BeamProgram.rows_for`;
+    -1: the beam as placed), ``t`` (s, for the gobo rotation speed).
+
+    Returns → ``{'power_W', 'beam_angle', 'field_angle', 'cutoff_angle',
+    'rgb', 'pan', 'tilt', 'gobo', 'gobo_rotation'}``: ``power_W`` the beam's
+    times ``level`` (the zoom keeps the flux: the axis intensity follows from
+    the profile's flux at the new angles), the angles by the stage zoom rule
+    (:func:`mi_quadspot.stage.light.zoomed_angles`, a zoom outside (0, 180]
+    keeps the beam's), ``cutoff_angle`` the iris's (None when open), ``rgb``
+    the colour (luminance 1, the gel not included), ``pan``/``tilt`` the DMX
+    ones or the beam's, ``gobo`` a :attr:`BeamProgram.gobos` name or None.
+    """
+    if row < 0:
+        return {'power_W': beam.power_W, 'beam_angle': beam.beam_angle, 'field_angle': beam.field_angle,
+                'cutoff_angle': None, 'rgb': list(beam.color), 'pan': beam.pan, 'tilt': beam.tilt,
+                'gobo': None, 'gobo_rotation': 0.0}
+    beam_angle, field_angle = beam.beam_angle, beam.field_angle
+    zoom = float(values['zoom'][row])
+    if math.isfinite(zoom) and 0 < zoom <= 180:
+        beam_angle, field_angle = stage_light.zoomed_angles(zoom, beam.beam_angle, beam.field_angle)
+    iris = float(values['iris'][row])
+    pan, tilt = float(values['pan'][row]), float(values['tilt'][row])
+    gobo = int(values['gobo'][row])
+    return {'power_W': beam.power_W * float(values['level'][row]), 'beam_angle': beam_angle,
+            'field_angle': field_angle,
+            'cutoff_angle': iris_cutoff_angle(field_angle, iris) if iris < 1 else None,
+            'rgb': values['rgb'][row].tolist(), 'pan': pan if math.isfinite(pan) else beam.pan,
+            'tilt': tilt if math.isfinite(tilt) else beam.tilt, 'gobo': None if gobo < 0 else gobo,
+            'gobo_rotation': float(values['gobo_rotation'][row] + values['gobo_rotation_speed'][row] * t)}
