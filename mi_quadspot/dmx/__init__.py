@@ -14,8 +14,8 @@ from .decode import Decoder, DMXInputError, Frame
 from .inputs import Recording, Snapshot, read_dmx
 from .light import BeamProgram, BeamValues, fixture_beams, stage_values
 from .patch import FixturePatch, Patch, PatchError, read_patch
-from .record import Merger, Receiver, read_capture, record
+from .record import Merger, Receiver, read_capture
 
 __all__ = ['read_patch', 'Patch', 'FixturePatch', 'PatchError', 'Decoder', 'Frame', 'DMXInputError',
            'BeamProgram', 'BeamValues', 'fixture_beams', 'stage_values', 'read_dmx', 'Snapshot', 'Recording',
-           'Merger', 'Receiver', 'read_capture', 'record']
+           'Merger', 'Receiver', 'read_capture']
