@@ -13,6 +13,9 @@ rounds interleaved with :func:`common.interleave`, median [quartiles]):
 * ``program``: decode and :meth:`mi_quadspot.dmx.light.BeamProgram.evaluate`
   (every beam's dimmer, colour, aim, zoom, gobo, shutter, iris as arrays: what
   the render loop sets with one ``params.update()``);
+* ``bound``: program and :meth:`mi_quadspot.dmx.light.StageBinding.values`
+  (the arrays over the plot's StageBeams: power, angles, cutoff, colour,
+  pan/tilt, gobo: what goes into the rig's parameters);
 * ``views``: decode and :meth:`Frame.fixture` of every fixture (the
   ``{geometry: {attribute: Value}}`` dicts);
 * ``listing``: decode, views and :func:`mi_quadspot.dmx.light.fixture_beams`
@@ -61,8 +64,9 @@ def big_plot(path, count):
     return path, universe
 
 
-def frame_cases(name, p, rng, numpy):
+def frame_cases(name, p, rng, numpy, plot_path):
     from mi_quadspot.dmx import decode, light
+    from mi_quadspot.stage import read_mvr
     decoder = decode.Decoder(p)
     universes = decoder.universes
 
@@ -91,6 +95,14 @@ def frame_cases(name, p, rng, numpy):
         program.evaluate(decoder.decode(d))
         return time.perf_counter() - t0
 
+    binding = light.StageBinding(program, read_mvr(plot_path, load_geometry=False).beams)
+
+    def case_bound():
+        d = data()
+        t0 = time.perf_counter()
+        binding.values(program.evaluate(decoder.decode(d)))
+        return time.perf_counter() - t0
+
     def case_beams():
         d = data()
         t0 = time.perf_counter()
@@ -99,7 +111,8 @@ def frame_cases(name, p, rng, numpy):
             light.fixture_beams(f, frame.fixture(i))
         return time.perf_counter() - t0
 
-    return {f'{name} decode': case_decode, f'{name} program': case_program, f'{name} views': case_views,
+    return {f'{name} decode': case_decode, f'{name} program': case_program, f'{name} bound': case_bound,
+            f'{name} views': case_views,
             f'{name} listing': case_beams}
 
 
@@ -120,8 +133,8 @@ def run(quick=False, log=print):
         decode.Decoder(big)
         results['decoder_big_s'] = time.perf_counter() - t0
         theatre = patch.read_patch(THEATRE)
-        cases = frame_cases('theatre', theatre, rng, numpy)
-        cases.update(frame_cases('big', big, rng, numpy))
+        cases = frame_cases('theatre', theatre, rng, numpy, THEATRE)
+        cases.update(frame_cases('big', big, rng, numpy, plot))
         times = interleave(cases, reps=5 if quick else 25, warmup=1)
     results['fixtures'] = {'theatre': len(theatre.fixtures), 'big': len(big.fixtures)}
     results['channels'] = {'theatre': sum(len(f.channels) for f in theatre.fixtures),

@@ -191,14 +191,15 @@ def test10_the_compiled_program_equals_the_listing(rig, tmp_path):
 
 def test11_stage_beams_get_their_rows_and_values(rig, tmp_path):
     """read_mvr's StageBeams of the test plot map one to one to program rows (the bar's four 'Pixel' cells in
-    order); mover dimmer 128: power_W * 128/255; zoom 255: beam 40 degrees, field 40 * 20/15 (the GDTF's
-    ratio), power unchanged (flux kept); spot iris 255: cutoff 2 atan(0.2 tan(field / 2))."""
+    order); mover dimmer 128: power_W * 128/255, half of 255's to 1/255; zoom 255: beam 40 degrees, field
+    40 * 20/15 (the GDTF's ratio), power unchanged (flux kept); spot iris 255: cutoff 2 atan(0.2 tan(field/2))."""
     from mi_quadspot.stage import read_mvr
     p, decoder, _ = rig
     path, _ = dmx_files.write_plot(tmp_path / 'plot.mvr')
     plot = read_mvr(path, load_geometry=False)
     program = light.BeamProgram(decoder)
-    rows = program.rows_for(plot.beams)
+    binding = light.StageBinding(program, plot.beams)
+    rows = binding.rows
     assert sorted(rows.tolist()) == list(range(len(plot.beams))) == list(range(program.n))
     for b, r in zip(plot.beams, rows):
         fi, k = program.beams[r]
@@ -208,14 +209,14 @@ def test11_stage_beams_get_their_rows_and_values(rig, tmp_path):
     data = {u: np.zeros(512, np.uint8) for u in (1, 2, 3)}
     data[1][4], data[1][5] = 128, 255           # mover dimmer, zoom
     data[3][6], data[3][7], data[3][8] = 255, 40, 255     # spot iris, shutter open, dimmer
-    values = program.evaluate(decoder.decode(data))
+    got = binding.values(program.evaluate(decoder.decode(data)))
     mover, spot = plot.beams[0], plot.beams[2]
-    got = light.stage_values(mover, values, rows[0])
-    assert abs(got['power_W'] - mover.power_W * 128 / 255) < 1e-12
-    assert abs(got['beam_angle'] - 40) < 1e-12 and abs(got['field_angle'] - 40 * 20 / 15) < 1e-9
+    assert abs(got['power_W'][0] - mover.power_W * 128 / 255) < 1e-12
+    assert abs(got['beam_angle'][0] - 40) < 1e-12 and abs(got['field_angle'][0] - 40 * 20 / 15) < 1e-9
     data[1][4] = 255
-    full = light.stage_values(mover, program.evaluate(decoder.decode(data)), rows[0])
-    assert abs(full['power_W'] - mover.power_W) < 1e-12 and abs(2 * got['power_W'] / full['power_W'] - 256 / 255) < 1e-12
-    got = light.stage_values(spot, values, rows[2])
-    assert abs(got['cutoff_angle'] - math.degrees(2 * math.atan(0.2 * math.tan(math.radians(spot.field_angle / 2))))) < 1e-9
-    assert light.stage_values(spot, values, -1)['power_W'] == spot.power_W
+    full = binding.values(program.evaluate(decoder.decode(data)))
+    assert abs(full['power_W'][0] - mover.power_W) < 1e-12
+    assert abs(2 * got['power_W'][0] / full['power_W'][0] - 256 / 255) < 1e-12
+    expected = math.degrees(2 * math.atan(0.2 * math.tan(math.radians(spot.field_angle / 2))))
+    assert abs(got['cutoff_angle'][2] - expected) < 1e-9 and np.isnan(got['cutoff_angle'][0])
+    assert np.max(np.abs(got['rgb'][2] - unit_luminance(spot.color))) < 1e-3   # the lamp, unfiltered

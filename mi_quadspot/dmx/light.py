@@ -63,7 +63,7 @@ import numpy as np
 
 from ..stage import light as stage_light
 
-__all__ = ['BeamValues', 'BeamProgram', 'fixture_beams', 'stage_values', 'iris_cutoff_angle', 'dmx_profile', 'kind_of',
+__all__ = ['BeamValues', 'BeamProgram', 'StageBinding', 'fixture_beams', 'iris_cutoff_angle', 'dmx_profile', 'kind_of',
            'STROBE_DUTY', 'MIRED_CTO', 'KINDS', 'DEFAULT_EMITTERS']
 
 #: A strobing shutter is rendered open for this fraction of the time (its mean light).
@@ -131,10 +131,10 @@ class BeamValues:
 
 
 def iris_cutoff_angle(field_angle, iris):
-    """Full cutoff angle (degrees) of an iris at aperture ``iris`` (0-1) in a beam of ``field_angle``:
-    the aperture's radius scales the tangent of the half angle."""
-    half = math.radians(field_angle) / 2
-    return math.degrees(2 * math.atan(max(0.0, min(1.0, iris)) * math.tan(half)))
+    """Full cutoff angle (degrees) of an iris at aperture ``iris`` (0-1) in a beam of ``field_angle``
+    (numbers or arrays): the aperture's radius scales the tangent of the half angle."""
+    angle = np.degrees(2 * np.arctan(np.clip(iris, 0.0, 1.0) * np.tan(np.radians(field_angle) / 2)))
+    return float(angle) if np.ndim(angle) == 0 else angle
 
 
 def dmx_profile(points, x):
@@ -411,7 +411,6 @@ class BeamProgram:
     def __init__(self, decoder, base_rgb=None, base_cct=6500.0):
         self.decoder = decoder
         functions, sets = decoder.functions, decoder.sets
-        n_ch = len(decoder.channels)
         self.beams = []
         rows = {k: [] for k in ('dimmer', 'pan', 'tilt', 'zoom', 'add', 'sub', 'ct', 'wheel', 'gobo',
                                 'gobo_pos', 'iris', 'shutter')}
@@ -489,10 +488,15 @@ class BeamProgram:
                             [a for _, _, a in v]) for kind, v in rows.items()}
         self.sub_axis = np.array(['CMY'.index(a[-1]) for a in self.rows['sub'][2]], dtype=np.intp)
         self.ct_letter = np.array([a[-1] for a in self.rows['ct'][2]])
+        self.set_base(base_rgb, base_cct)
+
+    def set_base(self, base_rgb=None, base_cct=6500.0):
+        """The lamps' colours (``(beams, 3)`` linear sRGB in row order, or None: D65) and colour
+        temperatures (K, one or one per row) that filters act on where no ColorAdd channel sets the source."""
+        n = self.n
         base = np.ones((n, 3)) if base_rgb is None else np.asarray(base_rgb, dtype=np.float64).reshape(n, 3)
         self.base, _ = _normalise(base)
         self.base_cct = np.broadcast_to(np.asarray(base_cct, dtype=np.float64), (n,)).copy()
-        self.n_channels = n_ch
 
     def _type_of(self, channel_index):
         return self.decoder.patch.fixtures[self.channel_fixture[channel_index]].type
@@ -604,36 +608,57 @@ class BeamProgram:
         return out
 
 
-def stage_values(beam, values, row, t=0.0):
-    """What a frame's values make of one StageBeam: the fields to set on the rig, in its own units.
+class StageBinding:
+    """A plot's StageBeams bound to a :class:`BeamProgram`: per frame, arrays of what to set on each beam.
 
-    Parameter ``beam`` (:class:`~mi_quadspot.stage.StageBeam`), ``values``
-    (:meth:`BeamProgram.evaluate`), ``row`` (its row, :meth:`BeamProgram.rows_for`;
-    -1: the beam as placed), ``t`` (s, for the gobo rotation speed).
-
-    Returns → ``{'power_W', 'beam_angle', 'field_angle', 'cutoff_angle',
-    'rgb', 'pan', 'tilt', 'gobo', 'gobo_rotation'}``: ``power_W`` the beam's
-    times ``level`` (the zoom keeps the flux: the axis intensity follows from
-    the profile's flux at the new angles), the angles by the stage zoom rule
-    (:func:`mi_quadspot.stage.light.zoomed_angles`, a zoom outside (0, 180]
-    keeps the beam's), ``cutoff_angle`` the iris's (None when open), ``rgb``
-    the colour (luminance 1, the gel not included), ``pan``/``tilt`` the DMX
-    ones or the beam's, ``gobo`` a :attr:`BeamProgram.gobos` name or None.
+    Parameter ``program`` (:class:`BeamProgram`), ``stage_beams`` (the
+    :class:`~mi_quadspot.stage.StageBeam` list of ``read_mvr``). Binding sets
+    the program's lamp colours to the beams' blackbody colours and colour
+    temperatures (:meth:`BeamProgram.set_base`). :attr:`rows` is each beam's
+    program row (-1: no DMX, the beam stays as placed).
     """
-    if row < 0:
-        return {'power_W': beam.power_W, 'beam_angle': beam.beam_angle, 'field_angle': beam.field_angle,
-                'cutoff_angle': None, 'rgb': list(beam.color), 'pan': beam.pan, 'tilt': beam.tilt,
-                'gobo': None, 'gobo_rotation': 0.0}
-    beam_angle, field_angle = beam.beam_angle, beam.field_angle
-    zoom = float(values['zoom'][row])
-    if math.isfinite(zoom) and 0 < zoom <= 180:
-        beam_angle, field_angle = stage_light.zoomed_angles(zoom, beam.beam_angle, beam.field_angle)
-    iris = float(values['iris'][row])
-    pan, tilt = float(values['pan'][row]), float(values['tilt'][row])
-    gobo = int(values['gobo'][row])
-    return {'power_W': beam.power_W * float(values['level'][row]), 'beam_angle': beam_angle,
-            'field_angle': field_angle,
-            'cutoff_angle': iris_cutoff_angle(field_angle, iris) if iris < 1 else None,
-            'rgb': values['rgb'][row].tolist(), 'pan': pan if math.isfinite(pan) else beam.pan,
-            'tilt': tilt if math.isfinite(tilt) else beam.tilt, 'gobo': None if gobo < 0 else gobo,
-            'gobo_rotation': float(values['gobo_rotation'][row] + values['gobo_rotation_speed'][row] * t)}
+
+    def __init__(self, program, stage_beams):
+        self.program, self.beams = program, list(stage_beams)
+        self.rows = program.rows_for(self.beams)
+        self.live = self.rows >= 0
+        self.row = np.where(self.live, self.rows, 0)
+        column = lambda key: np.array([float(getattr(b, key)) for b in self.beams])  # noqa: E731
+        self.power_W, self.beam_angle, self.field_angle = column('power_W'), column('beam_angle'), \
+            column('field_angle')
+        self.pan, self.tilt = column('pan'), column('tilt')
+        self.color = np.array([b.color for b in self.beams], dtype=np.float64).reshape(-1, 3)
+        base, cct = np.ones((program.n, 3)), np.full(program.n, 6500.0)
+        base[self.rows[self.live]] = self.color[self.live]
+        cct[self.rows[self.live]] = column('cct_K')[self.live]
+        program.set_base(base, cct)
+
+    def values(self, values, t=0.0):
+        """``{name: array over the StageBeams}`` for a frame's :meth:`BeamProgram.evaluate` at time ``t`` (s).
+
+        ``power_W``: the beam's times ``level`` (the zoom keeps the flux: the
+        axis intensity follows from the profile's flux at the new angles);
+        ``beam_angle``, ``field_angle``: the stage zoom rule
+        (:func:`mi_quadspot.stage.light.zoomed_angles`; a zoom outside (0, 180]
+        keeps the beam's); ``cutoff_angle``: the iris's, NaN when open;
+        ``rgb`` (beams x 3, luminance 1, the gel not included); ``pan``,
+        ``tilt``: DMX's or the beam's; ``gobo``: a :attr:`BeamProgram.gobos`
+        index or -1; ``gobo_rotation`` (degrees, the speed times ``t`` added).
+        Beams without a row keep their own values at full power.
+        """
+        pick = lambda key: np.where(self.live, values[key][self.row], np.nan)  # noqa: E731
+        level = np.where(self.live, values['level'][self.row], 1.0)
+        zoom = pick('zoom')
+        beam_angle, field_angle = self.beam_angle.copy(), self.field_angle.copy()
+        for i in np.flatnonzero(np.isfinite(zoom) & (zoom > 0) & (zoom <= 180)):
+            beam_angle[i], field_angle[i] = stage_light.zoomed_angles(zoom[i], beam_angle[i], field_angle[i])
+        iris = np.where(self.live, values['iris'][self.row], 1.0)
+        cutoff = np.where(iris < 1, iris_cutoff_angle(field_angle, iris), np.nan)
+        pan, tilt = pick('pan'), pick('tilt')
+        return {'power_W': self.power_W * level, 'beam_angle': beam_angle, 'field_angle': field_angle,
+                'cutoff_angle': cutoff,
+                'rgb': np.where(self.live[:, None], values['rgb'][self.row], self.color),
+                'pan': np.where(np.isfinite(pan), pan, self.pan), 'tilt': np.where(np.isfinite(tilt), tilt, self.tilt),
+                'gobo': np.where(self.live, values['gobo'][self.row], -1),
+                'gobo_rotation': np.where(self.live, values['gobo_rotation'][self.row] +
+                                          values['gobo_rotation_speed'][self.row] * t, 0.0)}
