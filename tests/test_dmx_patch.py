@@ -246,3 +246,21 @@ def test11_ispiiderx_cells_and_offsets_match_its_xml():
     chains, _ = stage_gdtf.load_fixture_type(description=path).walk(mode)
     assert [label for label, _ in patch._beam_paths(gdtf, mode)] == [c.label for c in chains]
     assert len(chains) == 20
+
+
+def test12_bad_fixtures_are_skipped_with_the_reason(tmp_path):
+    """A GDTFSpec not in the archive, a GDTF that is not a zip, an unknown mode (the first mode, warned):
+    the rest of the plot is patched."""
+    fixtures = [('Ghost', '00000000-0000-0000-0000-000000000201', 'Missing.gdtf', [(0, '1.1')]),
+                ('Broken', '00000000-0000-0000-0000-000000000202', 'Broken.gdtf', [(0, '1.10')])]
+    children = ''.join(dmx_files.fixture_xml(n, u, s, a, i) for i, (n, u, s, a) in enumerate(fixtures))
+    children += dmx_files.fixture_xml('Mover', '00000000-0000-0000-0000-000000000203', 'Test@Mover.gdtf',
+                                      [(0, '1.20')], 2, mode='Nope')
+    path = dmx_files.write_mvr(tmp_path / 'bad.mvr', children,
+                               {'Broken.gdtf': b'not a zip', 'Test@Mover.gdtf': dmx_files.mover()})
+    p = patch.read_patch(path)
+    reasons = {s.fixture: s.reason for s in p.skipped}
+    assert 'not in the archive' in reasons['Ghost'] and 'cannot read the GDTF' in reasons['Broken']
+    (mover,) = p.fixtures
+    assert mover.mode == 'Default' and "GDTFMode 'Nope'" in mover.warnings[0]
+    assert [c.addresses[0] for c in mover.channels] == [20, 22, 24, 25]

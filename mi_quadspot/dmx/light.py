@@ -55,7 +55,6 @@ animation wheels, effects, media, ...) are listed once per fixture in
 wheel spinning) is a warning of :func:`fixture_beams`.
 """
 
-import math
 import re
 from dataclasses import dataclass, field
 

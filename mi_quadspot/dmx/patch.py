@@ -509,7 +509,14 @@ def read_patch(path):
             mode = modes[0]
         key = (spec, mode)
         if key not in templates:
-            templates[key] = (mode_channels(gdtf_type, mode), _beam_paths(gdtf_type, mode))
+            # Whatever a broken mode makes pygdtf's objects raise is that fixture type's fault alone.
+            try:
+                templates[key] = (mode_channels(gdtf_type, mode), _beam_paths(gdtf_type, mode))
+            except Exception as error:  # noqa: BLE001
+                templates[key] = f'mode {mode!r} of {spec!r} cannot be read: {type(error).__name__}: {error}'
+        if isinstance(templates[key], str):
+            skipped.append(stage_mvr.Skipped(name, uuid, templates[key]))
+            continue
         template, beams = templates[key]
         channels = _copy_channels(template)
         breaks = sorted({c.dmx_break for c in channels})
