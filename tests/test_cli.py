@@ -327,11 +327,11 @@ def test_plot_figure7(tmp_path):
 def test_every_command_is_registered():
     """Every command module is wired in directly: a broken one fails the import, it is never dropped.
 
-    Reference: the seven commands the README documents.
+    Reference: the eight commands the README documents.
     """
     parser = cli.build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'batch'}, set(commands)
+    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'batch', 'dmx'}, set(commands)
 
 
 def test_resolution_without_scene_parameters(variant_llvm, tmp_path):

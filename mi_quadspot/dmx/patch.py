@@ -388,8 +388,7 @@ def mode_channels(gdtf_type, mode):
                 f.mode_master, f.mode_from, f.mode_to = None, 0, 0
                 continue
             f.master_index = index_of[id(master)]
-            f.mode_master = master.name if master.geometry == c.geometry or '_' not in master.name \
-                else f'{master.geometry}_{master.attribute}'
+            f.mode_master = f'{master.geometry}_{master.attribute}'  # the instance: a cell's own master
             f.mode_from = dmx_value(f.mode_from[0], f.mode_from[1], master.bytes)
             f.mode_to = dmx_value(f.mode_to[0], f.mode_to[1], master.bytes)
     return channels
