@@ -264,3 +264,17 @@ def test12_bad_fixtures_are_skipped_with_the_reason(tmp_path):
     (mover,) = p.fixtures
     assert mover.mode == 'Default' and "GDTFMode 'Nope'" in mover.warnings[0]
     assert [c.addresses[0] for c in mover.channels] == [20, 22, 24, 25]
+
+
+def test13_a_value_below_every_function_has_none(tmp_path):
+    """Zoom's only function starts at DMXFrom 10: DMX 5 has no function, physical None in the listing."""
+    text = zipfile.ZipFile(io.BytesIO(dmx_files.mover())).read('description.xml').decode()
+    text = text.replace('Attribute="Zoom" DMXFrom="0/1" Default="0/1"', 'Attribute="Zoom" DMXFrom="10/1" Default="10/1"')
+    assert 'DMXFrom="10/1"' in text
+    path = dmx_files.write_mvr(tmp_path / 'z.mvr', dmx_files.fixture_xml(
+        'Mover', '00000000-0000-0000-0000-000000000301', 'M.gdtf', [(0, '1.1')], 0), {'M.gdtf': dmx_files.archive(text)})
+    p = patch.read_patch(path)
+    zoom = decode.Decoder(p).decode(buffers(u1={6: 5})).fixture(0)['Head']['Zoom']
+    assert zoom.function is None and zoom.listing() == {'dmx': 5, 'physical': None, 'function': None, 'set': None}
+    from mi_quadspot.dmx import light
+    assert light.fixture_beams(p.fixtures[0], decode.Decoder(p).decode(buffers(u1={6: 5})).fixture(0))[0].zoom is None

@@ -73,7 +73,7 @@ class Value:
         return self.function.attribute if self.function is not None else self.channel.attribute
 
     def listing(self):
-        return {'dmx': self.dmx, 'physical': self.physical,
+        return {'dmx': self.dmx, 'physical': self.physical if np.isfinite(self.physical) else None,
                 'function': self.function.name if self.function is not None else None,
                 'set': self.set.name if self.set is not None else None}
 
