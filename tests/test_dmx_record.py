@@ -64,7 +64,7 @@ def test01_sacn_loopback_priority_and_sequence():
         assert m.state[1][0] == 44 and m.counts['stale_sequence'] == 4
         deliver(rx, [sacn_bytes(1, [0], cid=CID_B, priority=150, sequence=6, terminated=True),
                      sacn_bytes(1, [50], sequence=3)])
-        assert m.state[1][0] == 50
+        assert m.state[1][0] == 50 and m.counts['terminated'] == 1
         assert record.stale(5, 250) is False and record.stale(250, 5) is True
 
 
@@ -190,3 +190,30 @@ def test06_record_writes_the_changed_universes(tmp_path):
     assert counts['accepted'] == 2
     assert [int(f[0]) for f in show.frames[1]] == [5, 6]
     assert np.all(np.diff(show.times[1]) >= 0)
+
+
+def test07_no_datagram_raises():
+    """Hypothesis: random bytes, and valid sACN / Art-Net packets with random bytes overwritten or cut, are
+    each counted exactly once (taken, or under one reason, Stream_Terminated included), never raised."""
+    from hypothesis import given, settings, strategies as st
+    from stupidArtnet import StupidArtnet
+    artnet = StupidArtnet('127.0.0.1', 0, 512, port=9)
+    artnet.set([7] * 512)
+    valid = [sacn_bytes(1, [5] * 512), bytes(artnet.packet_header) + bytes(artnet.buffer)]
+    artnet.close()
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.sampled_from([0, 1]), st.lists(st.tuples(st.integers(0, 700), st.integers(0, 255)), max_size=6),
+           st.integers(0, 700), st.binary(max_size=700))
+    def check(which, edits, cut, noise):
+        for protocol, data in (('sacn', valid[0]), ('artnet', valid[1])):
+            packet = bytearray(data if which else noise)
+            for index, value in edits:
+                if index < len(packet):
+                    packet[index] = value
+            merger = record.Merger(protocol, {1})
+            merger.offer(bytes(packet[:cut] if cut < len(packet) else packet), 0.0, 'x')
+            counts = merger.counts
+            assert counts['received'] == 1 and sum(v for k, v in counts.items() if k != 'received') == 1
+
+    check()

@@ -58,7 +58,7 @@ SOURCE_TIMEOUT = 2.5
 
 #: The counters of :class:`Merger`: why a datagram was not taken.
 REASONS = ('malformed', 'truncated', 'foreign', 'start_code', 'stale_sequence', 'low_priority',
-           'unwanted_universe')
+           'unwanted_universe', 'terminated')
 
 _ACN_PREAMBLE = b'\x00\x10\x00\x00ASC-E1.17\x00\x00\x00'
 _ARTNET_ID = b'Art-Net\x00'
@@ -193,9 +193,10 @@ class Merger:
                 del sources[key]
                 self.sequences.pop((packet.universe, key), None)
         key = (packet.universe, packet.source)
-        if packet.terminated:
+        if packet.terminated:  # E1.31 6.2.6: the source leaves; its last packet's data is not used
             sources.pop(packet.source, None)
             self.sequences.pop(key, None)
+            self.counts['terminated'] += 1
             return False
         if packet.sequence is not None:
             if key in self.sequences and stale(packet.sequence, self.sequences[key]):
