@@ -1,6 +1,6 @@
 """DMX frames to GDTF values: decoding the 72-beam theatre and a 3000-fixture plot.
 
-    .venv/bin/python benchmarks/bench_dmx.py [--quick]
+    .venv/bin/python benchmarks/bench_dmx.py [--quick] [--modes]
 
 Plots: ``scene_objects.mvr`` (72 fixtures, one dimmer each, one universe) and
 a written plot of 3000 fixtures of the four test types of tests/dmx_files.py
@@ -21,8 +21,9 @@ rounds interleaved with :func:`common.interleave`, median [quartiles]):
 * ``listing``: decode, views and :func:`mi_quadspot.dmx.light.fixture_beams`
   of every fixture (the per-beam listing with warnings).
 
-Also the one-off :func:`read_patch` and :class:`Decoder` build. Writes
-benchmarks/RESULTS_dmx.md.
+Also the one-off :func:`read_patch` and :class:`Decoder` build, and with
+``--modes`` :func:`read_gdtf` of one mode against all modes of a 165-mode
+GDTF. Writes benchmarks/RESULTS_dmx.md.
 """
 
 import argparse
@@ -155,6 +156,33 @@ def run(quick=False, log=print):
     return results
 
 
+def bench_modes(log=print, count=165):
+    """read_gdtf of one mode against all of a GDTF with ``count`` modes (the iSpiiderX's ten, copied)."""
+    import copy
+    import io
+    import xml.etree.ElementTree as ET
+    import zipfile
+    from mi_quadspot.dmx import patch
+    root = ET.parse(STAGE_DIR / 'robe_ispiiderx_description.xml').getroot()
+    modes = root.find('FixtureType/DMXModes')
+    original = list(modes)
+    while len(modes) < count:
+        mode = copy.deepcopy(original[len(modes) % len(original)])
+        mode.set('Name', f'Copy {len(modes)}')
+        modes.append(mode)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, 'w') as z:
+        z.writestr('description.xml', ET.tostring(root))
+    data = buffer.getvalue()
+    out = {}
+    for key, wanted in (('one', ['Mode 4 - Full RGBW']), ('all', None)):
+        t0 = time.perf_counter()
+        patch.read_gdtf(data, wanted)
+        out[key] = time.perf_counter() - t0
+    log(f"{count} modes: one mode {out['one']:.2f} s, all {out['all']:.2f} s, ratio {out['all'] / out['one']:.1f}")
+    return out | {'count': count}
+
+
 def write_report(results, path):
     t = results['times']
     rows = '\n'.join(f"| {k} | {s['median'] * 1e3:.3f} | {s['q1'] * 1e3:.3f}-{s['q3'] * 1e3:.3f} | "
@@ -178,14 +206,23 @@ Big / theatre decode time: {results['ratio_big_theatre_decode']}; big listing / 
 One-off: read_patch of the big plot {results['read_patch_big_s']:.2f} s, Decoder build
 {results['decoder_big_s']:.3f} s.
 """
+    if 'modes' in results:
+        m = results['modes']
+        text += f"""
+A GDTF of {m['count']} modes (the iSpiiderX's ten copied, 13.7 MB of XML), read once each (`--modes`):
+the one mode a plot uses {m['one']:.2f} s, all modes {m['all']:.2f} s ({m['all'] / m['one']:.1f} times).
+"""
     Path(path).write_text(text)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true')
+    parser.add_argument('--modes', action='store_true', help='also time a 165-mode GDTF (about a minute)')
     args = parser.parse_args()
     results = run(args.quick)
+    if args.modes:
+        results['modes'] = bench_modes()
     if not args.quick:
         write_report(results, HERE / 'RESULTS_dmx.md')
 
