@@ -76,3 +76,37 @@ def test04_errors_are_one_line_exit_2(tmp_path, capsys):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith('quadspot: error:') and words in err[0], err
+
+
+def test05_live_record_streams_to_the_file(tmp_path, capsys):
+    """``dmx record --sacn 3 --port P --seconds 0.6`` while a thread sends universe 3 (and 4, not asked for) over
+    127.0.0.1: the file holds universe 3's states, the others are counted as unwanted."""
+    import socket
+    import threading
+    import time
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:   # a free port on the loopback
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    done = threading.Event()
+
+    def send():
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
+            seq = 0
+            while not done.is_set():
+                seq = seq % 255 + 1
+                out.sendto(sacn_bytes(3, [seq], sequence=seq), ('127.0.0.1', port))
+                out.sendto(sacn_bytes(4, [seq], sequence=seq), ('127.0.0.1', port))
+                time.sleep(0.02)
+
+    thread = threading.Thread(target=send)
+    thread.start()
+    try:
+        show = tmp_path / 'live.dmx'
+        assert cli.main(['dmx', 'record', '--sacn', '3', '--port', str(port), '--seconds', '0.6',
+                         '-o', str(show)]) == 0
+    finally:
+        done.set()
+        thread.join(2.0)
+    err = capsys.readouterr().err
+    lines = [line.split() for line in show.read_text().splitlines()[2:]]
+    assert len(lines) > 2 and {u for _, u, _ in lines} == {'3'} and 'unwanted_universe' in err, (err, lines[:3])

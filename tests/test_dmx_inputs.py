@@ -87,3 +87,18 @@ def test05_bad_recordings_name_the_line(tmp_path, body, message):
     path.write_text('# quadspot-dmx 1\n' + body + '\n')
     with pytest.raises(DMXInputError, match=message):
         inputs.read_dmx(path)
+
+
+def test06_the_streaming_writer_writes_what_the_reader_reads(tmp_path):
+    """RecordingWriter (what ``dmx record`` uses live): lines as they come, read back by read_dmx; a time
+    before the last line is refused."""
+    path = tmp_path / 'live.dmx'
+    with inputs.RecordingWriter(path, 'source test') as out:
+        out.add(0.0, 2, [1, 2])
+        out.add(0.25, 1, bytes([9] * 512))
+        with pytest.raises(DMXInputError, match='before the last line'):
+            out.add(0.1, 1, [0])
+    assert (out.lines, out.universes, out.duration) == (2, [1, 2], 0.25)
+    back = inputs.read_dmx(path)
+    assert back.state_at(0.3)[2][:3].tolist() == [1, 2, 0] and back.state_at(0.3)[1][511] == 9
+    assert 1 not in back.state_at(0.2)

@@ -5,6 +5,7 @@ See docs/dmx.md for the file formats and the rules.
 
 import re
 import sys
+from pathlib import Path
 
 from ..dmx import decode, inputs, light, patch, record
 from .common import CLIError, add_subcommand, check_writable, json_text
@@ -150,22 +151,30 @@ def run_record(args):
             show, counts = record.read_capture(args.pcap)
         except ValueError as error:
             raise CLIError(str(error)) from None
-        comment = f'source pcap {args.pcap}'
+        show.write(args.output, f'source pcap {args.pcap}')
+        states = sum(len(t) for t in show.times.values())
     else:
         protocol = 'sacn' if args.sacn else 'artnet'
         if protocol == 'sacn':
             universes = parse_universes(args.sacn, '--sacn', 1, 63999)
         else:
             universes = [u + 1 for u in parse_universes(args.artnet, '--artnet', 0, 32767)]
-        try:
-            show, counts = record.record(protocol, set(universes), args.seconds, args.bind, args.port, args.fps)
-        except (OSError, ValueError) as error:
-            raise CLIError(str(error)) from None
         comment = f'source {protocol} {args.bind} universes {args.sacn or args.artnet}'
-    show.write(args.output, comment)
+        # Written as it arrives: a long show is never held in memory, and Ctrl-C keeps what came.
+        with inputs.RecordingWriter(args.output, comment) as show:
+            try:
+                _, counts = record.record(protocol, set(universes), args.seconds, args.bind, args.port, args.fps,
+                                          show=show)
+            except (OSError, ValueError) as error:
+                failure = str(error)
+            else:
+                failure = None
+        if failure is not None:
+            Path(args.output).unlink(missing_ok=True)  # nothing was received: no file
+            raise CLIError(failure)
+        states = show.lines
     dropped = ', '.join(f'{k} {v}' for k, v in counts.items() if k not in ('received', 'accepted') and v)
     print(f"quadspot dmx record: {counts['received']} packets, {counts['accepted']} taken"
-          f"{', dropped: ' + dropped if dropped else ''}; {sum(len(t) for t in show.times.values())} states "
-          f"of universes {show.universes or 'none'} over {show.duration:.3f} s written to {args.output}",
-          file=sys.stderr)
+          f"{', dropped: ' + dropped if dropped else ''}; {states} states of universes "
+          f"{show.universes or 'none'} over {show.duration:.3f} s written to {args.output}", file=sys.stderr)
     return 0

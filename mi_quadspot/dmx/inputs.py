@@ -33,7 +33,7 @@ from pathlib import Path
 from .decode import DMXInputError, universe_buffer
 from .patch import UNIVERSE_SIZE
 
-__all__ = ['Snapshot', 'Recording', 'read_snapshot', 'read_recording', 'read_dmx', 'frames', 'SIGNATURE',
+__all__ = ['Snapshot', 'Recording', 'RecordingWriter', 'read_snapshot', 'read_recording', 'read_dmx', 'frames', 'SIGNATURE',
            'MAX_UNIVERSE']
 
 SIGNATURE = '# quadspot-dmx 1'
@@ -123,7 +123,7 @@ class Recording:
         """The data lines in time order (universe order within one time)."""
         rows = sorted((t, u, i) for u, times in self.times.items() for i, t in enumerate(times))
         for t, u, i in rows:
-            yield f'{t:.6f} {u} {self.frames[u][i].tobytes().hex()}\n'
+            yield _line(t, u, self.frames[u][i])
 
     def write(self, path, comment=None):
         """Write the recording (see the module docstring) to ``path``."""
@@ -132,6 +132,51 @@ class Recording:
             if comment:
                 out.write(f'# {comment}\n')
             out.writelines(self.lines())
+
+
+def _line(t, universe, data):
+    """One data line of a recording: ``t universe hex``."""
+    return f'{t:.6f} {universe} {bytes(data).hex()}\n'
+
+
+class RecordingWriter:
+    """A recording written line by line as states arrive (a long show never sits in memory).
+
+    Parameter ``path`` (the file), ``comment`` (a ``#`` line after the
+    signature). :meth:`add` as :meth:`Recording.add`; :attr:`universes`,
+    :attr:`lines`, :attr:`duration` describe what was written. A context manager.
+    """
+
+    def __init__(self, path, comment=None):
+        self.path, self.handle = str(path), open(path, 'w', encoding='utf-8')
+        self.handle.write(SIGNATURE + '\n' + (f'# {comment}\n' if comment else ''))
+        self.lines, self.first, self.last, self.seen = 0, None, None, set()
+
+    def add(self, t, universe, data):
+        if self.last is not None and t < self.last:
+            raise DMXInputError(f'universe {universe}: time {t} is before the last line, {self.last}')
+        self.handle.write(_line(t, universe, universe_buffer(data, f'universe {universe}')))
+        self.lines += 1
+        self.first = t if self.first is None else self.first
+        self.last = t
+        self.seen.add(universe)
+
+    @property
+    def universes(self):
+        return sorted(self.seen)
+
+    @property
+    def duration(self):
+        return 0.0 if self.first is None else self.last - self.first
+
+    def close(self):
+        self.handle.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def read_recording(path):

@@ -276,16 +276,17 @@ class Receiver:
 
 
 def record(protocol, universes, seconds=None, bind='127.0.0.1', port=None, fps=44.0, clock=time.monotonic,
-           stop=None):
-    """Receive live DMX into a :class:`Recording` (universes from 1).
+           stop=None, show=None):
+    """Receive live DMX into ``show`` (a :class:`Recording`, by default a new one, or a
+    :class:`~.inputs.RecordingWriter` that writes each state as it comes; universes from 1).
 
-    The changed universes are written at most ``fps`` times per second (a
+    The changed universes are added at most ``fps`` times per second (a
     flood coalesces to the latest state), for ``seconds`` (None: until
-    ``stop()`` is true or Ctrl-C). Returns → ``(recording, counts)``.
+    ``stop()`` is true or Ctrl-C). Returns → ``(show, counts)``.
     """
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise ValueError(f'fps = {fps!r} must be a positive number')
-    show = Recording()
+    show = Recording() if show is None else show
     with Receiver(protocol, universes, bind, port) as receiver:
         start = clock()
         try:
