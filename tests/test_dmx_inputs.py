@@ -4,6 +4,7 @@ References: the JSON and line formats as documented (module docstring and
 docs/dmx.md), written here by hand; ``bytes.hex`` of the values written.
 """
 
+import contextlib
 import json
 
 import numpy as np
@@ -93,7 +94,7 @@ def test06_the_streaming_writer_writes_what_the_reader_reads(tmp_path):
     """RecordingWriter (what ``dmx record`` uses live): lines as they come, read back by read_dmx; a time
     before the last line is refused."""
     path = tmp_path / 'live.dmx'
-    with inputs.RecordingWriter(path, 'source test') as out:
+    with contextlib.closing(inputs.RecordingWriter(path, 'source test')) as out:
         out.add(0.0, 2, [1, 2])
         out.add(0.25, 1, bytes([9] * 512))
         with pytest.raises(DMXInputError, match='before the last line'):

@@ -3,6 +3,7 @@
 See docs/dmx.md for the file formats and the rules.
 """
 
+import contextlib
 import re
 import sys
 from pathlib import Path
@@ -161,7 +162,7 @@ def run_record(args):
             universes = [u + 1 for u in parse_universes(args.artnet, '--artnet', 0, 32767)]
         comment = f'source {protocol} {args.bind} universes {args.sacn or args.artnet}'
         # Written as it arrives: a long show is never held in memory, and Ctrl-C keeps what came.
-        with inputs.RecordingWriter(args.output, comment) as show:
+        with contextlib.closing(inputs.RecordingWriter(args.output, comment)) as show:
             try:
                 _, counts = record.record(protocol, set(universes), args.seconds, args.bind, args.port, args.fps,
                                           show=show)

@@ -144,7 +144,7 @@ class RecordingWriter:
 
     Parameter ``path`` (the file), ``comment`` (a ``#`` line after the
     signature). :meth:`add` as :meth:`Recording.add`; :attr:`universes`,
-    :attr:`lines`, :attr:`duration` describe what was written. A context manager.
+    :attr:`lines`, :attr:`duration` describe what was written; :meth:`close` ends it.
     """
 
     def __init__(self, path, comment=None):
@@ -171,12 +171,6 @@ class RecordingWriter:
 
     def close(self):
         self.handle.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def read_recording(path):
