@@ -331,7 +331,7 @@ def test_every_command_is_registered():
     """
     parser = cli.build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'lux', 'batch'}, set(commands)
+    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'lux', 'batch', 'dmx'}, set(commands)
 
 
 def test_resolution_without_scene_parameters(variant_llvm, tmp_path):
