@@ -123,6 +123,12 @@ def test_capture_demo_show_76_fixtures_without_beams_are_skipped_or_defaulted_wi
     assert all(any('default beam' in w for w in b.warnings) for b in defaulted.beams)
 
 
+def pygdtf_beam_count(fixture_type, mode):
+    """The number of beams pygdtf itself counts for ``mode`` (``get_beam_geometries_for_mode``)."""
+    import pygdtf.utils
+    return len(pygdtf.utils.get_beam_geometries_for_mode(fixture_type.gdtf, mode) or [])
+
+
 @pytest.mark.parametrize('name, count', [('robe_ispiiderx_description.xml', 20),
                                          ('robe_pixelpatt_description.xml', 7)])
 def test_robe_descriptions_have_their_beam_count_in_every_mode(name, count):
@@ -130,7 +136,7 @@ def test_robe_descriptions_have_their_beam_count_in_every_mode(name, count):
     ft = gdtf.load_fixture_type(description=real(name))
     for mode in ft.modes:
         chains, _ = ft.walk(mode)
-        assert len(chains) == count == gdtf.beam_count(ft, mode), (mode, len(chains))
+        assert len(chains) == count == pygdtf_beam_count(ft, mode), (mode, len(chains))
         origins = {tuple(np.round(c.transform()[:3, 3], 6)) for c in chains}
         if count == 20:  # 19 pixels and the flower: the flower shares the centre pixel's origin
             assert len(origins) >= 19, origins

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-# Today's homes of the renderer's pieces (mi_quadspot.scene after the restructure): here only.
 from .. import exr, photometry
 from ..fit import fit_profiles
 from ..scene import load_scene, one_line_error, render_metadata, render_passes
@@ -76,7 +75,6 @@ class _LoadedScene:
             self.params[key] = self.parameter(key, loaded[key].value)
         for key, value in values.items():
             self.params[key] = self.parameter(key, value)
-        self.touched |= set(values)
         self.params.update()
         self.touched = set(values)
 

@@ -3,8 +3,8 @@
 :func:`read_mvr` reads a plot (:mod:`.mvr`, :mod:`.gdtf`, :mod:`.geometry`;
 the lighting rules in :mod:`.light`), :func:`fixture_dicts` gives its lights in
 the rig's constructor format, :func:`scene_dict` / :func:`load_stage` /
-:func:`write_xml` build the Mitsuba scene (:mod:`.scene`), and
-:mod:`.command` is ``quadspot mvr``.
+:func:`write_xml` build the Mitsuba scene (:mod:`.scene`); ``quadspot mvr`` is
+:mod:`mi_quadspot.cli.mvr`.
 """
 
 from .mvr import MVRError, Skipped, StageBeam, StagePlot, read_mvr

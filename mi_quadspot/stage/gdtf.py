@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pygdtf
-import pygdtf.utils
 
 __all__ = ['FixtureType', 'BeamChain', 'Link', 'Model', 'GDTFError', 'load_fixture_type', 'rotation']
 
@@ -221,7 +220,3 @@ def load_fixture_type(data=None, description=None):
     name = ' '.join(x for x in (gdtf.manufacturer, gdtf.long_name or gdtf.name) if x)
     return FixtureType(gdtf, name, archive, _raw_beams(root))
 
-
-def beam_count(fixture_type, mode):
-    """The number of beams pygdtf counts for ``mode`` (``get_beam_geometries_for_mode``)."""
-    return len(pygdtf.utils.get_beam_geometries_for_mode(fixture_type.gdtf, mode) or [])

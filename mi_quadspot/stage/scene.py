@@ -21,6 +21,7 @@ g = 0.4) fills a box around everything, camera included (``volpath``).
 
 import math
 import re
+import warnings
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -123,8 +124,11 @@ def floor_needed(mesh, centre, below):
     return not bool(inside.any())
 
 
-def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
+def auto_camera(plot, mesh, floor_z=0.0, aspect=None):
     """``(origin, target, up)`` of the front-of-house camera (see the module docstring).
+
+    ``aspect`` is deprecated and ignored (the horizontal field of view :data:`CAMERA_FOV` places
+    the camera whatever the film's aspect).
 
     ``mesh``: the venue (models other than fixtures and markers). The camera
     stands on the -Y side of the lit area at the distance where the lit area
@@ -132,6 +136,9 @@ def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
     within the walls; when the wall on the -Y side leaves it less than half
     that distance, it takes the side (+X, -X, +Y) with the most room instead.
     """
+    if aspect is not None:
+        warnings.warn('auto_camera: aspect is ignored (the camera is placed by its horizontal field '
+                      'of view) and will be removed', DeprecationWarning, stacklevel=2)
     points = lit_points(plot, floor_z)
     if not len(points):
         points = mesh.vertices if len(mesh.faces) else np.zeros((1, 3))
@@ -168,9 +175,9 @@ def auto_camera(plot, mesh, floor_z=0.0, aspect=4 / 3):
     return origin, target, np.array([0.0, 0.0, 1.0])
 
 
-def _camera(plot, mesh, camera, floor_z, aspect):
+def _camera(plot, mesh, camera, floor_z):
     if camera in (None, 'auto'):
-        return auto_camera(plot, mesh, floor_z, aspect)
+        return auto_camera(plot, mesh, floor_z)
     found = plot.named.get(camera)
     if not found:
         names = sorted(plot.named)
@@ -225,7 +232,7 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
                          'albedo': {'type': 'rgb', 'value': [0.9, 0.9, 0.9]},
                          'phase': {'type': 'hg', 'g': 0.4}}
     venue = geo.merge([o.mesh for o in plot.objects if o.kind not in ('Fixture', 'FocusPoint')])
-    origin, target, up = _camera(plot, venue, camera, floor_z, width / height)
+    origin, target, up = _camera(plot, venue, camera, floor_z)
     import mitsuba as mi
     sensor = {'type': 'perspective', 'fov': CAMERA_FOV, 'fov_axis': 'x',
               'to_world': mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=target.tolist(),
@@ -296,10 +303,6 @@ _TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
          'diffuse': 'bsdf', 'null': 'bsdf', 'ply': 'shape', 'cube': 'shape',
          'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
          'regular': 'spectrum'}
-
-#: Parameters the scene XML takes from the command line (quadspot render -D, --spp, --resolution).
-_DEFAULTS = ('spp', 'resx', 'resy')
-
 
 def _value_xml(name, value, indent):
     import mitsuba as mi
