@@ -40,7 +40,7 @@ __all__ = [
     'PROFILES', 'Profile', 'Soft', 'Hard', 'Warn', 'Linear', 'SmoothStep', 'Dual',
     'ProfileError', 'make_profile', 'profile_class', 'check_parameters', 'to_float',
     'angle_to_u', 'theta_to_u', 'u_to_angle', 'versine', 'is_drjit', 'direction_from_u',
-    'BEAM_LEVEL', 'FIELD_LEVEL', 'SHAPE_PARAMETERS', 'ANGLE_PARAMETERS',
+    'BEAM_LEVEL', 'FIELD_LEVEL', 'SHAPE_PARAMETERS', 'ANGLE_PARAMETERS', 'WIDEST_ANGLE', 'is_full_angle',
 ]
 
 BEAM_LEVEL = 0.5   # beam angle: intensity at 50% of the axis value (paper, Terminology)
@@ -50,6 +50,15 @@ FIELD_LEVEL = 0.1  # field angle: 10%
 SHAPE_PARAMETERS = ('beam_angle', 'field_angle', 'exponent')
 #: Every scalar profile parameter: the shape ones and the optional outer cone.
 ANGLE_PARAMETERS = SHAPE_PARAMETERS + ('cutoff_angle',)
+#: Full angles (degrees) lie in (0, WIDEST_ANGLE]: 180 is the half space, 90 degrees each side of
+#: the axis (a family may allow less, ``Profile.widest_angle``; ``linear``'s ramp more).
+WIDEST_ANGLE = 180.0
+
+
+def is_full_angle(value, widest=WIDEST_ANGLE):
+    """Whether ``value`` (a Python number) is a full angle in (0, ``widest``] degrees: finite,
+    positive, at most ``widest`` (:data:`WIDEST_ANGLE` unless a profile allows less)."""
+    return math.isfinite(value) and 0 < value <= widest
 
 
 class ProfileError(ValueError):
@@ -132,7 +141,7 @@ class Profile:
     #: ``'one'``: exactly one of ``takes``; ``'all'``: every one of them.
     takes_how = 'one'
     #: Widest ``beam_angle`` and ``field_angle`` (full angle, degrees) the family's formula takes.
-    widest_angle = 180.0
+    widest_angle = WIDEST_ANGLE
     #: Whether ``field_angle`` may equal ``beam_angle`` (a ramp of zero width: a hard-edged step).
     allows_step = False
     #: W/sr of radiant intensity per unit of the emitter's ``intensity`` at ``D = 1``: the
@@ -691,10 +700,10 @@ def check_parameters(profile, beam_angle=None, field_angle=None, exponent=None, 
             raise ProfileError(f"{name} = {value} is not a finite number")
     for name in ANGLE_PARAMETERS:
         value = values[name]
-        widest = cls.widest_angle if name in ('beam_angle', 'field_angle') else 180.0
-        if name != 'exponent' and value is not None and not 0 < value <= widest:
+        widest = cls.widest_angle if name in ('beam_angle', 'field_angle') else WIDEST_ANGLE
+        if name != 'exponent' and value is not None and not is_full_angle(value, widest):
             raise ProfileError(f"{name} = {value:g} degrees is outside (0, {widest:g}]"
-                               f"{'' if widest == 180 else f' for profile {profile!r}'}: it is a "
+                               f"{'' if widest == WIDEST_ANGLE else f' for profile {profile!r}'}: it is a "
                                f"full angle, twice the angle from the beam axis")
     for name in SHAPE_PARAMETERS:
         if values[name] is not None and name not in cls.takes:

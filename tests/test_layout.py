@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / 'mi_quadspot'
 #: Layers from the bottom (the mathematics) to the top (the command line); a module may import
 #: from its own layer and the ones below.
 LAYERS = [
-    {'xp', 'names'},
+    {'xp', 'names', 'frames', 'colour', 'deprecation'},
     {'profiles', 'photometry', 'gobo'},
     {'measured', 'fixtures'},
     {'emitters'},
@@ -51,7 +51,8 @@ def package_imports(path):
 
 
 @pytest.mark.parametrize('module', ['mi_quadspot.profiles', 'mi_quadspot.photometry',
-                                    'mi_quadspot.measured', 'mi_quadspot.fixtures'])
+                                    'mi_quadspot.measured', 'mi_quadspot.fixtures',
+                                    'mi_quadspot.frames', 'mi_quadspot.colour'])
 def test_math_modules_import_without_mitsuba_or_drjit(module):
     """A fresh interpreter importing the mathematics has neither Mitsuba nor Dr.Jit in ``sys.modules``."""
     code = (f'import sys, {module}; '

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import stage_files as sf
-from mi_quadspot import profiles
+from mi_quadspot import colour, profiles
 from mi_quadspot.stage import gdtf, light, mvr
 
 STAGE = sf.SHARED_STAGE  # Path(__file__).parent.parent.parent / 'shared' / 'stage', see stage_files
@@ -84,7 +84,7 @@ def test_basic_fixture_is_one_dual_beam_meeting_60_90_with_7000_lm_pointing_down
     assert np.allclose(b.position_m, [5.0, 5.0, 5.0 + beam_z], atol=1e-9), (b.position_m, beam_z)
     assert np.allclose(b.direction, [0, 0, -1], atol=1e-12), b.direction
     # Axis intensity = power / flux of the profile (sr) times the colour; luminance 1 for a white gel.
-    assert abs(light.luminance(b.intensity) * profiles.to_float(p.flux()) - b.power_W) < 1e-3 * b.power_W
+    assert abs(colour.luminance(b.intensity) * profiles.to_float(p.flux()) - b.power_W) < 1e-3 * b.power_W
 
 
 def test_scene_objects_72_beams_zoomed_to_44_and_aimed_at_their_focus_points():
@@ -239,21 +239,21 @@ def test_not_an_mvr_file_is_one_error_line_with_exit_code_2(tmp_path):
 
 def test_blackbody_chromaticity_at_2856_k_is_cie_illuminant_a():
     """Reference: CIE illuminant A (a 2856 K Planckian radiator) has x = 0.44757, y = 0.40745."""
-    xyz = light.blackbody_xyz(2856.0)
+    xyz = colour.blackbody_xyz(2856.0)
     x, y = xyz[0] / xyz.sum(), xyz[1] / xyz.sum()
     assert abs(x - 0.44757) < 5e-4 and abs(y - 0.40745) < 5e-4, (x, y)
-    rgb, warning = light.blackbody_rgb(6000.0)
-    assert warning is None and abs(light.luminance(rgb) - 1) < 1e-9 and rgb[0] > rgb[2], rgb
+    rgb, warning = colour.blackbody_rgb(6000.0)
+    assert warning is None and abs(colour.luminance(rgb) - 1) < 1e-9 and rgb[0] > rgb[2], rgb
 
 
 def test_d65_gel_is_neutral_and_a_gel_scales_by_its_transmittance():
     """Reference: sRGB's white is D65 (x 0.3127, y 0.3290); Y / 100 is the luminous transmittance."""
-    rgb, warning = light.xyY_to_rgb(0.3127, 0.3290, 100.0)
+    rgb, warning = colour.xyY_to_rgb(0.3127, 0.3290, 100.0)
     assert warning is None and np.allclose(rgb, 1.0, atol=1e-3), rgb
-    half, _ = light.xyY_to_rgb(0.3127, 0.3290, 50.0)
+    half, _ = colour.xyY_to_rgb(0.3127, 0.3290, 50.0)
     assert np.allclose(half, 0.5 * rgb, atol=1e-12)
     with pytest.raises(ValueError):
-        light.xyY_to_rgb(0.5, 0.0, 10.0)
+        colour.xyY_to_rgb(0.5, 0.0, 10.0)
 
 
 # ---------------------------------------------------------------------------
@@ -360,7 +360,7 @@ def test_spectral_blackbody_renders_the_luminance_of_the_rgb_render():
         if variant not in mi.variants():
             pytest.skip(f'{variant} is not in this Mitsuba build')
     plot = mvr.read_mvr(real('basic_fixture.mvr'))
-    weights = np.linalg.inv(light.XYZ_TO_SRGB)[1]
+    weights = np.linalg.inv(colour.XYZ_TO_SRGB)[1]
     means = []
     try:
         for variant in ('llvm_ad_rgb', 'llvm_ad_spectral'):
@@ -420,7 +420,7 @@ def test_floor_under_the_par_has_the_luminance_of_7000_lm_through_its_profile(tm
     flux_sr = 2 * math.pi * h / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
     height = b.position_m[2]
     expected = 0.5 / math.pi * (7000 / 683) / flux_sr / height ** 2
-    luminance = float((image[..., :3] @ np.linalg.inv(light.XYZ_TO_SRGB)[1]).mean())
+    luminance = float((image[..., :3] @ np.linalg.inv(colour.XYZ_TO_SRGB)[1]).mean())
     assert abs(luminance / expected - 1) < 0.005, (luminance, expected)
 
 

@@ -27,10 +27,11 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..scene import DEFAULT_VARIANT
+
 __all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP']
 
 DEFAULT_SPP = 64
-DEFAULT_VARIANT = 'llvm_ad_rgb'
 
 #: Separates a fixture address from a fixture attribute: ``key@dimmer``.  Never in a traverse key.
 ATTRIBUTE_SEPARATOR = '@'

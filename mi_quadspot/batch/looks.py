@@ -19,7 +19,7 @@ attribute      unit    effect
                        law integrated against the CIE 1931 2-degree colour
                        matching functions, 360-830 nm, converted to linear sRGB,
                        negative components clipped, scaled to luminance Y = 1:
-                       the stage plots' ``stage.light.blackbody_rgb``); 1000-40000 K
+                       the stage plots' ``colour.blackbody_rgb``); 1000-40000 K
 ``dimmer``     0-1     intensity (or ``power``) x dimmer
 ``zoom``       deg     beam angle (full, 50%); a two-angle profile keeps its
                        field/beam ratio, a one-angle profile set by its field
@@ -46,14 +46,14 @@ quaternion slerp, its remaining stretch linearly (a pan from 0 to 30 degrees
 is linear in the pan angle).
 """
 
-import math
 import re
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import profiles
-from ..stage.light import blackbody_rgb, luminance
+from .. import frames, profiles
+from ..colour import blackbody_rgb, luminance
+from ..names import did_you_mean
 from .job import ATTRIBUTE_SEPARATOR
 
 __all__ = ['SceneDescription', 'KeyInfo', 'FixtureAdapter', 'ATTRIBUTES', 'LookError',
@@ -158,10 +158,9 @@ def describe_scene(scene, params):
     return SceneDescription(keys, adapters)
 
 
-# Where each role's value is, as traverse-key suffixes after "<id>.".
+# Where each role's value is, as traverse-key suffixes after "<id>." (an angle's key is its name).
 _ROLE_KEYS = {'intensity': ('intensity.value', 'intensity'), 'power': ('power',),
-              'beam_angle': ('beam_angle',), 'field_angle': ('field_angle',),
-              'exponent': ('exponent',), 'cutoff_angle': ('cutoff_angle',), 'to_world': ('to_world',)}
+              **{name: (name,) for name in profiles.ANGLE_PARAMETERS}, 'to_world': ('to_world',)}
 
 
 @dataclass
@@ -226,19 +225,11 @@ def colour_temperature_rgb(kelvin):
 
     Parameter ``kelvin`` (float): colour temperature, 1000-40000 K.
     Returns → NumPy ``(3,)`` array of luminance 1: the stage plots' GDTF ``ColorTemperature``
-    colour, :func:`mi_quadspot.stage.light.blackbody_rgb` (a chromaticity outside the sRGB
+    colour, :func:`mi_quadspot.colour.blackbody_rgb` (a chromaticity outside the sRGB
     gamut has its negative components set to 0 and is rescaled to luminance 1).
     """
     rgb, _ = blackbody_rgb(kelvin)
     return rgb
-
-
-def _rotation(axis, degrees):
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
-    m = np.eye(4)
-    i, j = {'x': (1, 2), 'y': (2, 0)}[axis]
-    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-    return m
 
 
 def _apply_cct(fixture, value):
@@ -260,8 +251,7 @@ def _apply_zoom(fixture, value):
     name = fixture.profile
     if name not in profiles.PROFILES:
         raise LookError(f"zoom is not available for profile {name!r} (a measured light's angles are its file's)")
-    loaded = {role: float(fixture.get(role)) for role in ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
-              if role in fixture.slots}
+    loaded = {role: float(fixture.get(role)) for role in profiles.ANGLE_PARAMETERS if role in fixture.slots}
     try:
         current = profiles.make_profile(name, **loaded)
         beam0 = profiles.to_float(current.beam_angle())
@@ -282,11 +272,11 @@ def _apply_zoom(fixture, value):
 
 
 def _apply_pan(fixture, value):
-    fixture.put('to_world', fixture.get('to_world') @ _rotation('y', value))
+    fixture.put('to_world', fixture.get('to_world') @ frames.rotation('y', value))
 
 
 def _apply_tilt(fixture, value):
-    fixture.put('to_world', fixture.get('to_world') @ _rotation('x', -value))
+    fixture.put('to_world', fixture.get('to_world') @ frames.rotation('x', -value))
 
 
 @dataclass
@@ -304,7 +294,7 @@ class Attribute:
 ATTRIBUTES = {a.name: a for a in (
     Attribute('cct', 'K', 1000.0, 40000.0, ('intensity',), _apply_cct),
     Attribute('dimmer', '0-1', 0.0, 1.0, ('intensity', 'power'), _apply_dimmer),
-    Attribute('zoom', 'degrees (beam angle)', 0.0, 180.0, ('beam_angle', 'field_angle', 'exponent'), _apply_zoom),
+    Attribute('zoom', 'degrees (beam angle)', 0.0, profiles.WIDEST_ANGLE, profiles.SHAPE_PARAMETERS, _apply_zoom),
     Attribute('pan', 'degrees', -360.0, 360.0, ('to_world',), _apply_pan),
     Attribute('tilt', 'degrees', -360.0, 360.0, ('to_world',), _apply_tilt),
 )}
@@ -360,7 +350,8 @@ def resolve(changes, description, look='look'):
             continue
         info = description.keys.get(target)
         if info is None:
-            raise LookError(f"{where}: no such parameter in the scene{_did_you_mean(target, description.keys)}")
+            raise LookError(f"{where}: no such parameter in the scene"
+                            f"{did_you_mean(target, [k for k in description.keys if not k.startswith('object_')], n=3)}")
         arrays[target] = to_array(info, value, where)
     for _, attribute, adapter, index, value, where in sorted(attributes, key=lambda item: item[0]):
         try:
@@ -370,67 +361,17 @@ def resolve(changes, description, look='look'):
     return arrays
 
 
-def _did_you_mean(target, keys):
-    import difflib
-    close = difflib.get_close_matches(target, [k for k in keys if not k.startswith('object_')], n=3)
-    return f" (did you mean {', '.join(map(repr, close))}?)" if close else ''
-
-
 # ---------------------------------------------------------------------------
 # Fades.
 # ---------------------------------------------------------------------------
-
-def _quaternion(r):
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method: the largest component first)."""
-    trace = np.trace(r)
-    candidates = [trace, r[0, 0], r[1, 1], r[2, 2]]
-    k = int(np.argmax(candidates))
-    if k == 0:
-        w = math.sqrt(1 + trace) / 2
-        q = [w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)]
-    else:
-        i, j, m = k - 1, k % 3, (k + 1) % 3
-        v = math.sqrt(1 + 2 * r[i, i] - trace) / 2
-        q = [0.0] * 4
-        q[0] = (r[m, j] - r[j, m]) / (4 * v)
-        q[1 + i] = v
-        q[1 + j] = (r[j, i] + r[i, j]) / (4 * v)
-        q[1 + m] = (r[m, i] + r[i, m]) / (4 * v)
-    return np.array(q)
-
-
-def _matrix(q):
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def _slerp(q0, q1, t):
-    dot = float(q0 @ q1)
-    if dot < 0:  # the shorter way round
-        q1, dot = -q1, -dot
-    if dot > 0.9995:
-        q = q0 + t * (q1 - q0)
-        return q / np.linalg.norm(q)
-    angle = math.acos(dot)
-    return (math.sin((1 - t) * angle) * q0 + math.sin(t * angle) * q1) / math.sin(angle)
-
 
 def _interpolate_transform(a, b, t):
     """Per fixture: translation linear, rotation slerp, stretch (the polar factor) linear."""
     out = np.empty_like(a)
     for i in range(a.shape[-1]):
-        parts = []
-        for m in (a[..., i], b[..., i]):
-            u, s, vt = np.linalg.svd(m[:3, :3])
-            rotation = u @ vt
-            if np.linalg.det(rotation) < 0:  # a mirror: keep it in the stretch
-                u[:, -1] *= -1
-                rotation = u @ vt
-            parts.append((rotation, rotation.T @ m[:3, :3], m[:3, 3]))
-        (r0, s0, t0), (r1, s1, t1) = parts
-        rotation = _matrix(_slerp(_quaternion(r0), _quaternion(r1), t))
+        (r0, s0), (r1, s1) = frames.polar(a[:3, :3, i]), frames.polar(b[:3, :3, i])  # a mirror stays in s
+        t0, t1 = a[:3, 3, i], b[:3, 3, i]
+        rotation = frames.quaternion_matrix(frames.slerp(frames.quaternion(r0), frames.quaternion(r1), t))
         out[..., i] = np.eye(4)
         out[:3, :3, i] = rotation @ ((1 - t) * s0 + t * s1)
         out[:3, 3, i] = (1 - t) * t0 + t * t1

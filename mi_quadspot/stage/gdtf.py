@@ -19,7 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pygdtf
 
-__all__ = ['FixtureType', 'BeamChain', 'Link', 'Model', 'GDTFError', 'load_fixture_type', 'rotation']
+from .. import frames
+from ..deprecation import moved_names
+
+__all__ = ['FixtureType', 'BeamChain', 'Link', 'Model', 'GDTFError', 'load_fixture_type']
+
+#: ``rotation`` lived here until the frame arithmetic got one module (:mod:`mi_quadspot.frames`).
+__getattr__ = moved_names(__name__, {'rotation': frames})
 
 
 class GDTFError(ValueError):
@@ -52,9 +58,9 @@ class BeamChain:
         for link in self.links:
             m = m @ link.matrix
             if link.motion == 'pan':
-                m = m @ rotation('z', pan)
+                m = m @ frames.rotation('z', pan)
             elif link.motion == 'tilt':
-                m = m @ rotation('x', tilt)
+                m = m @ frames.rotation('x', tilt)
         return m
 
     def axes(self):
@@ -70,15 +76,6 @@ class Model:
 
     def transform(self, pan=0.0, tilt=0.0):
         return BeamChain(None, self.links, '').transform(pan, tilt)
-
-
-def rotation(axis, degrees):
-    """4x4 rotation about the x, y or z axis by ``degrees`` (right-handed)."""
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
-    m = np.eye(4)
-    i, j = {'x': (1, 2), 'y': (2, 0), 'z': (0, 1)}[axis]
-    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-    return m
 
 
 def _matrix(value):

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import pymvr
 
-from .. import profiles
+from .. import colour, frames, profiles
 from . import gdtf as gdtf_module
 from . import geometry as geo
 from . import light
@@ -164,16 +164,6 @@ def mvr_matrix(rows):
     if abs(np.linalg.det(out[:3, :3])) < 1e-9:
         raise ValueError(f'Matrix {rows} has a singular rotation (u, v, w)')
     return out
-
-
-def _orthonormal(r):
-    """The rotation nearest to ``r`` (polar decomposition): MVR matrices may carry a scale."""
-    u, _, vt = np.linalg.svd(r)
-    q = u @ vt
-    if np.linalg.det(q) < 0:
-        u[:, -1] *= -1
-        q = u @ vt
-    return q
 
 
 _COMMAND = re.compile(r'^\s*([^,]+?)\s*,\s*f\s+(' + _NUMBER + r')\s*$')
@@ -486,7 +476,7 @@ class _Reader:
         color = getattr(node, 'color', None)
         if color is not None:
             try:
-                gel, gel_warning = light.xyY_to_rgb(float(color.x), float(color.y), float(color.Y))
+                gel, gel_warning = colour.xyY_to_rgb(float(color.x), float(color.y), float(color.Y))
             except (TypeError, ValueError) as error:
                 warnings.append(f'{error}: no gel')
         if gel_warning:
@@ -542,17 +532,17 @@ class _Reader:
             flux = 0.0
         cct = float(values['color_temperature'])
         try:
-            color, note = light.blackbody_rgb(cct)
+            color, note = colour.blackbody_rgb(cct)
         except ValueError as error:
             warnings.append(f'{error}: 6000 K used')
             cct = 6000.0
-            color, note = light.blackbody_rgb(cct)
+            color, note = colour.blackbody_rgb(cct)
         if note:
             warnings.append(note)
         power = light.power_from_flux(flux)
         intensity = power / profiles.to_float(built.flux()) * color * gel
         frame = world @ chain.transform(pan, tilt)
-        r = _orthonormal(frame[:3, :3])
+        r = frames.nearest_rotation(frame[:3, :3])  # MVR matrices may carry a scale
         direction = -r[:, 2] + 0.0  # + 0.0: no negative zeros in the listing
         self.beams.append(StageBeam(
             fixture=name, uuid=uuid, fixture_id=fixture_id, gdtf=spec, mode=mode, beam=chain.label,
@@ -664,20 +654,6 @@ def _solve_pan_tilt(world, chains, axes, focus, pan0, tilt0):
     return float(pan), float(tilt), _miss(world, chains, pan, tilt, focus)
 
 
-def _rotation_between(a, b):
-    """The smallest rotation (3x3) taking unit vector ``a`` to unit vector ``b`` (Rodrigues)."""
-    v = np.cross(a, b)
-    c = float(a @ b)
-    if c < -1 + 1e-12:  # opposite: half a turn about any axis normal to a
-        n = np.cross(a, [1.0, 0, 0])
-        if np.linalg.norm(n) < 1e-6:
-            n = np.cross(a, [0, 1.0, 0])
-        n /= np.linalg.norm(n)
-        return 2 * np.outer(n, n) - np.eye(3)
-    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + k + k @ k / (1 + c)
-
-
 def _turn_unit(world, chains, focus):
     """``world`` turned about the fixture's MVR origin so that its beams point at ``focus``.
 
@@ -690,7 +666,7 @@ def _turn_unit(world, chains, focus):
         if np.linalg.norm(target) == 0:
             break
         turn = np.eye(4)
-        turn[:3, :3] = _rotation_between(axis, target / np.linalg.norm(target))
+        turn[:3, :3] = frames.rotation_between(axis, target / np.linalg.norm(target))
         turn[:3, 3] = pivot - turn[:3, :3] @ pivot
         world = turn @ world
     return world
