@@ -18,8 +18,6 @@ The rules a stage plot is rendered by, one function each:
 
 import math
 
-import numpy as np
-
 from .. import colour, profiles
 from ..deprecation import moved_names
 from ..measured import DEFAULT_EFFICACY
