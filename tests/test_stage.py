@@ -22,7 +22,7 @@ import pytest
 
 import stage_files as sf
 from mi_quadspot import colour, profiles
-from mi_quadspot.stage import gdtf, light, mvr
+from mi_quadspot.stage import aim, gdtf, light, mvr
 
 STAGE = sf.SHARED_STAGE  # Path(__file__).parent.parent.parent / 'shared' / 'stage', see stage_files
 ROOT = Path(__file__).resolve().parent.parent
@@ -101,7 +101,7 @@ def test_scene_objects_72_beams_zoomed_to_44_and_aimed_at_their_focus_points():
         assert b.profile == 'soft' and abs(level_at(p, 44.0) - 0.5) < 1e-6, (b.profile, b.angles)
         to_focus = aimed[b.uuid] - np.array(b.position_m)
         cosine = float(np.dot(b.direction, to_focus / np.linalg.norm(to_focus)))
-        assert cosine > math.cos(math.radians(mvr.FOCUS_TOLERANCE)), (b.fixture, b.uuid, cosine)
+        assert cosine > math.cos(math.radians(aim.FOCUS_TOLERANCE)), (b.fixture, b.uuid, cosine)
         assert b.aim in ('pan/tilt', 'unit turned'), b.aim
     files = [g.get('fileName') for g in root.iter('Geometry3D')]
     assert len(files) == 100 and all(f.endswith('.glb') for f in files)

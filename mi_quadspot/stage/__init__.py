@@ -7,7 +7,8 @@ the rig's constructor format, :func:`scene_dict` / :func:`load_stage` /
 :mod:`mi_quadspot.cli.mvr`.
 """
 
-from .mvr import MVRError, Skipped, StageBeam, StagePlot, read_mvr
+from .mvr import MVRError, read_mvr
+from .plot import Skipped, StageBeam, StagePlot
 from .scene import fixture_dicts, load_stage, scene_dict, write_xml
 
 __all__ = ['read_mvr', 'MVRError', 'StagePlot', 'StageBeam', 'Skipped', 'fixture_dicts', 'scene_dict',

@@ -6,11 +6,12 @@ trusses, supports, children of any object), composing the MVR matrices
 down to each object, resolves every fixture's ``GDTFSpec`` in the archive
 (with or without ``.gdtf``) and makes one :class:`StageBeam` per GDTF Beam
 geometry of its ``GDTFMode``, placed by the MVR matrix composed with the GDTF
-geometry chain (metres) and leaving along the Beam geometry's -Z.
+geometry chain (metres) and leaving along the Beam geometry's -Z; what it
+returns is the data model of :mod:`.plot`.
 
 Rules (see also :mod:`.light`):
 
-* Focus: a fixture with a ``Focus`` FocusPoint is aimed at it. One whose beams
+* Focus (:mod:`.aim`): a fixture with a ``Focus`` FocusPoint is aimed at it. One whose beams
   hang below Pan/Tilt axes of its mode (a moving head) turns them, within the
   channels' physical ranges (``aim = 'pan/tilt'``; a focus out of reach is a
   warning with the error left); a fixed unit is turned as a whole about its
@@ -32,17 +33,21 @@ import re
 import time
 import xml.etree.ElementTree as ElementTree
 import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pymvr
 
 from .. import colour, frames, profiles
+from ..deprecation import moved_names
 from . import gdtf as gdtf_module
 from . import geometry as geo
 from . import light
+from . import aim
+from .aim import aim_at
+from .plot import Skipped, StageBeam, StageObject, StagePlot
 
+# StagePlot, StageBeam, Skipped, StageObject: the types read_mvr returns, defined in .plot.
 __all__ = ['read_mvr', 'MVRError', 'StagePlot', 'StageBeam', 'Skipped', 'StageObject',
            'mvr_matrix', 'parse_custom_commands', 'DEFAULT_BEAM']
 
@@ -54,8 +59,8 @@ DEFAULT_BEAM = {'beam_type': 'Wash', 'beam_angle': 25.0, 'field_angle': 25.0,
 #: A fixture's own model crossing its beam within this distance (m) of the beam origin is warned of.
 SHADE_DISTANCE = 1.0
 
-#: A focus counts as reached when the beam axis passes within this angle of it (degrees).
-FOCUS_TOLERANCE = 0.5
+#: The focus tolerance lived here until aiming got its own module (:mod:`.aim`).
+__getattr__ = moved_names(__name__, {'FOCUS_TOLERANCE': aim})
 
 _NUMBER = r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?'
 _MATRIX = re.compile(r'^\s*' + r'\s*'.join([r'\{\s*' + r'\s*,\s*'.join([f'({_NUMBER})'] * 3) + r'\s*\}'] * 4)
@@ -64,82 +69,6 @@ _MATRIX = re.compile(r'^\s*' + r'\s*'.join([r'\{\s*' + r'\s*,\s*'.join([f'({_NUM
 
 class MVRError(ValueError):
     """A file that is not a readable MVR stage plot."""
-
-
-@dataclass
-class StageBeam:
-    """One light of the plot: a GDTF Beam geometry of one fixture, as rendered."""
-    fixture: str
-    uuid: str
-    fixture_id: str
-    gdtf: str
-    mode: str
-    beam: str
-    beam_type: str
-    profile: str
-    angles: dict                 # what sets the profile (make_profile keywords)
-    beam_angle: float            # full degrees, of the profile as built
-    field_angle: float
-    flux_lm: float
-    power_W: float
-    cct_K: float
-    color: list                  # linear sRGB, luminance 1 before the gel
-    gel: list                    # linear sRGB transmittance of the MVR Color
-    intensity: list              # axis intensity, W/sr, linear sRGB
-    position_m: list
-    direction: list
-    up: list
-    aim: str                     # 'pan/tilt', 'unit turned', 'as placed'
-    pan: float = 0.0
-    tilt: float = 0.0
-    focus: list = None           # the focus point (m) when there is one
-    warnings: list = field(default_factory=list)
-
-    def listing(self):
-        """The ``--list --json`` entry: the issue's keys and a few more."""
-        keys = ('fixture', 'uuid', 'fixture_id', 'gdtf', 'mode', 'beam', 'profile', 'beam_angle',
-                'field_angle', 'flux_lm', 'power_W', 'cct_K', 'position_m', 'direction', 'warnings',
-                'beam_type', 'aim', 'pan', 'tilt', 'focus', 'intensity', 'gel')
-        return {k: getattr(self, k) for k in keys}
-
-
-@dataclass
-class Skipped:
-    """A fixture (or one beam of it) that emits nothing, and why."""
-    fixture: str
-    uuid: str
-    reason: str
-
-    def listing(self):
-        return {'fixture': self.fixture, 'uuid': self.uuid, 'reason': self.reason}
-
-
-@dataclass
-class StageObject:
-    """A loaded model in world metres: what it is (``kind``: SceneObject, Truss, Fixture, ...)."""
-    name: str
-    kind: str
-    uuid: str
-    mesh: object
-    source: str
-
-
-@dataclass
-class StagePlot:
-    """Everything :func:`read_mvr` found: beams, skipped fixtures, models, focus points, warnings."""
-    path: str
-    beams: list
-    skipped: list
-    objects: list
-    focus_points: dict
-    named: dict                   # object name -> list of world 4x4 matrices (cameras by name)
-    warnings: list
-    fixtures: int = 0
-    geometry_seconds: float = 0.0
-
-    def listing(self):
-        return {'beams': [b.listing() for b in self.beams],
-                'skipped': [s.listing() for s in self.skipped]}
 
 
 # ---------------------------------------------------------------------------
@@ -454,23 +383,9 @@ class _Reader:
             if focus is None:
                 warnings.append(f'Focus {node.focus} is not a FocusPoint of this file: aimed as placed')
         if focus is not None:
-            axes = {}
-            for chain in chains:
-                axes.update(chain.axes())
-            if axes:
-                aim = 'pan/tilt'
-                # The search follows the beam nearest the beams' mean origin (the head's centre):
-                # a 20-cell head costs as much as a single beam.
-                origins = np.array([c.transform(pan, tilt)[:3, 3] for c in chains])
-                centre = chains[int(np.argmin(np.linalg.norm(origins - origins.mean(axis=0), axis=1)))]
-                pan, tilt, miss = _solve_pan_tilt(world, [centre], axes, focus, pan, tilt)
-                if miss > FOCUS_TOLERANCE:
-                    warnings.append(f'focus out of reach of the pan/tilt ranges '
-                                    f'{ {k: list(v) for k, v in axes.items()} }: the beam misses it '
-                                    f'by {miss:.3g} degrees')
-            else:
-                aim = 'unit turned'
-                world = _turn_unit(world, chains, focus)
+            aim, world, pan, tilt, note = aim_at(world, chains, focus, pan, tilt)
+            if note:
+                warnings.append(note)
         zoom = commands.get('Zoom')
         gel, gel_warning = np.ones(3), None
         color = getattr(node, 'color', None)
@@ -595,81 +510,6 @@ class _Reader:
                                          f'{type(error).__name__}: {error}')
         return StagePlot(self.path, self.beams, self.skipped, self.objects, focus_points, named,
                          self.warnings, fixtures, self.geometry_seconds)
-
-
-def _beam_axis(world, chains, pan, tilt):
-    """Mean origin and unit axis of a fixture's beams with ``world`` and pan/tilt."""
-    frames = [world @ c.transform(pan, tilt) for c in chains]
-    origin = np.mean([f[:3, 3] for f in frames], axis=0)
-    axis = np.sum([-f[:3, 2] / np.linalg.norm(f[:3, 2]) for f in frames], axis=0)
-    return origin, axis / np.linalg.norm(axis)
-
-
-def _miss(world, chains, pan, tilt, focus):
-    origin, axis = _beam_axis(world, chains, pan, tilt)
-    to = focus - origin
-    norm = np.linalg.norm(to)
-    if norm == 0:
-        return 0.0
-    return math.degrees(math.acos(max(-1.0, min(1.0, float(axis @ to) / norm))))
-
-
-def _solve_pan_tilt(world, chains, axes, focus, pan0, tilt0):
-    """Pan and tilt (degrees, within the GDTF ranges) aiming the beams at ``focus``: a grid search
-    over the ranges refined three times; among equal misses the one nearest the stored pan/tilt.
-
-    Returns → ``(pan, tilt, miss in degrees)``.
-    """
-    ranges = {k: axes.get(k, (0.0, 0.0)) for k in ('pan', 'tilt')}
-    p_lo, p_hi = ranges['pan']
-    t_lo, t_hi = ranges['tilt']
-
-    def cost(p, t):
-        return _miss(world, chains, p, t, focus) + 1e-4 * (abs(p - pan0) + abs(t - tilt0))
-
-    def grid(lo, hi, step):
-        n = max(1, int(math.ceil((hi - lo) / step)))
-        return np.linspace(lo, hi, n + 1) if hi > lo else np.array([lo])
-
-    best = (cost(min(max(pan0, p_lo), p_hi), min(max(tilt0, t_lo), t_hi)),
-            min(max(pan0, p_lo), p_hi), min(max(tilt0, t_lo), t_hi))
-    for p in grid(p_lo, p_hi, 5.0):
-        for t in grid(t_lo, t_hi, 5.0):
-            c = cost(p, t)
-            if c < best[0]:
-                best = (c, p, t)
-    step = 5.0
-    for _ in range(4):
-        _, pc, tc = best
-        # An axis without range (a fixture with tilt only, say) is not searched.
-        pans = np.unique(np.clip(pc + step * np.linspace(-1, 1, 11), p_lo, p_hi))
-        tilts = np.unique(np.clip(tc + step * np.linspace(-1, 1, 11), t_lo, t_hi))
-        for p in pans:
-            for t in tilts:
-                c = cost(p, t)
-                if c < best[0]:
-                    best = (c, float(p), float(t))
-        step /= 5.0
-    _, pan, tilt = best
-    return float(pan), float(tilt), _miss(world, chains, pan, tilt, focus)
-
-
-def _turn_unit(world, chains, focus):
-    """``world`` turned about the fixture's MVR origin so that its beams point at ``focus``.
-
-    The beams' origin moves as the unit turns: a few fixed-point steps.
-    """
-    pivot = world[:3, 3].copy()
-    for _ in range(6):
-        origin, axis = _beam_axis(world, chains, 0.0, 0.0)
-        target = focus - origin
-        if np.linalg.norm(target) == 0:
-            break
-        turn = np.eye(4)
-        turn[:3, :3] = frames.rotation_between(axis, target / np.linalg.norm(target))
-        turn[:3, 3] = pivot - turn[:3, :3] @ pivot
-        world = turn @ world
-    return world
 
 
 def read_mvr(path, load_geometry=True, default_beam=False):

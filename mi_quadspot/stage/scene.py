@@ -193,7 +193,7 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
                haze=None, max_depth=None, markers=False):
     """The plot as a ``mi.load_dict`` dictionary; meshes are written as PLY into ``mesh_dir``.
 
-    Parameter ``plot`` (:class:`.mvr.StagePlot`): from :func:`.mvr.read_mvr`.
+    Parameter ``plot`` (:class:`.plot.StagePlot`): from :func:`.mvr.read_mvr`.
     Parameter ``mesh_dir`` (str or Path): folder for ``stage.ply`` (and
     ``floor.ply``), created if missing; the dictionary names them by their
     full paths (:func:`write_xml` writes them relative to the XML file).
