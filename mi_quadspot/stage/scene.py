@@ -22,8 +22,8 @@ g = 0.4) fills a box around everything, camera included (``volpath``).
 import math
 import re
 import warnings
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -304,57 +304,56 @@ _TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
          'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
          'regular': 'spectrum'}
 
-def _value_xml(name, value, indent):
+def _value_element(parent, name, value):
+    """Append the XML element of one plugin parameter ``name`` = ``value`` to ``parent``."""
     import mitsuba as mi
-    pad = ' ' * indent
-    if isinstance(value, bool):
-        return f'{pad}<boolean name="{name}" value="{str(value).lower()}"/>'
-    if isinstance(value, int):
-        return f'{pad}<integer name="{name}" value="{value}"/>'
-    if isinstance(value, float):
-        return f'{pad}<float name="{name}" value="{value!r}"/>'
-    if isinstance(value, str):
-        return f'{pad}<string name="{name}" value={quoteattr(value)}/>'
+    if isinstance(value, dict):
+        _object_element(parent, name, value)
+        return
     if isinstance(value, mi.ScalarTransform4f):
         m = np.array(value.matrix, dtype=np.float64).reshape(4, 4)
-        numbers = ' '.join(repr(float(x)) for x in m.ravel())
-        return f'{pad}<transform name="{name}">\n{pad}    <matrix value="{numbers}"/>\n{pad}</transform>'
-    if isinstance(value, dict):
-        return _object_xml(name, value, indent)
+        transform = ElementTree.SubElement(parent, 'transform', name=name)
+        ElementTree.SubElement(transform, 'matrix', value=' '.join(repr(float(x)) for x in m.ravel()))
+        return
+    for kind, tag, text in ((bool, 'boolean', lambda v: str(v).lower()), (int, 'integer', str),
+                            (float, 'float', repr), (str, 'string', str)):
+        if isinstance(value, kind):  # bool before int: True is an int too
+            ElementTree.SubElement(parent, tag, name=name, value=text(value))
+            return
     raise TypeError(f'cannot write {name} = {value!r} to XML')
 
 
-def _object_xml(name, obj, indent, key_as_id=False):
-    pad = ' ' * indent
+def _object_element(parent, name, obj, key_as_id=False):
+    """Append the XML element of the plugin dict ``obj`` to ``parent``: named ``name`` as a
+    parameter of its parent, or with ``id`` = ``name`` at the top of the scene (``key_as_id``)."""
     kind = obj['type']
     if kind == 'ref':
-        return f'{pad}<ref name="{name}" id="{obj["id"]}"/>' if not key_as_id else \
-            f'{pad}<ref id="{obj["id"]}"/>'
+        return ElementTree.SubElement(parent, 'ref', **({} if key_as_id else {'name': name}), id=obj['id'])
     if kind == 'rgb':
-        value = ', '.join(repr(float(c)) for c in obj['value'])
-        return f'{pad}<rgb name="{name}" value="{value}"/>'
+        return ElementTree.SubElement(parent, 'rgb', name=name,
+                                      value=', '.join(repr(float(c)) for c in obj['value']))
     tag = _TAGS.get(kind)
     if tag is None:
         raise TypeError(f'no XML tag known for plugin type {kind!r}')
-    attribute = f' id="{name}"' if key_as_id else (f' name="{name}"' if name else '')
-    lines = [f'{pad}<{tag} type="{kind}"{attribute}>']
+    attributes = {'type': kind}
+    if key_as_id:
+        attributes['id'] = name
+    elif name:
+        attributes['name'] = name
+    element = ElementTree.SubElement(parent, tag, attributes)
     for key, value in obj.items():
-        if key == 'type':
-            continue
-        if kind == 'quadrig' and isinstance(value, dict) and value.get('type') == 'quadspot':
-            lines.append(_object_xml(key, value, indent + 4, key_as_id=False))
-            continue
-        lines.append(_value_xml(key, value, indent + 4))
-    lines.append(f'{pad}</{tag}>')
-    return '\n'.join(lines)
+        if key != 'type':
+            _value_element(element, key, value)
+    return element
 
 
 def _parametrise(scene):
-    """The sampler's count and the film size as $spp, $resx, $resy (``quadspot render --spp``)."""
+    """The sampler's count and the film size as $spp, $resx, $resy (``quadspot render --spp``):
+    ``{default name: (its value, the camera's element path to the parameter it sets)}``."""
     camera = scene['camera']
-    defaults = {'spp': camera['sampler']['sample_count'], 'resx': camera['film']['width'],
-                'resy': camera['film']['height']}
-    return defaults
+    return {'spp': (camera['sampler']['sample_count'], "sampler/integer[@name='sample_count']"),
+            'resx': (camera['film']['width'], "film/integer[@name='width']"),
+            'resy': (camera['film']['height'], "film/integer[@name='height']")}
 
 
 def write_xml(plot, path, **options):
@@ -370,24 +369,23 @@ def write_xml(plot, path, **options):
     for value in scene.values():
         if isinstance(value, dict) and value.get('type') == 'ply':
             value['filename'] = Path(value['filename']).name  # beside the XML file
+    root = ElementTree.Element('scene', version='3.0.0')
     defaults = _parametrise(scene)
-    lines = ['<?xml version="1.0" encoding="utf-8"?>',
-             f'<!-- Stage plot {Path(plot.path).name}: {len(plot.beams)} beams, '
-             f'{len(plot.skipped)} skipped (quadspot mvr) -->',
-             '<scene version="3.0.0">']
-    lines += [f'    <default name="{k}" value="{v}"/>' for k, v in defaults.items()]
+    for name, (value, _) in defaults.items():
+        ElementTree.SubElement(root, 'default', name=name, value=str(value))
     for key, value in scene.items():
         if key == 'type':
             continue
-        text = _object_xml(key, value, 4, key_as_id=True)
+        element = _object_element(root, key, value, key_as_id=True)
         if key == 'camera':
-            text = text.replace(f'<integer name="sample_count" value="{defaults["spp"]}"/>',
-                                '<integer name="sample_count" value="$spp"/>')
-            text = text.replace(f'<integer name="width" value="{defaults["resx"]}"/>',
-                                '<integer name="width" value="$resx"/>')
-            text = text.replace(f'<integer name="height" value="{defaults["resy"]}"/>',
-                                '<integer name="height" value="$resy"/>')
-        lines.append(text)
-    lines.append('</scene>')
-    path.write_text('\n'.join(lines) + '\n')
+            for name, (_, where) in defaults.items():
+                element.find(where).set('value', f'${name}')
+    ElementTree.indent(root, space='    ')
+    # A comment may not hold '--' (XML 1.0, 2.5): a plot's file name could.
+    note = (f'Stage plot {Path(plot.path).name}: {len(plot.beams)} beams, {len(plot.skipped)} skipped '
+            f'(quadspot mvr)').replace('--', '- -')
+    text = '\n'.join(['<?xml version="1.0" encoding="utf-8"?>',
+                      ElementTree.tostring(ElementTree.Comment(f' {note} '), encoding='unicode'),
+                      ElementTree.tostring(root, encoding='unicode')])
+    path.write_text(text + '\n', encoding='utf-8')
     return path
