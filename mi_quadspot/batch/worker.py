@@ -74,7 +74,11 @@ class _LoadedScene:
             self.params[key] = self.parameter(key, loaded[key].value)
         for key, value in values.items():
             self.params[key] = self.parameter(key, value)
-        self.params.update()
+        try:
+            self.params.update()
+        except Exception:
+            self.touched |= set(values)  # a refused look's keys are reset by the next look
+            raise
         self.touched = set(values)
 
 

@@ -11,7 +11,8 @@ from .common import CLIError, add_subcommand
 def run(args):
     output = Path(args.output)
     if args.field_angle is None or not profiles.is_full_angle(args.field_angle):
-        raise CLIError(f"--field-angle {args.field_angle}: a full angle in (0, {profiles.WIDEST_ANGLE:g}] degrees")
+        raise CLIError(f"--field-angle {args.field_angle}: a full angle in "
+                       f"(0, {profiles.WIDEST_ANGLE:g}] degrees")
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -43,7 +43,6 @@ class FitResult:
                 'iterations': self.iterations, 'seconds': self.seconds, 'info': self.info}
 
 
-
 def _learning_rate(lr, iteration, iterations):
     """Cosine decay from ``lr`` to ``FINAL_LR_SHARE * lr`` over the run."""
     progress = iteration / max(iterations - 1, 1)

@@ -24,7 +24,6 @@ ROTATION_UNIT = 10.0  # degrees per unit of a rotation variable
 ANGLE_NAMES = tuple(name for name in profiles.ANGLE_PARAMETERS if name.endswith('_angle'))
 
 
-
 def _relative_l2(image, target):
     import drjit as dr
     return dr.sum(dr.square(image - target).array) / dr.sum(dr.square(target).array)
@@ -104,7 +103,6 @@ def read_target(target):
         raise ValueError(f'{name}: expected a finite image of shape (height, width, channels), '
                          f'got shape {array.shape}')
     return array
-
 
 
 def _rotation_matrix(w_deg):

@@ -16,7 +16,6 @@ __all__ = ['fit_table', 'fit_profiles', 'FAST_PROFILES']
 FAST_PROFILES = tuple(profiles.PROFILES)
 
 
-
 def _table_weights(theta_deg):
     """Solid-angle weights ``sin(theta) dtheta`` of table rows (trapezoid rule over the rows)."""
     theta = np.radians(theta_deg)
@@ -174,7 +173,6 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
     info['grid_rms'] = best_rms
     return FitResult(values=values, start=best, loss_history=history, loss=info['rms'] ** 2,
                      iterations=len(history), seconds=time.perf_counter() - started, info=info)
-
 
 
 def fit_profiles(table, names=FAST_PROFILES, grid=200, iterations=200):

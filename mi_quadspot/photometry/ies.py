@@ -38,9 +38,6 @@ _IES_VERSIONS = {
 _BALLAST_LAMP_FORMATS = ("IES 1986", "IESNA91", "IES LM-63-1995")
 
 
-
-
-
 def read_ies(path) -> Photometry:
     """Read an IES LM-63 file (1986 without an IESNA line, IESNA91, 1995, 2002, 2019).
 

@@ -47,8 +47,6 @@ class PhotometryError(ValueError):
         super().__init__(message)
 
 
-
-
 def read_text(path):
     if not str(path).strip():
         # Path('') is the current folder: reading it would report "Is a directory: '.'".
@@ -245,7 +243,6 @@ def check_symmetry(path, h, lines, what):
             f"{what}s covering one plane, 0-90 (quadrant symmetry), 0-180 (bilateral), "
             "90-270 (bilateral about C90-C270) or 0 to more than 180 (no symmetry)",
             f"{h[0]:g} to {h[-1]:g}")
-
 
 
 def check_nonnegative(path, table, lines, what):

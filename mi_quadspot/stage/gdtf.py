@@ -216,4 +216,3 @@ def load_fixture_type(data=None, description=None):
         raise GDTFError(f'cannot read the GDTF: {type(error).__name__}: {error}') from error
     name = ' '.join(x for x in (gdtf.manufacturer, gdtf.long_name or gdtf.name) if x)
     return FixtureType(gdtf, name, archive, _raw_beams(root))
-

@@ -39,6 +39,7 @@ DARK_TYPES = ('None', 'Glow')             # GDTF: no beam leaves (a glowing pixe
 #: Relative tolerance under which the GDTF's beam and field angles count as equal: one angle.
 EQUAL_ANGLES = 1e-6
 
+
 def choose_profile(beam_type, beam_angle, field_angle):
     """The quadspot profile of a GDTF Beam and the angles that set it.
 

@@ -304,6 +304,7 @@ _TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
          'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
          'regular': 'spectrum'}
 
+
 def _value_element(parent, name, value):
     """Append the XML element of one plugin parameter ``name`` = ``value`` to ``parent``."""
     import mitsuba as mi
