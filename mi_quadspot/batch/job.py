@@ -27,6 +27,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..scene import DEFAULT_VARIANT
+
 __all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP',
            'MAX_LOOKS', 'MAX_SPP', 'MAX_NAME_LENGTH']
 
@@ -43,7 +45,6 @@ MAX_SPP = 2 ** 32 - 1
 MAX_NAME_LENGTH = 200
 #: Largest integer a job value may have (float64 represents it exactly up to here).
 _MAX_EXACT_INT = 2 ** 53
-DEFAULT_VARIANT = 'llvm_ad_rgb'
 
 #: Separates a fixture address from a fixture attribute: ``key@dimmer``.  Never in a traverse key.
 ATTRIBUTE_SEPARATOR = '@'

@@ -8,7 +8,6 @@ angles, intensities and transforms of ``quadspot`` are opaque Dr.Jit
 values).  One look renders at a time per process: the scene is shared.
 """
 
-import json
 import os
 import socket
 import threading
@@ -18,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-# Today's homes of the renderer's pieces (mi_quadspot.scene after the restructure): here only.
 from .. import exr, photometry
 from ..fit import fit_profiles
 from ..scene import (SceneError, check_render_size, film_channels, load_scene, one_line_error,
@@ -77,8 +75,11 @@ class _LoadedScene:
             self.params[key] = self.parameter(key, loaded[key].value)
         for key, value in values.items():
             self.params[key] = self.parameter(key, value)
-        self.touched |= set(values)
-        self.params.update()
+        try:
+            self.params.update()
+        except Exception:
+            self.touched |= set(values)  # a refused look's keys are reset by the next look
+            raise
         self.touched = set(values)
 
 
