@@ -1,6 +1,7 @@
 """mi_quadspot: the soft and hard edged spotlights of Hast et al. (WSCG 2004) as a Mitsuba 3 emitter.
 
-``import mi_quadspot`` registers the emitter type ``quadspot`` for the active
+``import mi_quadspot`` registers the emitter types ``quadspot`` and ``quadrig`` and the
+integrator ``quadvolpath`` for the active
 Mitsuba variant and again for every later ``mi.set_variant``.  The profile
 mathematics alone is in :mod:`mi_quadspot.profiles` and needs no scene.
 
@@ -38,8 +39,9 @@ def __getattr__(name):
 
 
 def _on_mitsuba_imported():
-    from . import emitters
+    from . import emitters, integrators
     emitters.install(sys.modules['mitsuba'])
+    integrators.install(sys.modules['mitsuba'])
 
 
 class _AfterMitsubaImport(importlib.abc.MetaPathFinder):

@@ -19,7 +19,7 @@ LAYERS = [
     {'xp', 'names'},
     {'profiles', 'photometry', 'gobo'},
     {'measured', 'fixtures'},
-    {'emitters'},
+    {'emitters', 'integrators'},
     {'exr', 'scene', 'fit', 'plots'},
     {'stage', 'batch'},
     {'cli', '__main__', '__init__'},

@@ -1,0 +1,397 @@
+"""``quadvolpath``: a volumetric path tracer that samples scattering distances toward the beams.
+
+Mitsuba's ``volpath`` (and its Python cousin ``prbvolpath``, the model of this loop) picks
+scattering distances by free flight, blind to where the beams are. Here, on each medium
+segment of a camera or path ray (from a vertex to the next surface or out of the medium):
+
+1. a fixture ``k`` of the scene's ``quadspot``/``quadrig`` emitters is chosen with the exact
+   pmf ``P_k`` of :class:`.segments.BeamTable` (its ``I / r^2`` integrated over the segment
+   clipped to its cone), and a second one, ``k'``, the same way for step 3;
+2. equi-angular sampling (Kulla and Fajardo 2012, :mod:`.equiangular`) picks a distance ``t``
+   inside the part of the segment in ``k``'s cone, and the single-scattering estimate
+   ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow / (P_k p_ea(t))`` is added, weighed by
+   the balance heuristic ``p_ea / (p_ea + q)`` against free flight (its density ``q`` below);
+3. free-flight sampling goes on as in ``volpath``; at a real collision ``t`` the beams' next
+   event is fixture ``k'`` (probability ``P_k'``), weighed ``q / (p_ea + q)``.
+
+``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the channel that free flight samples: the
+exact free-flight density in a homogeneous medium; in a heterogeneous one a deterministic
+stand-in for it (the density of delta tracking is unknown), which keeps the weights summing
+to one at every ``t``, so the sum is unbiased either way. Transmittance is exact in homogeneous
+media and estimated by ratio tracking in heterogeneous ones (to the light and, for step 2,
+along the segment). Every other emitter (area lights, environment maps, Mitsuba's own lights)
+keeps ``volpath``'s treatment: next-event estimation from every vertex, MIS with BSDF and phase
+sampling; at medium vertices a next event that picks a beam emitter adds nothing (steps 2 and
+3 count the beams there), at surface vertices the beams are sampled as ``volpath`` does.
+
+Primal only: a derivative (``render_forward``/``render_backward``, i.e. ``dr.backward`` or
+``dr.forward`` through ``mi.render(scene, params)``) raises ``NotImplementedError``, naming
+``prbvolpath``. Not in polarized variants.
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+from . import equiangular
+from .segments import BeamTable
+
+__all__ = ['QuadVolpath']
+
+
+def _channel(spectrum, channel):
+    """Component ``channel`` (UInt32) of an RGB ``spectrum``; the first otherwise (spectral, mono)."""
+    value = mi.Float(spectrum[0])
+    if mi.is_rgb:
+        value[channel == 1] = spectrum[1]
+        value[channel == 2] = spectrum[2]
+    return value
+
+
+def _balance(pdf_a, pdf_b):
+    """The balance heuristic's weight of technique a, 0 where its density is 0."""
+    return dr.select(pdf_a > 0, pdf_a / dr.select(pdf_a > 0, pdf_a + pdf_b, 1.0), 0.0)
+
+
+def _int_property(props, name, default, lowest):
+    value = props.get(name, default)
+    if not isinstance(value, int) or value < lowest:
+        raise ValueError(f"quadvolpath: {name} = {value!r} is not allowed: it must be an integer "
+                         f">= {lowest}" + (" (-1: no limit)" if name == 'max_depth' else ""))
+    return value
+
+
+class QuadVolpath:
+    """Body of the per-variant class (:func:`mi_quadspot.integrators.plugin_class`): the parameters of ``volpath``."""
+
+    def __init__(self, props):
+        type(self).__bases__[0].__init__(self, props)  # not super(): the body is shared by per-variant classes
+        if mi.is_polarized:
+            raise ValueError(f'quadvolpath does not run in polarized variants ({mi.variant()}); use volpath')
+        max_depth = _int_property(props, 'max_depth', -1, -1)
+        self.max_depth = 0xFFFFFFFF if max_depth == -1 else max_depth
+        self.rr_depth = _int_property(props, 'rr_depth', 5, 1)
+        self.m_hide_emitters = bool(props.get('hide_emitters', False))
+
+    # -- derivatives: not offered ------------------------------------------------
+    def render_forward(self, *args, **kwargs):
+        raise NotImplementedError(
+            'quadvolpath renders the primal image only: it has no derivatives (forward mode). '
+            "Differentiate with 'prbvolpath' (same parameters).")
+
+    def render_backward(self, *args, **kwargs):
+        raise NotImplementedError(
+            'quadvolpath renders the primal image only: it has no derivatives (backward mode). '
+            "Differentiate with 'prbvolpath' (same parameters).")
+
+    def to_string(self):
+        return f'QuadVolpath[max_depth = {self.max_depth}, rr_depth = {self.rr_depth}]'
+
+    # -- the scene ------------------------------------------------------------------
+    @staticmethod
+    def _has_media(scene, medium):
+        if medium is not None:
+            return True
+        if any(s.interior_medium() is not None or s.exterior_medium() is not None for s in scene.shapes()):
+            return True
+        return any(s.medium() is not None for s in scene.sensors())
+
+    @staticmethod
+    def _homogeneous_only(scene, medium):
+        media = [medium] if medium is not None else []
+        for s in scene.shapes():
+            media += [m for m in (s.interior_medium(), s.exterior_medium()) if m is not None]
+        return all(m.is_homogeneous() for m in media)
+
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        with dr.suspend_grad():
+            table = BeamTable(scene) if self._has_media(scene, medium) else None
+            beams = table is not None and table.count > 0
+            self.m_null = not self._homogeneous_only(scene, medium)
+            L, valid = self._sample(scene, sampler, ray, medium, active, table, beams)
+        return L, valid, []
+
+    # -- transmittance ----------------------------------------------------------------
+    @dr.syntax
+    def _transmittance(self, scene, sampler, ray, medium, channel, active, surfaces=True):
+        """Transmittance along ``ray`` up to ``ray.maxt`` starting in ``medium``: exact in homogeneous
+        media, ratio tracking in heterogeneous ones, null surfaces crossed (medium changes followed),
+        0 at an opaque one. ``surfaces=False``: the ray is known to cross no surface (a piece of a
+        segment), no intersection is traced."""
+        ray = mi.Ray3f(ray)
+        active = mi.Bool(active)
+        medium = dr.select(active, medium, dr.zeros(mi.MediumPtr))
+        max_dist = mi.Float(ray.maxt)
+        total_dist = mi.Float(0.0)
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.t = mi.Float(dr.inf)
+        needs_intersection = mi.Bool(surfaces)
+        transmittance = mi.Spectrum(1.0)
+        while active:
+            remaining = max_dist - total_dist
+            ray.maxt = remaining
+            active &= remaining > 0.0
+            if dr.hint(surfaces, mode='scalar'):
+                needs_intersection &= active
+                si[needs_intersection] = scene.ray_intersect(ray, needs_intersection)
+                needs_intersection &= False
+            in_medium = active & (medium != None)
+            on_surface = active & ~in_medium
+            mei = medium.sample_interaction(ray, sampler.next_1d(in_medium), channel, in_medium)
+            mei.t[in_medium & (si.t < mei.t)] = dr.inf
+            factor = mi.Spectrum(1.0)
+            # Homogeneous: straight to the next surface or the end (exact exponential).
+            homogeneous = in_medium & medium.is_homogeneous()
+            mei.t[homogeneous] = dr.minimum(remaining, si.t)
+            factor[homogeneous] = medium.transmittance_eval_pdf(mei, si, homogeneous)[0]
+            mei.t[homogeneous] = dr.inf
+            escaped = in_medium & ~mei.is_valid()
+            # Ratio tracking: each tentative collision multiplies by sigma_n / majorant.
+            collided = in_medium & mei.is_valid()
+            ray.o[collided] = mei.p
+            si.t[collided] = si.t - mei.t
+            factor[collided] *= mei.sigma_n / mei.combined_extinction
+            on_surface |= escaped
+            on_surface &= si.is_valid() & ~collided
+            bsdf = si.bsdf(ray)
+            factor[on_surface] *= bsdf.eval_null_transmission(si, on_surface)
+            transmittance *= factor
+            ray[on_surface] = si.spawn_ray(mi.Vector3f(ray.d))
+            needs_intersection |= on_surface
+            active &= (collided | on_surface) & dr.any(transmittance != 0.0)
+            total_dist[active] += dr.select(collided, mei.t, si.t)
+            transition = on_surface & si.is_medium_transition()
+            medium[transition] = si.target_medium(ray.d)
+        return transmittance
+
+    def _free_flight_density(self, medium, mei, t, t_lo, channel, active):
+        """``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the sampled channel (module docstring)."""
+        _, _, sigma_t = medium.get_scattering_coefficients(mei, active)
+        majorant = medium.get_majorant(mei, active)
+        q = _channel(sigma_t, channel) * dr.exp(-_channel(majorant, channel) * dr.maximum(t - t_lo, 0.0))
+        return dr.select(active, q, 0.0)
+
+    def _beam_event(self, scene, sampler, table, medium, mei, k, pmf, channel, active):
+        """``f_p I_k / r^2 T_shadow / P_k`` at the medium interaction ``mei`` for fixture ``k``."""
+        value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
+        active &= dr.any(value != 0.0) & (pmf > 0)
+        shadow = mei.spawn_ray(to_light)
+        shadow.maxt = dist * (1.0 - mi.math.ShadowEpsilon)
+        tr = self._transmittance(scene, sampler, shadow, medium, channel, active)
+        phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
+        return dr.select(active, phase_val * value * tr / dr.select(active, pmf, 1.0), 0.0)
+
+    def _medium_interaction(self, medium, seg_o, seg_d, t, time, wavelengths, active):
+        """The medium interaction at ``seg_o + t seg_d`` (for phase function and coefficients)."""
+        mei = dr.zeros(mi.MediumInteraction3f)
+        mei.t = t
+        mei.p = seg_o + t * seg_d
+        mei.wi = -seg_d
+        mei.sh_frame = mi.Frame3f(mei.wi)
+        mei.time = time
+        mei.wavelengths = wavelengths
+        mei.medium = medium
+        mei.mint = 0.0
+        sigma_s, sigma_n, sigma_t = medium.get_scattering_coefficients(mei, active)
+        mei.sigma_s, mei.sigma_n, mei.sigma_t = sigma_s, sigma_n, sigma_t
+        mei.combined_extinction = medium.get_majorant(mei, active)
+        return mei
+
+    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, k, pmf, channel, active):
+        """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``."""
+        delta, distance, t_a, t_b = table.interval(k, ray.o, ray.d, t_lo, t_hi, active)
+        active &= t_b > t_a
+        t = equiangular.sample(sampler.next_1d(active), delta, distance, t_a, t_b)
+        p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
+        active &= p_ea > 0
+        mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
+        along = mi.Ray3f(ray)
+        along.maxt = t
+        tr = self._transmittance(scene, sampler, along, medium, channel, active, surfaces=False)
+        q = self._free_flight_density(medium, mei, t, t_lo, channel, active)
+        event = self._beam_event(scene, sampler, table, medium, mei, k, pmf, channel, active)
+        mis = p_ea / (p_ea + q)
+        return dr.select(active, tr * mei.sigma_s * event * (mis / dr.select(active, p_ea, 1.0)), 0.0)
+
+    # -- next events of the other emitters (volpath's) --------------------------------
+    # -- the path ---------------------------------------------------------------------
+    @dr.syntax
+    def _sample(self, scene, sampler, ray, medium, active, table, beams):
+        ray = mi.Ray3f(ray)
+        L = mi.Spectrum(0.0)
+        throughput = mi.Spectrum(1.0)
+        eta = mi.Float(1.0)
+        depth = mi.UInt32(0)
+        active = mi.Bool(active)
+        valid_ray = mi.Bool(False)
+        specular_chain = mi.Bool(True)
+        medium = dr.zeros(mi.MediumPtr) if medium is None else mi.MediumPtr(medium)
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        needs_intersection = mi.Bool(True)
+        last_scatter_event = dr.zeros(mi.Interaction3f)
+        last_scatter_direction_pdf = mi.Float(1.0)
+        # The medium segment in flight: origin, direction, limits, distance already tracked.
+        seg_ray = dr.zeros(mi.Ray3f)
+        seg_lo, seg_hi, seg_offset = mi.Float(0.0), mi.Float(0.0), mi.Float(0.0)
+        k_ff, pmf_ff = mi.UInt32(0), mi.Float(0.0)
+        channel = mi.UInt32(0)
+        if dr.hint(mi.is_rgb, mode='scalar'):  # free flight samples one colour channel
+            n_channels = dr.size_v(mi.Spectrum)
+            channel = mi.UInt32(dr.minimum(n_channels * sampler.next_1d(active), n_channels - 1))
+        while active:
+            active &= dr.any(throughput != 0.0)
+            # Russian roulette.
+            q_rr = dr.minimum(dr.max(throughput) * dr.square(eta), 0.99)
+            perform_rr = depth > self.rr_depth
+            active &= (sampler.next_1d(active) < q_rr) | ~perform_rr
+            throughput[perform_rr] = throughput * dr.rcp(q_rr)
+
+            active_medium = active & (medium != None)
+            active_surface = active & ~active_medium
+
+            # A new segment: trace to the next surface first (its end).
+            intersect = needs_intersection & active
+            ray.maxt = dr.inf
+            si[intersect] = scene.ray_intersect(ray, intersect)
+            needs_intersection &= ~intersect
+            new_segment = intersect & active_medium
+
+            if dr.hint(beams, mode='scalar'):
+                _, mint, maxt = medium.intersect_aabb(ray)
+                seg_ray[new_segment] = mi.Ray3f(ray)
+                seg_lo[new_segment] = dr.maximum(mint, 0.0)
+                seg_hi[new_segment] = dr.minimum(si.t, maxt)
+                seg_offset[new_segment] = 0.0
+                k_ea, pmf_ea, k_new, pmf_new = table.select(
+                    ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(new_segment),
+                    sampler.next_1d(new_segment), new_segment)
+                k_ff[new_segment] = k_new
+                pmf_ff[new_segment] = pmf_new
+                act_ea = new_segment & (depth + 1 < self.max_depth) & (pmf_ea > 0)
+                L[act_ea] += throughput * self._equiangular(scene, sampler, table, medium, ray, seg_lo,
+                                                            seg_hi, k_ea, pmf_ea, channel, act_ea)
+
+            # Free flight (delta tracking).
+            ray.maxt[active_medium] = si.t
+            mei = medium.sample_interaction(ray, sampler.next_1d(active_medium), channel, active_medium)
+            mei.t[active_medium & (si.t < mei.t)] = dr.inf
+            tr, free_flight_pdf = medium.transmittance_eval_pdf(mei, si, active_medium)
+            tr_pdf = _channel(free_flight_pdf, channel)
+            weight = mi.Spectrum(1.0)
+            weight[active_medium] *= dr.select(tr_pdf > 0.0, tr / tr_pdf, 0.0)
+            escaped_medium = active_medium & ~mei.is_valid()
+            active_medium &= mei.is_valid()
+            scatter_prob = mi.Float(1.0)
+            act_null = mi.Bool(False)
+            if dr.hint(self.m_null, mode='scalar'):
+                scatter_prob = dr.mean(mei.sigma_t / mei.combined_extinction)
+                act_null = (sampler.next_1d(active_medium) >= scatter_prob) & active_medium
+                weight[act_null] *= mei.sigma_n / (1.0 - scatter_prob)
+            act_scatter = ~act_null & active_medium
+            t_segment = seg_offset + mei.t  # the collision's distance from the segment's origin
+            depth[act_scatter] += 1
+            last_scatter_event[act_scatter] = mei
+            active &= depth < self.max_depth
+            act_scatter &= active
+            if dr.hint(self.m_null, mode='scalar'):
+                ray.o[act_null] = mei.p
+                si.t[act_null] = si.t - mei.t
+                seg_offset[act_null] = t_segment
+            weight[act_scatter] *= mei.sigma_s / scatter_prob
+            throughput *= weight
+
+            phase_ctx = mi.PhaseFunctionContext(sampler)
+            phase = mei.medium.phase_function()
+            phase[~act_scatter] = dr.zeros(mi.PhaseFunctionPtr)
+
+            # The beams' next event at a free-flight collision (step 3), MIS with step 2.
+            if dr.hint(beams, mode='scalar'):
+                act_b = act_scatter & (pmf_ff > 0)
+                delta_b, distance_b, t_a, t_b = table.interval(k_ff, seg_ray.o, seg_ray.d, seg_lo, seg_hi, act_b)
+                p_ea = equiangular.pdf(t_segment, delta_b, distance_b, t_a, t_b)
+                q = self._free_flight_density(medium, mei, t_segment, seg_lo, channel, act_b)
+                mis = _balance(q, p_ea)
+                event = self._beam_event(scene, sampler, table, medium, mei, k_ff, pmf_ff, channel, act_b)
+                L[act_b] += throughput * event * mis
+
+            # Surfaces.
+            active_surface |= escaped_medium
+            # Emitters hit (area lights, environment): volpath's MIS with the last vertex's next event.
+            count_direct = ((depth == 0) & active_surface) | specular_chain
+            emitter = si.emitter(scene)
+            active_e = active_surface & (emitter != None) & ~((depth == 0) & self.m_hide_emitters)
+            ds = mi.DirectionSample3f(scene, si, last_scatter_event)
+            emitter_pdf = scene.pdf_emitter_direction(last_scatter_event, ds, active_e)
+            emitted = emitter.eval(si, active_e)
+            mis_hit = _balance(last_scatter_direction_pdf, emitter_pdf)
+            L[active_e] += throughput * emitted * dr.select(count_direct, 1.0, mis_hit)
+
+            active_surface &= si.is_valid()
+            ctx = mi.BSDFContext()
+            bsdf = si.bsdf(ray)
+
+            # Next event from this vertex (surface, or medium for the other emitters).
+            act_e_surface = active_surface & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth) & \
+                (depth + 1 < self.max_depth)
+            specular_chain &= ~act_scatter
+            act_e = act_e_surface | act_scatter
+            ref = dr.zeros(mi.Interaction3f)
+            ref[act_scatter] = mei
+            ref[act_e_surface] = si
+            emitted, ds = self._emitter_event_at(scene, sampler, table, ref, si, medium, channel,
+                                                 act_scatter, act_e_surface, act_e)
+            bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), act_e_surface)
+            phase_val, phase_pdf = phase.eval_pdf(phase_ctx, mei, ds.d, act_scatter)
+            nee_weight = dr.select(act_e_surface, bsdf_val, phase_val)
+            nee_pdf = dr.select(ds.delta, 0.0, dr.select(act_e_surface, bsdf_pdf, phase_pdf))
+            L[act_e] += throughput * nee_weight * emitted * _balance(ds.pdf, nee_pdf)
+
+            # Phase function sampling.
+            valid_ray |= act_scatter
+            wo, phase_weight, phase_pdf = phase.sample(phase_ctx, mei, sampler.next_1d(act_scatter),
+                                                       sampler.next_2d(act_scatter), act_scatter)
+            act_scatter &= phase_pdf > 0.0
+            throughput[act_scatter] *= phase_weight
+            ray[act_scatter] = mei.spawn_ray(wo)
+            needs_intersection |= act_scatter
+            last_scatter_direction_pdf[act_scatter] = phase_pdf
+
+            # BSDF sampling.
+            bs, bsdf_weight = bsdf.sample(ctx, si, sampler.next_1d(active_surface),
+                                          sampler.next_2d(active_surface), active_surface)
+            active_surface &= bs.pdf > 0
+            throughput[active_surface] *= bsdf_weight
+            eta[active_surface] *= bs.eta
+            ray[active_surface] = si.spawn_ray(si.to_world(bs.wo))
+            needs_intersection |= active_surface
+            non_null = active_surface & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+            depth[non_null] += 1
+            last_scatter_event[non_null] = si
+            last_scatter_direction_pdf[non_null] = bs.pdf
+            valid_ray |= non_null
+            specular_chain |= non_null & mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            specular_chain &= ~(active_surface & mi.has_flag(bs.sampled_type, mi.BSDFFlags.Smooth))
+            transition = active_surface & si.is_medium_transition()
+            medium[transition] = si.target_medium(ray.d)
+            active &= active_surface | active_medium
+        return L, valid_ray
+
+    def _emitter_event_at(self, scene, sampler, table, ref, si, medium, channel, at_medium, at_surface, active):
+        """One emitter chosen as Mitsuba's scene does, ``(emitted * transmittance, ds)``; at medium
+        vertices (``at_medium``) a beam emitter adds nothing (the beam estimates count it). The shadow
+        ray starts in the medium on the side of the sampled direction at a surface with media."""
+        index, weight, u = scene.sample_emitter(sampler.next_1d(active), active)
+        emitter = dr.gather(mi.EmitterPtr, scene.emitters_dr(), index, active)
+        if table is not None:
+            beam = mi.Bool(False)
+            for e in table.emitters:
+                beam |= emitter == mi.EmitterPtr(e)
+            active &= ~(at_medium & beam)
+        ds, value = emitter.sample_direction(ref, mi.Point2f(u, sampler.next_1d(active)), active)
+        ds.pdf *= scene.pdf_emitter(index, active)
+        value *= weight
+        active &= ds.pdf != 0.0
+        start = dr.select(active, medium, dr.zeros(mi.MediumPtr))
+        start[at_surface & si.is_medium_transition()] = si.target_medium(ds.d)
+        shadow = ref.spawn_ray_to(ds.p)
+        tr = self._transmittance(scene, sampler, shadow, start, channel, active)
+        return dr.select(active, value * tr, 0.0), ds

@@ -1,0 +1,140 @@
+"""Choosing a fixture for a ray segment: every beam of the scene in one table, each weighed by
+its unoccluded contribution along the segment, with the exact pmf.
+
+The weight of fixture ``j`` on the segment ``[t_lo, t_hi]`` of the ray ``o + t d`` is
+
+    w_j = weight_j * integral over [t_a, t_b] of dt / r_j(t)^2 = weight_j (theta_b - theta_a) / D_j
+
+with ``[t_a, t_b]`` the segment clipped to the fixture's outer cone (:func:`.cones.clip`, the
+cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the equi-angular
+integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
+value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
+point of the segment always weighs more than 0. ``pmf_j = w_j / sum_k w_k``, sampled by
+inverting the cumulative sum in the table's order: two passes over the N fixtures (the total,
+then the search), so the pmf is exact, at a cost of order N per segment.
+
+The table is read from the scene's emitters through :mod:`.beams` only (the adapter of the
+emitters' beam table, BEAMS_PROTOCOL.md).
+"""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from . import beams, cones, equiangular
+
+__all__ = ['BeamTable']
+
+
+def _opaque(cls, columns):
+    """``cls`` from NumPy ``columns`` (N or N x 3), as an opaque kernel parameter of at least two
+    entries (a width-1 array would be a literal of the kernel: one kernel per fixture count)."""
+    columns = np.asarray(columns)
+    if columns.shape[0] == 1:
+        columns = np.concatenate([columns, columns])
+    value = cls(*[columns[:, k] for k in range(columns.shape[1])]) if columns.ndim == 2 else cls(columns)
+    dr.make_opaque(value)
+    return value
+
+
+class BeamTable:
+    """Every fixture of every ``quadspot`` and ``quadrig`` of ``scene``, in one table.
+
+    ``count`` fixtures; fixture ``j`` is fixture ``local[j]`` of emitter ``owner[j]`` of
+    ``emitters``. Built per render from the emitters' current parameters.
+    """
+
+    def __init__(self, scene):
+        self.emitters = beams.beam_emitters(scene)
+        rows = [beams.beam_cones(e) for e in self.emitters]
+        sizes = [len(r['weight']) for r in rows]
+        self.count = int(sum(sizes))
+        if self.count == 0:
+            return
+        column = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
+        self.position = _opaque(mi.Point3f, column['position'])
+        self.axis = _opaque(mi.Vector3f, column['axis'])
+        self.cos_cutoff = _opaque(mi.Float, cones.widen(column['cos_cutoff']))
+        self.weight = _opaque(mi.Float, np.maximum(column['weight'], 0.0))
+        self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))
+        self.local = _opaque(mi.UInt32, np.concatenate([np.arange(n) for n in sizes]).astype(np.uint32))
+        self.count_opaque = dr.opaque(mi.UInt32, self.count)
+
+    def interval(self, j, o, d, t_lo, t_hi, active=True):
+        """``(delta, D, t_a, t_b)`` of fixture ``j`` on the segment: its closest approach and the
+        segment clipped to its cone (what :mod:`.equiangular` samples)."""
+        p = dr.gather(mi.Point3f, self.position, j, active)
+        axis = dr.gather(mi.Vector3f, self.axis, j, active)
+        cos_cutoff = dr.gather(mi.Float, self.cos_cutoff, j, active)
+        delta, distance = equiangular.closest_approach(o, d, p)
+        t_a, t_b = cones.clip(o, d, t_lo, t_hi, p, axis, cos_cutoff)
+        return delta, distance, t_a, t_b
+
+    def segment_weight(self, j, o, d, t_lo, t_hi, active=True):
+        """``w_j``: fixture ``j``'s axis intensity times the integral of 1 / r^2 over its part of the segment."""
+        delta, distance, t_a, t_b = self.interval(j, o, d, t_lo, t_hi, active)
+        w = dr.gather(mi.Float, self.weight, j, active) * equiangular.integral(delta, distance, t_a, t_b)
+        return dr.select(active, w, 0.0)
+
+    @dr.syntax
+    def total(self, o, d, t_lo, t_hi, active=True):
+        """``sum_j w_j`` over the table."""
+        active = mi.Bool(active)
+        total = mi.Float(0.0)
+        j = mi.UInt32(0)
+        while active & (j < self.count_opaque):
+            total += self.segment_weight(j, o, d, t_lo, t_hi, active)
+            j += 1
+        return total
+
+    def pmf(self, j, o, d, t_lo, t_hi, active=True):
+        """The probability that :meth:`select` returns fixture ``j`` for this segment."""
+        total = self.total(o, d, t_lo, t_hi, active)
+        w = self.segment_weight(j, o, d, t_lo, t_hi, active)
+        return dr.select(total > 0, w / dr.select(total > 0, total, 1.0), 0.0)
+
+    @dr.syntax
+    def select(self, o, d, t_lo, t_hi, xi_1, xi_2, active=True):
+        """Two fixtures for the segment, independently, from ``xi_1`` and ``xi_2`` in [0, 1):
+        ``(j_1, pmf_1, j_2, pmf_2)``; pmf 0 (and index 0) where no fixture reaches the segment."""
+        active = mi.Bool(active)
+        total = self.total(o, d, t_lo, t_hi, active)
+        target_1, target_2 = xi_1 * total, xi_2 * total
+        cumulative = mi.Float(0.0)
+        j = mi.UInt32(0)
+        j_1, w_1, found_1 = mi.UInt32(0), mi.Float(0.0), mi.Bool(False)
+        j_2, w_2, found_2 = mi.UInt32(0), mi.Float(0.0), mi.Bool(False)
+        last, w_last = mi.UInt32(0), mi.Float(0.0)
+        while active & (j < self.count_opaque) & ~(found_1 & found_2):
+            w = self.segment_weight(j, o, d, t_lo, t_hi, active)
+            cumulative += w
+            positive = w > 0
+            hit_1 = ~found_1 & positive & (cumulative > target_1)
+            hit_2 = ~found_2 & positive & (cumulative > target_2)
+            j_1[hit_1] = j
+            w_1[hit_1] = w
+            j_2[hit_2] = j
+            w_2[hit_2] = w
+            found_1 |= hit_1
+            found_2 |= hit_2
+            last[positive] = j
+            w_last[positive] = w
+            j += 1
+        # A target past the float sum's last step (rounding): the last fixture that weighs.
+        j_1, w_1 = dr.select(found_1, j_1, last), dr.select(found_1, w_1, w_last)
+        j_2, w_2 = dr.select(found_2, j_2, last), dr.select(found_2, w_2, w_last)
+        inv_total = dr.select(total > 0, dr.rcp(total), 0.0)
+        return j_1, w_1 * inv_total, j_2, w_2 * inv_total
+
+    def intensity(self, j, p, time, wavelengths, active):
+        """``(value, to_light, dist)``: fixture ``j``'s unoccluded ``I(w) / r^2`` at ``p``, from its emitter."""
+        owner = dr.gather(mi.UInt32, self.owner, j, active)
+        local = dr.gather(mi.UInt32, self.local, j, active)
+        value = mi.Spectrum(0.0)
+        for index, emitter in enumerate(self.emitters):
+            lanes = active & (owner == index) if len(self.emitters) > 1 else mi.Bool(active)
+            v, _, _ = beams.fixture_intensity(emitter, local, p, time, lanes, wavelengths=wavelengths)
+            value = dr.select(lanes, v, value)
+        to_light = dr.gather(mi.Point3f, self.position, j, active) - p
+        dist = dr.norm(to_light)
+        return value, to_light / dist, dist
