@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!-- A hazy stage: the whole set, camera included, inside a box of homogeneous
-     participating medium, so the beams of the spots show (volumetric path tracer).
+     participating medium, so the beams of the spots show (quadvolpath: distances sampled toward the beams).
      max_depth 2: single scattering, so only the beams glow.
      quadspot render scenes/haze.xml -o out/haze.exr -->
 <scene version="3.0.0">
@@ -10,7 +10,7 @@
     <default name="sigma_t" value="0.12"/>
     <default name="max_depth" value="2"/>
 
-    <integrator type="volpath">
+    <integrator type="quadvolpath">
         <integer name="max_depth" value="$max_depth"/>
     </integrator>
 

@@ -65,8 +65,8 @@ def clip(o, d, t_min, t_max, p, axis, cos_cutoff):
     h_0, h_d = _dot(v, axis), _dot(d, axis)  # w(t) . a = h_0 + t h_d
     inf = math.inf
     # A < 0: between the roots, if that chord is on the forward nappe.
-    forward_chord = h_0 + 0.5 * (t_0 + t_1) * h_d >= 0
-    crossing = (a_coef < 0) & (disc >= 0) & forward_chord
+    h_chord = h_0 + 0.5 * (t_0 + t_1) * h_d
+    crossing = (a_coef < 0) & (disc >= 0) & (h_chord >= 0)
     # A >= 0: the half-line toward the forward nappe (from the apex plane when no root is real).
     t_plane = -h_0 / xp.select(h_d == 0, 1e-30, h_d)
     start = xp.select(disc >= 0, t_1, t_plane)
@@ -74,7 +74,7 @@ def clip(o, d, t_min, t_max, p, axis, cos_cutoff):
     within = a_coef >= 0
     lo = xp.select(crossing, t_0, xp.select(within & (h_d > 0), start, -inf))
     hi = xp.select(crossing, t_1, xp.select(within & (h_d < 0), end, inf))
-    empty = ~crossing & ~within
+    empty = (a_coef < 0) & ((disc < 0) | (h_chord < 0))  # no '~': Python bools have none
     lo = xp.select(empty, inf, lo)
     hi = xp.select(empty, -inf, hi)
     wide = c <= 0
