@@ -122,7 +122,8 @@ def add_parser(subparsers):
     p.add_argument('--resolution', metavar='WxH', help='film size (default 640x480)')
     p.add_argument('--camera', default='auto', help="'auto' (front of house) or an MVR object's name")
     p.add_argument('--haze', type=float, metavar='SIGMA_T',
-                   help='a homogeneous medium of this extinction (1/m) so the beams show (volpath)')
+                   help='a homogeneous medium of this extinction (1/m) so the beams show (quadvolpath: '
+                        'distances sampled toward the beams; volpath in scalar and polarized variants)')
     p.add_argument('--variant', default=DEFAULT_VARIANT, help=f'Mitsuba variant (default {DEFAULT_VARIANT})')
     p.add_argument('--lights', choices=('auto', 'rig', 'separate'), default='auto',
                    help="rig: every beam in one quadrig emitter (many-light sampling); separate: one "

@@ -182,6 +182,14 @@ def _camera(plot, mesh, camera, floor_z, aspect):
     return origin, origin + r[:, 1], r[:, 2]
 
 
+def haze_integrator():
+    """The integrator of a hazy stage in the active variant: ``quadvolpath`` where it runs (JIT,
+    not polarized: Python on Dr.Jit is traced once there), else ``volpath``."""
+    import drjit as dr
+    import mitsuba as mi
+    return 'quadvolpath' if dr.is_jit_v(mi.Float) and not mi.is_polarized else 'volpath'
+
+
 def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480), spp=64,
                haze=None, max_depth=None, markers=False):
     """The plot as a ``mi.load_dict`` dictionary; meshes are written as PLY into ``mesh_dir``.
@@ -199,9 +207,11 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     Parameter ``camera`` (str): ``'auto'`` or an MVR object's name.
     Parameter ``resolution`` ((int, int)), ``spp`` (int): film and sampler.
     Parameter ``haze`` (float or None): ``sigma_t`` (1/m) of a homogeneous
-    medium around everything (``volpath``); None: no medium (``path``).
+    medium around everything, rendered with ``quadvolpath`` (distances sampled
+    toward the beams; :mod:`mi_quadspot.integrators`) in JIT variants that are
+    not polarized, else Mitsuba's ``volpath``; None: no medium (``path``).
     Parameter ``max_depth`` (int or None): the integrator's path depth (default 4
-    with ``path``, 3 with ``volpath``).
+    with ``path``, 3 in haze).
     Parameter ``markers`` (bool): also render the FocusPoints' marker models.
 
     Returns → dict. Needs a Mitsuba variant to be set.
@@ -220,7 +230,7 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     else:
         if not (math.isfinite(haze) and haze > 0):
             raise ValueError(f'haze sigma_t = {haze}: must be a positive extinction (1/m)')
-        scene['integrator'] = {'type': 'volpath', 'max_depth': max_depth or 3}
+        scene['integrator'] = {'type': haze_integrator(), 'max_depth': max_depth or 3}
         scene['haze'] = {'type': 'homogeneous', 'sigma_t': float(haze),
                          'albedo': {'type': 'rgb', 'value': [0.9, 0.9, 0.9]},
                          'phase': {'type': 'hg', 'g': 0.4}}
