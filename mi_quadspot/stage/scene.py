@@ -301,7 +301,7 @@ def load_stage(plot, **options):
 # XML
 # ---------------------------------------------------------------------------
 
-_TAGS = {'path': 'integrator', 'volpath': 'integrator', 'perspective': 'sensor',
+_TAGS = {'path': 'integrator', 'volpath': 'integrator', 'quadvolpath': 'integrator', 'perspective': 'sensor',
          'independent': 'sampler', 'hdrfilm': 'film', 'gaussian': 'rfilter', 'box': 'rfilter',
          'diffuse': 'bsdf', 'null': 'bsdf', 'ply': 'shape', 'cube': 'shape',
          'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
