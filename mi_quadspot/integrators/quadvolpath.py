@@ -91,9 +91,8 @@ class QuadVolpath:
     def _has_media(scene, medium):
         if medium is not None:
             return True
-        if any(s.interior_medium() is not None or s.exterior_medium() is not None for s in scene.shapes()):
-            return True
-        return any(s.medium() is not None for s in scene.sensors())
+        # (the sensor's medium arrives as ``medium``: Python sees no Sensor.medium())
+        return any(s.interior_medium() is not None or s.exterior_medium() is not None for s in scene.shapes())
 
     @staticmethod
     def _homogeneous_only(scene, medium):

@@ -1,0 +1,163 @@
+"""quadvolpath against Mitsuba's volpath in haze: noise at equal time, time per sample, without haze.
+
+Scenes:
+- the hazy random rig: benchmarks/bench_rig.py's random fixtures (mixed profiles, 5-9 m high, aimed
+  at random points of a 20 x 20 m floor) in a box of homogeneous haze (sigma_t 0.03/m, albedo 0.9,
+  HG g = 0.4, the issue's), camera inside looking across the stage, max_depth 2 (single
+  scattering: the beams), at 10, 60 and 300 fixtures (3000 with --full);
+- narrow beams: 60 soft fixtures of 2 to 5 degrees (field angle) in the same haze;
+- the theatre: scene_objects.mvr by ``stage.scene.load_stage(haze=0.015)`` (72 pendants as one
+  quadrig), max_depth 3;
+- without haze: the random rig of 60 fixtures over the floor, no medium (cost of quadvolpath
+  where it has nothing to do, against volpath and path).
+
+Relative RMSE against a reference rendered by quadvolpath at ``REF_FACTOR`` times the samples
+(another seed; both integrators are unbiased, so the reference's own noise adds the same to
+both); equal-time ratio = (RMSE_q / RMSE_v) * sqrt(time_q / time_v). Times: warm, interleaved
+rounds, median [quartiles] of the per-round ratio. Blender Cycles is not run (see RESULTS_haze.md).
+
+Run ``python benchmarks/bench_haze.py [--quick] [--full]``; writes benchmarks/RESULTS_haze.md.
+"""
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(HERE))
+from bench_rig import rig_rows, rel_rmse, render  # noqa: E402
+from common import fmt_ratio, interleave, machine_info, ratio, summary  # noqa: E402
+
+REF_FACTOR = 16
+
+
+def hazy_rig(count, res, spp, integrator, kinds=None, haze=True):
+    import mitsuba as mi
+    from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
+    T = mi.ScalarTransform4f()
+    ref = {'type': 'ref', 'id': 'haze'}
+    scene = {'type': 'scene', 'integrator': {'type': integrator, 'max_depth': 2},
+             'sensor': {'type': 'perspective', 'fov': 75.0,
+                        'to_world': T.look_at(origin=[0, -17, 4], target=[0, 0, 2.5], up=[0, 0, 1]),
+                        'film': {'type': 'hdrfilm', 'width': res[0], 'height': res[1],
+                                 'rfilter': {'type': 'box'}, 'pixel_format': 'rgb'},
+                        'sampler': {'type': 'independent', 'sample_count': spp}},
+             'floor': {'type': 'rectangle', 'to_world': T.scale([10, 10, 1]), 'bsdf': {'type': 'diffuse'}},
+             'rig': rig_dict(rig_rows(count, kinds=kinds))}
+    if haze:
+        scene['haze'] = {'type': 'homogeneous', 'sigma_t': 0.03, 'albedo': 0.9, 'phase': {'type': 'hg', 'g': 0.4}}
+        scene['sensor']['medium'] = ref
+        scene['box'] = {'type': 'cube', 'to_world': T.translate([0, 0, 5]).scale([12, 19, 6]),
+                        'bsdf': {'type': 'null'}, 'interior': ref}
+    scene = mi.load_dict(scene)
+    attach_scene(scene)
+    return scene
+
+
+def theatre(res, spp, integrator):
+    import mitsuba as mi
+    from mi_quadspot.stage import mvr, scene as stage_scene
+    path = os.path.join(os.path.dirname(os.path.dirname(HERE)), 'shared', 'stage', 'scene_objects.mvr')
+    if not os.path.exists(path):
+        path = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(HERE))), 'shared', 'stage',
+                            'scene_objects.mvr')
+    plot = mvr.read_mvr(path)
+    d = stage_scene.scene_dict(plot, '/tmp/bench_haze_meshes', resolution=res, spp=spp, haze=0.015)
+    d['integrator']['type'] = integrator
+    from mi_quadspot.emitters import attach_scene
+    scene = mi.load_dict(d)
+    attach_scene(scene)
+    return scene
+
+
+def compare(name, make, spp_q, spp_v, reps, log):
+    """RMSE of both against a quadvolpath reference; interleaved times; the equal-time ratio."""
+    t0 = time.time()
+    q, v = make('quadvolpath', spp_q), make('volpath', spp_v)
+    reference, _ = render(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR, seed=1000)
+    times = interleave({'q': lambda: render(q, spp_q, seed=1)[1], 'v': lambda: render(v, spp_v, seed=2)[1]}, reps)
+    image_q, _ = render(q, spp_q, seed=3)
+    image_v, _ = render(v, spp_v, seed=4)
+    e_q, e_v = rel_rmse(image_q, reference), rel_rmse(image_v, reference)
+    assert np.all(np.isfinite(image_q)) and np.all(image_q >= 0)
+    t_ratio = ratio(times, 'q', 'v')
+    per_sample = summary([a / spp_q / (b / spp_v) for a, b in zip(times['q'], times['v'])])
+    equal_time = (e_q / e_v) * math.sqrt(t_ratio['median'])
+    row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, time_ratio=t_ratio,
+               per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference.mean()),
+               mean_v=float(image_v.mean()), seconds=time.time() - t0)
+    log(f"{name}: rmse quadvolpath {e_q:.4f} ({spp_q} spp) volpath {e_v:.4f} ({spp_v} spp); time q/v "
+        f"{fmt_ratio(t_ratio)}; per sample {fmt_ratio(per_sample)}; equal-time rmse ratio {equal_time:.3f} "
+        f"[{row['seconds']:.0f} s]")
+    return row
+
+
+def run(args, log):
+    res = (64, 48) if args.quick else (120, 90)
+    spp = 4 if args.quick else 8
+    reps = 3 if args.quick else 5
+    rows = []
+    counts = [10, 60, 300] + ([3000] if args.full else [])
+    for count in counts:
+        rows.append(compare(f'random rig, {count} fixtures', lambda i, s, c=count: hazy_rig(c, res, s, i),
+                            spp, spp, reps, log))
+    narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
+    rows.append(compare('narrow beams (2-5 degrees), 60 fixtures',
+                        lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log))
+    theatre_res = (80, 50) if args.quick else (160, 100)
+    rows.append(compare('theatre (scene_objects.mvr), 72 beams', lambda i, s: theatre(theatre_res, s, i),
+                        8 if args.quick else 32, 64 if args.quick else 256, max(2, reps - 2), log))
+    # Without haze: quadvolpath where there is no medium, against volpath and path.
+    scenes = {i: hazy_rig(60, res, spp, i, haze=False) for i in ('quadvolpath', 'volpath', 'path')}
+    times = interleave({i: (lambda s=s: render(s, spp, seed=5)[1]) for i, s in scenes.items()}, reps)
+    no_haze = {'quadvolpath/volpath': ratio(times, 'quadvolpath', 'volpath'),
+               'quadvolpath/path': ratio(times, 'quadvolpath', 'path')}
+    log(f"no haze: time quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, "
+        f"/ path {fmt_ratio(no_haze['quadvolpath/path'])}")
+    return rows, no_haze, res, spp
+
+
+def _machine():
+    info = machine_info()
+    return info if isinstance(info, str) else ', '.join(f'{k} {v}' for k, v in info.items())
+
+
+def write(rows, no_haze, res, spp, args, path):
+    lines = ['# quadvolpath against volpath in haze (benchmarks/bench_haze.py)', '',
+             f"Run: `python benchmarks/bench_haze.py{' --quick' if args.quick else ''}"
+             f"{' --full' if args.full else ''}`, {time.strftime('%Y-%m-%d %H:%M')}; "
+             f"{_machine()}", '',
+             f'Random rig and narrow beams: {res[0]} x {res[1]} pixels, {spp} spp each, max_depth 2, haze sigma_t '
+             f'0.03/m (albedo 0.9, HG 0.4); the theatre: see its row. Reference: quadvolpath at {REF_FACTOR}x '
+             'the samples, another seed. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath wins.',
+             '', '| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | time q / v | time per sample q / v | '
+             'equal-time RMSE q / v |', '|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append(f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} | {r['rmse_v']:.4f} | "
+                     f"{fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | {r['equal_time']:.3f} |")
+    lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "
+              f"quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, quadvolpath / path "
+              f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '']
+    with open(path, 'w') as f:
+        f.write('\n'.join(lines) + '\n')
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--quick', action='store_true', help='smaller images and fewer rounds (a shared CPU)')
+    parser.add_argument('--full', action='store_true', help='also 3000 fixtures')
+    args = parser.parse_args()
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401  (registers the plugins)
+    rows, no_haze, res, spp = run(args, lambda s: print(s, flush=True))
+    write(rows, no_haze, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
+
+
+if __name__ == '__main__':
+    main()
