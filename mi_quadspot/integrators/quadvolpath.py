@@ -71,6 +71,7 @@ class QuadVolpath:
         self.max_depth = 0xFFFFFFFF if max_depth == -1 else max_depth
         self.rr_depth = _int_property(props, 'rr_depth', 5, 1)
         self.m_hide_emitters = bool(props.get('hide_emitters', False))
+        self.m_candidates = _int_property(props, 'candidates', 8, 1)
 
     # -- derivatives: not offered ------------------------------------------------
     def render_forward(self, *args, **kwargs):
@@ -195,21 +196,70 @@ class QuadVolpath:
         mei.combined_extinction = medium.get_majorant(mei, active)
         return mei
 
+    def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, active):
+        """``g^(t)``, the unoccluded stand-in of the equi-angular integrand (RIS target, step 2):
+        ``sigma_s f_p I_k / r^2 exp(-sigma_t (t - t_lo)) p_ea / (p_ea + q)``, channel means; positive
+        wherever the true integrand is. Returns (g^, mei, value, to_light, dist, mis)."""
+        mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
+        value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
+        phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
+        q = self._free_flight_density(medium, mei, t, t_lo, channel, active)
+        mis = _balance(p_ea, q)
+        attenuation = dr.exp(-dr.mean(mei.sigma_t) * dr.maximum(t - t_lo, 0.0))
+        g = dr.mean(mei.sigma_s * phase_val * value) * attenuation * mis
+        return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
+
+    @dr.syntax
     def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, k, pmf, channel, active):
-        """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``."""
+        """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``.
+
+        ``candidates`` stratified equi-angular distances are resampled in proportion to
+        ``g^ / p_ea`` (resampled importance sampling, Talbot et al. 2005; weighted reservoir with
+        one reused variate), so the distance follows the profile, the phase function and the
+        transmittance too; one shadow ray for the chosen one. The estimate
+        ``g(t) / g^(t) * mean(g^ / p_ea)`` is unbiased for the integral of ``g = w_ea f``,
+        whatever ``g^`` (positive where ``g`` is)."""
+        active = mi.Bool(active)
         delta, distance, t_a, t_b = table.interval(k, ray.o, ray.d, t_lo, t_hi, active)
         active &= t_b > t_a
-        t = equiangular.sample(sampler.next_1d(active), delta, distance, t_a, t_b)
-        p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
-        active &= p_ea > 0
-        mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
+        u_stratum = sampler.next_1d(active)
+        u_pick = sampler.next_1d(active)
+        total = mi.Float(0.0)
+        chosen_t = mi.Float(0.0)
+        chosen_g = mi.Float(0.0)
+        i = mi.UInt32(0)
+        while active & (i < self.m_candidates):
+            xi = (mi.Float(i) + u_stratum) * (1.0 / self.m_candidates)
+            t = equiangular.sample(xi, delta, distance, t_a, t_b)
+            p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
+            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, active & (p_ea > 0))[0]
+            r = dr.select(p_ea > 0, g / dr.select(p_ea > 0, p_ea, 1.0), 0.0)
+            total += r
+            # The reservoir keeps candidate i with probability r / total, the variate reused.
+            keep = r > 0
+            prob = dr.select(keep, r / dr.select(keep, total, 1.0), 0.0)
+            take = keep & (u_pick < prob)
+            chosen_t[take] = t
+            chosen_g[take] = g
+            u_pick = dr.select(take, u_pick / dr.select(take, prob, 1.0),
+                               (u_pick - prob) / dr.select(prob < 1, 1.0 - prob, 1.0))
+            u_pick = dr.minimum(u_pick, 0.99999994)
+            i += 1
+        active &= (total > 0) & (chosen_g > 0)
+        p_ea = equiangular.pdf(chosen_t, delta, distance, t_a, t_b)
+        _, mei, value, to_light, dist, mis = self._target(sampler, table, medium, ray, chosen_t, t_lo, k, p_ea,
+                                                          channel, active)
         along = mi.Ray3f(ray)
-        along.maxt = t
+        along.maxt = chosen_t
         tr = self._transmittance(scene, sampler, along, medium, channel, active, surfaces=False)
-        q = self._free_flight_density(medium, mei, t, t_lo, channel, active)
-        event = self._beam_event(scene, sampler, table, medium, mei, k, pmf, channel, active)
-        mis = p_ea / (p_ea + q)
-        return dr.select(active, tr * mei.sigma_s * event * (mis / dr.select(active, p_ea, 1.0)), 0.0)
+        shadow = mei.spawn_ray(to_light)
+        shadow.maxt = dist * (1.0 - mi.math.ShadowEpsilon)
+        tr_shadow = self._transmittance(scene, sampler, shadow, medium, channel, active)
+        phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
+        g = tr * mei.sigma_s * phase_val * value * tr_shadow * mis  # the integrand, this fixture's
+        # total / g^ first: g^ may be as small as 1e-35 at a soft edge, where g^ * P_k underflows.
+        scale = (total / dr.select(active, chosen_g, 1.0)) * (1.0 / self.m_candidates) / dr.select(active, pmf, 1.0)
+        return dr.select(active, g * scale, 0.0)
 
     # -- next events of the other emitters (volpath's) --------------------------------
     # -- the path ---------------------------------------------------------------------
@@ -260,12 +310,14 @@ class QuadVolpath:
                 seg_lo[new_segment] = dr.maximum(mint, 0.0)
                 seg_hi[new_segment] = dr.minimum(si.t, maxt)
                 seg_offset[new_segment] = 0.0
+                # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
+                # costs a pass over the table.
+                lit = new_segment & (depth + 1 < self.max_depth)
                 k_ea, pmf_ea, k_new, pmf_new = table.select(
-                    ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(new_segment),
-                    sampler.next_1d(new_segment), new_segment)
+                    ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), sampler.next_1d(lit), lit)
                 k_ff[new_segment] = k_new
-                pmf_ff[new_segment] = pmf_new
-                act_ea = new_segment & (depth + 1 < self.max_depth) & (pmf_ea > 0)
+                pmf_ff[new_segment] = dr.select(lit, pmf_new, 0.0)
+                act_ea = lit & (pmf_ea > 0)
                 L[act_ea] += throughput * self._equiangular(scene, sampler, table, medium, ray, seg_lo,
                                                             seg_hi, k_ea, pmf_ea, channel, act_ea)
 

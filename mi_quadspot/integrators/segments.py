@@ -10,8 +10,8 @@ cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the e
 integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
 value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
 point of the segment always weighs more than 0. ``pmf_j = w_j / sum_k w_k``, sampled by
-inverting the cumulative sum in the table's order: two passes over the N fixtures (the total,
-then the search), so the pmf is exact, at a cost of order N per segment.
+weighted reservoir sampling in one pass over the N fixtures (exact pmf, cost of order N per
+segment).
 
 The table is read from the scene's emitters through :mod:`.beams` only (the adapter of the
 emitters' beam table, BEAMS_PROTOCOL.md).
@@ -95,34 +95,32 @@ class BeamTable:
 
     @dr.syntax
     def select(self, o, d, t_lo, t_hi, xi_1, xi_2, active=True):
-        """Two fixtures for the segment, independently, from ``xi_1`` and ``xi_2`` in [0, 1):
-        ``(j_1, pmf_1, j_2, pmf_2)``; pmf 0 (and index 0) where no fixture reaches the segment."""
+        """Two fixtures for the segment, independently, seeded by ``xi_1`` and ``xi_2`` in [0, 1):
+        ``(j_1, pmf_1, j_2, pmf_2)``; pmf 0 (and index 0) where no fixture reaches the segment.
+
+        One pass over the table: two weighted reservoirs (Chao 1982), fixture ``j`` replacing the
+        kept one with probability ``w_j / sum_{k <= j} w_k``, each draw from a per-lane PCG32
+        stream seeded by ``xi``, so that fixture ``j`` is kept with probability ``w_j / W``."""
         active = mi.Bool(active)
-        total = self.total(o, d, t_lo, t_hi, active)
-        target_1, target_2 = xi_1 * total, xi_2 * total
-        cumulative = mi.Float(0.0)
+        rng_1, rng_2 = mi.PCG32(), mi.PCG32()
+        lane = dr.arange(mi.UInt64, dr.width(xi_1))
+        rng_1.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi_1))), lane)
+        rng_2.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi_2))), lane + dr.width(xi_1))
+        total = mi.Float(0.0)
         j = mi.UInt32(0)
-        j_1, w_1, found_1 = mi.UInt32(0), mi.Float(0.0), mi.Bool(False)
-        j_2, w_2, found_2 = mi.UInt32(0), mi.Float(0.0), mi.Bool(False)
-        last, w_last = mi.UInt32(0), mi.Float(0.0)
-        while active & (j < self.count_opaque) & ~(found_1 & found_2):
+        j_1, w_1 = mi.UInt32(0), mi.Float(0.0)
+        j_2, w_2 = mi.UInt32(0), mi.Float(0.0)
+        while active & (j < self.count_opaque):
             w = self.segment_weight(j, o, d, t_lo, t_hi, active)
-            cumulative += w
+            total += w
             positive = w > 0
-            hit_1 = ~found_1 & positive & (cumulative > target_1)
-            hit_2 = ~found_2 & positive & (cumulative > target_2)
-            j_1[hit_1] = j
-            w_1[hit_1] = w
-            j_2[hit_2] = j
-            w_2[hit_2] = w
-            found_1 |= hit_1
-            found_2 |= hit_2
-            last[positive] = j
-            w_last[positive] = w
+            take_1 = positive & (rng_1.next_float32() * total < w)
+            take_2 = positive & (rng_2.next_float32() * total < w)
+            j_1[take_1] = j
+            w_1[take_1] = w
+            j_2[take_2] = j
+            w_2[take_2] = w
             j += 1
-        # A target past the float sum's last step (rounding): the last fixture that weighs.
-        j_1, w_1 = dr.select(found_1, j_1, last), dr.select(found_1, w_1, w_last)
-        j_2, w_2 = dr.select(found_2, j_2, last), dr.select(found_2, w_2, w_last)
         inv_total = dr.select(total > 0, dr.rcp(total), 0.0)
         return j_1, w_1 * inv_total, j_2, w_2 * inv_total
 
