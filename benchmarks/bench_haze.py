@@ -75,7 +75,17 @@ def theatre(res, spp, integrator):
     return scene
 
 
-def compare(name, make, spp_q, spp_v, reps, log):
+def save_pair(prefix, image_v, image_q, reference, spp_v, spp_q):
+    """The two renders as sRGB PNGs at one exposure (the reference's 99.5th percentile luminance is white)."""
+    import mitsuba as mi
+    lum = reference[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    exposure = 1.0 / max(float(np.percentile(lum, 99.5)), 1e-12)
+    for image, what in ((image_v, f'volpath_{spp_v}spp'), (image_q, f'quadvolpath_{spp_q}spp')):
+        bitmap = mi.Bitmap(np.clip(image[..., :3] * exposure, 0, 1).astype(np.float32))
+        bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, True).write(f'{prefix}_{what}.png')
+
+
+def compare(name, make, spp_q, spp_v, reps, log, save=None):
     """RMSE of both against a quadvolpath reference; interleaved times; the equal-time ratio."""
     t0 = time.time()
     q, v = make('quadvolpath', spp_q), make('volpath', spp_v)
@@ -85,6 +95,8 @@ def compare(name, make, spp_q, spp_v, reps, log):
     image_v, _ = render(v, spp_v, seed=4)
     e_q, e_v = rel_rmse(image_q, reference), rel_rmse(image_v, reference)
     assert np.all(np.isfinite(image_q)) and np.all(image_q >= 0)
+    if save:
+        save_pair(save, image_v, image_q, reference, spp_v, spp_q)
     t_ratio = ratio(times, 'q', 'v')
     per_sample = summary([a / spp_q / (b / spp_v) for a, b in zip(times['q'], times['v'])])
     equal_time = (e_q / e_v) * math.sqrt(t_ratio['median'])
@@ -111,7 +123,9 @@ def run(args, log):
                         lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log))
     theatre_res = (80, 50) if args.quick else (160, 100)
     rows.append(compare('theatre (scene_objects.mvr), 72 beams', lambda i, s: theatre(theatre_res, s, i),
-                        8 if args.quick else 32, 64 if args.quick else 256, max(2, reps - 2), log))
+                        8 if args.quick else 32, 64 if args.quick else 256, max(2, reps - 2), log,
+                        save=None if args.quick else os.path.join(os.path.dirname(HERE), 'docs', 'images',
+                                                                  'theatre_haze')))
     # Without haze: quadvolpath where there is no medium, against volpath and path.
     scenes = {i: hazy_rig(60, res, spp, i, haze=False) for i in ('quadvolpath', 'volpath', 'path')}
     times = interleave({i: (lambda s=s: render(s, spp, seed=5)[1]) for i, s in scenes.items()}, reps)

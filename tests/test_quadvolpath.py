@@ -221,9 +221,17 @@ def test_spectral_variant_renders_finite():
 
 
 def test_errors(variant_llvm):
-    """A bad max_depth is refused naming it; a derivative through quadvolpath is a clear error."""
+    """A bad max_depth is refused naming it; a derivative through quadvolpath, or a scalar variant, is a
+    clear error."""
     with pytest.raises(Exception, match='max_depth'):
         mi.load_dict({'type': 'quadvolpath', 'max_depth': -3})
+    from conftest import _use_variant
+    _use_variant('scalar_rgb')
+    try:
+        with pytest.raises(Exception, match="JIT variants.*'volpath'"):
+            mi.load_dict({'type': 'quadvolpath'})
+    finally:
+        mi.set_variant('llvm_ad_rgb')
     scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
                           'haze': {'type': 'homogeneous', 'sigma_t': 0.2},
                           'sensor': {'type': 'perspective', 'medium': {'type': 'ref', 'id': 'haze'},

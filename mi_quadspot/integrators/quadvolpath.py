@@ -26,7 +26,7 @@ sampling; at medium vertices a next event that picks a beam emitter adds nothing
 
 Primal only: a derivative (``render_forward``/``render_backward``, i.e. ``dr.backward`` or
 ``dr.forward`` through ``mi.render(scene, params)``) raises ``NotImplementedError``, naming
-``prbvolpath``. Not in polarized variants.
+``prbvolpath``. JIT variants only, not polarized (a clear error elsewhere).
 """
 
 import drjit as dr
@@ -65,8 +65,9 @@ class QuadVolpath:
 
     def __init__(self, props):
         type(self).__bases__[0].__init__(self, props)  # not super(): the body is shared by per-variant classes
-        if mi.is_polarized:
-            raise ValueError(f'quadvolpath does not run in polarized variants ({mi.variant()}); use volpath')
+        if mi.is_polarized or not dr.is_jit_v(mi.Float):
+            raise ValueError(f"quadvolpath runs in the JIT variants that are not polarized (llvm_*, cuda_*), "
+                             f"not in {mi.variant()!r}; use 'volpath' there")
         max_depth = _int_property(props, 'max_depth', -1, -1)
         self.max_depth = 0xFFFFFFFF if max_depth == -1 else max_depth
         self.rr_depth = _int_property(props, 'rr_depth', 5, 1)
