@@ -152,13 +152,12 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     tree for medium points off it. ``resample``: the grid with every cell resampled from its
     distribution (``CELL_EXACT_MAX = 0``), as the long lists of large rigs are.
     """
-    from mi_quadspot.emitters import quadrig
-    from mi_quadspot.emitters.quadrig import attach_scene
+    from mi_quadspot.emitters.quadrig import attach_scene, quadspot_dicts
+    from mi_quadspot.emitters.selection import cells
     if sampler == 'resample':
-        monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+        monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)
         sampler = 'grid'
-    fixtures = mixed_fixtures(ies_file) if count == 8 else \
-        {k: v for k, v in _random_rig(count, 5, 'tree').items() if k not in ('type', 'sampler')}
+    fixtures = mixed_fixtures(ies_file) if count == 8 else quadspot_dicts(_random_rows(count, 5))
     spp = 64 if integrator == 'ptracer' else 16
     scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree' if sampler == 'grid' else sampler), integrator,
                                     medium=medium))
@@ -212,8 +211,15 @@ def _selection_table(emitter, it):
 
 
 def _random_rig(count, seed, sampler):
-    """``count`` fixtures of mixed profiles and widths at 1.5-2.5 above the plane, aimed into [-1, 1]^2."""
+    """A rig (rig_dict) of :func:`_random_rows` with ``sampler``."""
     from mi_quadspot.emitters.quadrig import rig_dict
+    out = rig_dict(_random_rows(count, seed))
+    out['sampler'] = sampler
+    return out
+
+
+def _random_rows(count, seed):
+    """``count`` fixtures of mixed profiles and widths at 1.5-2.5 above the plane, aimed into [-1, 1]^2."""
     rng = np.random.default_rng(seed)
     kinds = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle=40.0),
              dict(profile='dual', beam_angle=12.0, field_angle=25.0), dict(profile='warn', exponent=30.0, cutoff_angle=60.0)]
@@ -222,17 +228,15 @@ def _random_rig(count, seed, sampler):
         rows.append(dict(name=f'f{i}', position=rng.uniform([-1, -1, 1.5], [1, 1, 2.5]).tolist(),
                          target=rng.uniform([-1, -1, 0], [1, 1, 0]).tolist(),
                          intensity=float(rng.uniform(0.5, 2)), **kinds[i % len(kinds)]))
-    out = rig_dict(rows)
-    out['sampler'] = sampler
-    return out
+    return rows
 
 
 def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
-    """Exact: sum of p_i = 1 where any beam reaches; tree: p_i > 0 wherever the exact p_i > 0, sum at most 1.
+    """Exact: sum of p_i = 1 where any beam reaches; tree (``bvh``): p_i > 0 wherever the exact p_i > 0, sum at most 1.
 
     Reference: the exact per-point selection, whose p_i is the fixture's contribution.
     """
-    tree = mi.load_dict(_random_rig(40, 1, 'tree'))
+    tree = mi.load_dict(_random_rig(40, 1, 'bvh'))
     exact = mi.load_dict(_random_rig(40, 1, 'exact'))
     it = _reference_points(400, 2)
     p_tree, p_exact = _selection_table(tree, it), _selection_table(exact, it)
@@ -248,10 +252,10 @@ def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
     assert np.mean(p_tree[p_exact == 0] == 0) > 0.5
 
 
-def _attached_rig(count, seed):
-    """The random rig (tree sampler) in the test scene, with the scene's box (the 2 x 2 plane) given."""
+def _attached_rig(count, seed, sampler='grid'):
+    """The random rig (``grid`` sampler) in the test scene, with the scene's box (the 2 x 2 plane) given."""
     from mi_quadspot.emitters.quadrig import attach_scene
-    entry = _random_rig(count, seed, 'tree')
+    entry = _random_rig(count, seed, sampler)
     scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
     attach_scene(scene)
     return scene.emitters()[0]
@@ -268,7 +272,7 @@ def _plane_points(count, seed):
 
 
 def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
-    """With the scene's box given, the tree sampler's p_i on the plane is the exact selection's.
+    """With the scene's box given, the ``grid`` sampler's p_i on the plane is the exact selection's.
 
     Reference: the exact per-point selection over all 40 fixtures (each cell lists every fixture
     that can light it, so the choice within the cell is the exact one); off the plane the tree's
@@ -287,7 +291,7 @@ def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
 
 
 def test_auto_sampler_takes_the_grid_once_the_scene_box_is_known(variant_llvm):
-    """``sampler="auto"``: exact for a rig of 40 alone, the grid (``tree``) once attach_scene gave the box.
+    """``sampler="auto"``: exact for a rig of 40 alone, the resampled grid (``resampled``, was ``tree``) once attach_scene gave the box.
 
     Reference: the rule documented for ``EXACT_MAX_FIXTURES`` and ``GRID_MIN_FIXTURES``.
     """
@@ -295,7 +299,7 @@ def test_auto_sampler_takes_the_grid_once_the_scene_box_is_known(variant_llvm):
     entry = _random_rig(40, 1, 'auto')
     assert 'sampler = exact' in str(mi.load_dict(entry))
     scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
-    assert attach_scene(scene) == 1 and 'sampler = tree' in str(scene.emitters()[0])
+    assert attach_scene(scene) == 1 and 'sampler = resampled' in str(scene.emitters()[0])
 
 
 def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(variant_llvm):
@@ -308,8 +312,8 @@ def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(va
     targets = {'a': [-0.6, 0.0, 0.0], 'b': [0.6, 0.0, 0.0], 'c': [0.0, 0.6, 0.0]}
     fixtures = {k: {'type': 'quadspot', 'field_angle': 10.0, 'to_world': look_at([t[0], t[1], 2.0], t)}
                 for k, t in targets.items()}
-    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree'), res=8, spp=1))
-    tree = mi.load_dict(rig(fixtures, sampler='tree')['rig'])
+    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='grid'), res=8, spp=1))
+    tree = mi.load_dict(rig(fixtures, sampler='bvh')['rig'])
     assert attach_scene(scene) == 1
     for emitter, what in ((scene.emitters()[0], 'grid'), (tree, 'tree')):
         dark = _one_point(0.0, -0.5, 0.0)
@@ -336,7 +340,7 @@ def test_light_grid_cells_list_every_fixture_that_lights_them():
     Reference: the cones themselves (angle between the beam axis and the point <= theta_e), at
     20000 random points of a 3D box and of a flat one (a floor).
     """
-    from mi_quadspot.emitters.quadrig import build_light_grid
+    from mi_quadspot.emitters.selection.grid import build_light_grid
     rng = np.random.default_rng(7)
     n = 60
     positions = rng.uniform([-5, -5, 3], [5, 5, 6], (n, 3))
@@ -368,20 +372,22 @@ def test_cell_draws_follow_the_cell_distribution(variant_llvm):
     Reference: the probabilities as differences of the stored cdf, and the weights they were made
     from (each listed fixture at least CELL_FLOOR of the largest: all can be drawn); binomial errors.
     """
-    from mi_quadspot.emitters.quadrig import CELL_FLOOR
+    from mi_quadspot.emitters.selection.cells import CELL_FLOOR, CellDistribution
     emitter = _attached_rig(40, 1)
-    families = len(emitter.m_families)
-    start = np.array(emitter.m_grid['start'])[::families]
+    grid = emitter.strategy('grid').grid
+    families = grid.families
+    start = np.array(grid.g['start'])[::families]
     cell = int(np.argmax(np.diff(start)))
     first, end = int(start[cell]), int(start[cell + 1])
     assert end - first >= 10, f'the longest list has {end - first} fixtures: a poor test'
-    cdf = np.array(emitter.m_grid['cdf'])[first:end].astype(np.float64)
+    cdf = np.array(grid.g['cdf'])[first:end].astype(np.float64)
     pmf = np.diff(np.concatenate([[0.0], cdf]))
     assert cdf[-1] == 1.0 and np.all(pmf > 0) and pmf.min() >= 0.5 * CELL_FLOOR * pmf.max()
     count = 200000
     xi = dr.arange(mi.Float, count) / count + 0.5 / count
-    fixture, prob, valid = emitter._cell_candidate(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
-    drawn = np.array(emitter.m_grid['fixtures'])[first:end]
+    fixture, prob = CellDistribution(None, None, grid).draw(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
+    valid = prob > 0
+    drawn = np.array(grid.g['fixtures'])[first:end]
     assert np.all(np.array(valid))
     freq = np.array([np.mean(np.array(fixture) == j) for j in drawn])
     se = np.sqrt(pmf * (1 - pmf) / count) + 1e-12
@@ -397,21 +403,22 @@ def test_resampled_choice_estimates_the_exact_total(variant_llvm, monkeypatch):
     normaliser), against the mean of 200000 resampled choices with its standard error; the
     estimator of unoccluded light is I_i D_i / r^2 / p_i, whose luminance this is.
     """
-    from mi_quadspot.emitters import quadrig
-    monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+    from mi_quadspot.emitters.selection import Point, cells, reservoir
+    monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)
     emitter = _attached_rig(40, 1)
+    resampled = emitter.strategy('resampled')
+    imp = resampled.importance
     for x, y in ((0.1, -0.05), (-0.4, 0.3)):
         count = 200000
         it = _points_at(x, y, count)
         rng = np.random.default_rng(3)
         sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
-        index, prob, valid = emitter._choose(it, sample, mi.Bool(True))
-        p, n, has_n = emitter._reference_point(it)
-        w = np.array(emitter._exact_importance(index, p, n, has_n, valid))
+        index, prob = resampled.sample(Point.of(it), sample, mi.Bool(True))
+        valid = prob > 0
+        w = np.array(imp.exact(index, Point.of(it), valid))
         est = np.where(np.array(valid), w / np.where(np.array(valid), np.array(prob), 1.0), 0.0)
         one = _points_at(x, y, 1)
-        p1, n1, h1 = emitter._reference_point(one)
-        total = float(emitter._exact_total(p1, n1, h1, mi.Bool(True))[0])
+        total = float(reservoir.scan(imp, Point.of(one), mi.Bool(True), imp.all_fixtures(mi.Bool(True)))[0][0])
         lit = int((_selection_table(emitter, one)[0] > 0).sum())
         assert total > 0 and lit >= 3, f'{lit} fixtures light ({x}, {y}): a poor test'
         se = est.std() / math.sqrt(count)
@@ -419,7 +426,7 @@ def test_resampled_choice_estimates_the_exact_total(variant_llvm, monkeypatch):
         assert est.std() < total, 'the resampled estimate is noisier than its mean'
 
 
-@pytest.mark.parametrize('sampler', ['tree', 'exact', 'grid'])
+@pytest.mark.parametrize('sampler', ['bvh', 'exact', 'grid'])
 def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
     """Frequencies of ``select_fixture`` at one point over 200000 samples match ``selection_pdf`` (binomial errors).
 
@@ -787,7 +794,7 @@ def test_light_tree_nodes_bound_their_fixtures():
 
     Reference: the fixtures themselves (positions, axes, cone angles), node by node.
     """
-    from mi_quadspot.emitters.quadrig import TREE_CLUSTER, build_light_tree
+    from mi_quadspot.emitters.selection.bvh import TREE_CLUSTER, build_light_tree
     rng = np.random.default_rng(3)
     n = 97
     positions = rng.uniform(-5, 5, (n, 3))

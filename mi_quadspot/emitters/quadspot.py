@@ -1,6 +1,5 @@
 """The ``quadspot`` emitter: a thin Mitsuba 3 adapter over an intensity distribution of :mod:`mi_quadspot.profiles` or :mod:`mi_quadspot.measured`."""
 
-import difflib
 import math
 
 import drjit as dr
@@ -9,6 +8,8 @@ import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
+from .fixture import (INTENSITY_WHAT, POWER_WHAT, Fixture, check_emitted, check_to_world, check_unknown,
+                      float_value, gobo_uv, read_measured)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
@@ -22,14 +23,8 @@ _VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spe
 
 def _check_unknown(props):
     """Name a misspelt parameter at once: otherwise 'feild_angle' would surface as 'no angle given'."""
-    for key in props.keys():
-        kind = props.type(key).name
-        if kind in _VALUE_TYPES and key not in KNOWN_PARAMETERS:
-            close = difflib.get_close_matches(key, KNOWN_PARAMETERS, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ''
-            raise ProfileError(
-                f"quadspot has no parameter '{key}'; {hint}known parameters: "
-                f"{', '.join(KNOWN_PARAMETERS)}")
+    check_unknown([key for key in props.keys() if props.type(key).name in _VALUE_TYPES], KNOWN_PARAMETERS,
+                  'quadspot has no parameter')
 
 
 #: Half-width of the band across the cutoff cone that carries the cut's derivative, relative to
@@ -68,36 +63,13 @@ def cutoff_edge(open_profile, u_cutoff, u):
 
 
 def _float_property(props, name, single=True):
-    """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number.
-
-    With ``single``, a value finite in float64 but beyond float32 (where the
-    renders store it, and it would become Inf) is refused too.
-    """
-    value = props.get(name)
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ProfileError(f"{name} = {value!r} is not a number") from None
-    if single and math.isfinite(value) and abs(value) > FLOAT32_MAX:
-        raise ProfileError(f"{name} = {value:g} is beyond single precision: at most {FLOAT32_MAX:.4g} "
-                           f"in magnitude")
-    return value
+    """The XML/dict property ``name`` as a Python float (:func:`.fixture.float_value`)."""
+    return float_value(name, props.get(name), single)
 
 
-def _check_emitted(name, values, what):
-    """Raise ProfileError unless every one of ``values`` is finite in float32 and non-negative."""
-    values = [float(v) for v in values]
-    if not all(math.isfinite(v) and 0 <= v <= FLOAT32_MAX for v in values):
-        shown = values[0] if len(values) == 1 else values
-        raise ProfileError(f"{name} = {shown} is not allowed: {what} must be non-negative and "
-                           f"finite in single precision (at most {FLOAT32_MAX:.4g})")
-
-
-_INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
 #: Smallest versine (1 - cos of a half angle) a quadspot renders with: float32's smallest normal
 #: number is 1.2e-38, and the profiles square and divide by versines of this size.
 NARROWEST_VERSINE = 1e-30
-_POWER_WHAT = 'the emitted flux (W)'
 #: The parameters a refused update restores (the first part of their traverse keys).
 _RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
 
@@ -117,7 +89,7 @@ def _check_intensity(props):
         raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
     else:
         return  # a texture object: checked after loading (_check_intensity_texture)
-    _check_emitted('intensity', values, _INTENSITY_WHAT)
+    check_emitted('intensity', values, INTENSITY_WHAT)
 
 
 #: Wavelengths (nm) at which a spectral intensity is checked after an update: Mitsuba's range.
@@ -143,7 +115,7 @@ def _check_intensity_texture(texture):
             if bad.any():
                 raise ProfileError(f"intensity: the spectrum is {array[bad][0]} at "
                                    f"{np.ravel(_CHECK_WAVELENGTHS)[bad.nonzero()[0][0] % 48]:.0f} nm; "
-                                   f"{_INTENSITY_WHAT} must be non-negative and finite in single "
+                                   f"{INTENSITY_WHAT} must be non-negative and finite in single "
                                    f"precision (at most {FLOAT32_MAX:.4g})")
     else:
         values = mi.traverse(texture)
@@ -154,8 +126,8 @@ def _check_intensity_texture(texture):
             array = np.ravel(np.array(dr.detach(value), dtype=np.float64))
             bad = array[~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))]
             if bad.size:  # the whole value when it is a colour, else the first bad one
-                _check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], _INTENSITY_WHAT)
-    _check_emitted('intensity', [largest], _INTENSITY_WHAT)
+                check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], INTENSITY_WHAT)
+    check_emitted('intensity', [largest], INTENSITY_WHAT)
     return largest
 
 
@@ -209,20 +181,8 @@ def _distribution_source(props, profile, given):
                                    f"this emitter has profile = {profile!r}")
         profiles.profile_class(profile)
         return _Analytic(profile)
-    if 'filename' not in props:
-        raise ProfileError("profile 'measured' needs filename: an IES (.ies) or "
-                           "EULUMDAT (.ldt) photometric file")
-    if given:
-        raise ProfileError(f"profile 'measured' takes its distribution from the file; "
-                           f"remove {', '.join(given)}")
-    from .. import measured
-    filename = str(props.get('filename'))
-    if not filename.strip():
-        raise ProfileError(f"filename = {filename!r} is empty: profile 'measured' needs the path of "
-                           f"an IES (.ies) or EULUMDAT (.ldt) photometric file")
-    efficacy = _float_property(props, 'efficacy', single=False) if 'efficacy' in props else measured.DEFAULT_EFFICACY
-    path = mi.file_resolver().resolve(filename)
-    return _Table(measured.Measured(str(path), efficacy=efficacy))
+    return _Table(read_measured(props.get('filename') if 'filename' in props else None,
+                                props.get('efficacy') if 'efficacy' in props else None, given))
 
 
 def _jit():
@@ -397,7 +357,7 @@ class QuadSpot(DeltaLight):
         self.m_power = None
         if 'power' in props:
             power = _float_property(props, 'power')
-            _check_emitted('power', [power], _POWER_WHAT)
+            check_emitted('power', [power], POWER_WHAT)
             self.m_power = _parameter(power)
         self.m_texture = props.get('texture') if 'texture' in props else None
         self.m_flags = mi.EmitterFlags.DeltaPosition
@@ -453,12 +413,9 @@ class QuadSpot(DeltaLight):
         values = {name: profiles.to_float(value) for name, value in self.m_angles.items()}
         self.m_source.check(values)
         if self.m_power is not None:
-            _check_emitted('power', [profiles.to_float(self.m_power)], _POWER_WHAT)
+            check_emitted('power', [profiles.to_float(self.m_power)], POWER_WHAT)
         largest = _check_intensity_texture(self.m_intensity)
-        if not np.all(np.isfinite(np.array(self.m_to_world.matrix, dtype=np.float64))):
-            matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4).tolist()
-            raise ProfileError(f"to_world = {matrix} is not allowed: the emitter-to-world transform "
-                               f"must be finite")
+        check_to_world(np.array(self.m_to_world.matrix, dtype=np.float64))
         weight = self.sampling_weight()
         if not (math.isfinite(weight) and weight >= 0):
             raise ProfileError(f"sampling_weight = {weight} is not allowed: the relative probability "
@@ -610,9 +567,7 @@ class QuadSpot(DeltaLight):
     def _gobo(self, profile, local_dir, si, active):
         if self.m_texture is None:
             return 1.0
-        tan_cutoff = dr.tan(dr.deg2rad(0.5 * profile.cutoff_angle()))
-        si.uv = mi.Point2f(0.5 + 0.5 * local_dir.x / (local_dir.z * tan_cutoff),
-                           0.5 + 0.5 * local_dir.y / (local_dir.z * tan_cutoff))
+        si.uv = gobo_uv(local_dir, profile.cutoff_angle())
         return self.m_texture.eval(si, active)
 
     def _radiance(self, it, local_dir, active):
@@ -715,6 +670,61 @@ class QuadSpot(DeltaLight):
     def fixture_profiles(self):
         """``[profile]``, in the order of :meth:`fixture_names`."""
         return [self.m_profile]
+
+    def fixture_record(self, name=None):
+        """This quadspot's current parameters as a :class:`.fixture.Fixture` record (what a rig reads
+        of a nested quadspot): ``name`` (default the id), the intensity texture evaluated (a
+        constant colour), to_world's matrix, the measured table and the gobo object."""
+        si = _zeros(mi.SurfaceInteraction3f)
+        color = self.m_intensity.eval(si)
+        matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4)
+        record = Fixture(self.id() if name is None else name, self.m_profile,
+                         {k: profiles.to_float(v) for k, v in self.m_angles.items()},
+                         intensity=[profiles.to_float(color[k]) for k in range(len(color))],
+                         power=None if self.m_power is None else profiles.to_float(self.m_power),
+                         matrix=matrix, measured=getattr(self.m_source, 'table', None), texture=self.m_texture)
+        record.preset = self.m_fixture  # its angles are resolved already
+        return record
+
+    # -- the beam table (BEAMS_PROTOCOL.md) -------------------------------
+    def beam_cones(self):
+        """The light's cone for the haze integrator: dict of detached arrays of width 1.
+
+        ``position`` (Point3f), ``axis`` (Vector3f, unit, local +z in world space), ``cos_cutoff``
+        (Float: cosine of the half angle of the outer cone, the profile's D = 0 cone or its
+        cutoff_angle; -1 where it emits over the whole sphere), ``weight`` (Float: luminance of the
+        axis radiant intensity, W/sr; a measured table's peak; in spectral variants the
+        intensity spectrum's mean).
+        """
+        profile = self.m_cache
+        u_end = profiles.to_float(profile.u_end)
+        si = _zeros(mi.SurfaceInteraction3f)
+        if mi.is_spectral:
+            value = float(self.m_intensity.mean())
+        else:
+            color = np.ravel(np.array(self.m_intensity.eval(si), dtype=np.float64))
+            value = float(np.dot(color, [0.212671, 0.715160, 0.072169])) if color.size == 3 else float(color[0])
+        scale = profiles.to_float(dr.detach(self._axis_scale(profile)))
+        matrix = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4)
+        axis = matrix[:3, 2] / np.linalg.norm(matrix[:3, 2])
+        return {'position': mi.Point3f(*[mi.Float([matrix[k, 3]]) for k in range(3)]),
+                'axis': mi.Vector3f(*[mi.Float([axis[k]]) for k in range(3)]),
+                'cos_cutoff': mi.Float([-1.0 if u_end >= 2 else 1.0 - u_end]), 'weight': mi.Float([value * scale])}
+
+    def fixture_intensity(self, index, p, time=0.0, active=True, wavelengths=None):
+        """``(value, to_light, dist)``: the unoccluded ``I(w) / r^2`` (Spectrum) this light sends to
+        world point ``p``, the unit vector from ``p`` to it and the distance: ``sample_direction``'s
+        weight (its ``ds.pdf`` is 1). ``index`` is ignored (one fixture); ``wavelengths``: the
+        ray's, in spectral variants."""
+        it = _zeros(mi.SurfaceInteraction3f)
+        it.p = _as(mi.Point3f, p)
+        it.time = _as(mi.Float, time)
+        if wavelengths is not None:
+            it.wavelengths = wavelengths
+        to_point = it.p - self.m_to_world.translation()
+        dist = dr.norm(to_point)
+        value = self._weight(it, to_point, _as(mi.Bool, active))
+        return value, mi.Vector3f(-to_point * dr.rcp(dist)), dist
 
     def metadata(self):
         """``[(id, info)]``: this light for EXR headers and listings, in plain Python values
