@@ -16,7 +16,10 @@ smoothstep 30/36, full angles), ``path``, one bounce.
 - Memory: bytes of the rig's Dr.Jit arrays per fixture.
 
 Run ``python benchmarks/bench_rig.py [--quick]``; it prints the results and
-writes ``benchmarks/RESULTS_rig.md``.
+writes ``benchmarks/RESULTS_rig.md``. ``--compare [--baseline REF]`` measures this checkout against
+the package at git ``REF`` (default ``main``) side by side, in interleaved fresh processes: load +
+attach_scene of 3000 fixtures, and for rigs of 1 and 3000 the load, the first render (empty kernel
+cache) and the warm render time; ``--load-attach-only`` the first of these alone.
 """
 
 import gc
@@ -32,7 +35,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.dirname(HERE))
+if '--load-attach' not in sys.argv:  # a load-attach worker takes the package its PYTHONPATH names
+    sys.path.insert(0, os.path.dirname(HERE))
 from common import fmt_ratio, interleave, ratio, summary  # noqa: E402
 
 KINDS = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle=40.0),
@@ -41,6 +45,8 @@ KINDS = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle
          dict(profile='linear', beam_angle=15.0, field_angle=25.0),
          dict(profile='smoothstep', beam_angle=30.0, field_angle=36.0)]
 REF_SPP_FACTOR = 16
+#: The git ref whose package the load + attach time is compared with (``--baseline REF``).
+BASELINE = 'main'
 
 
 def rig_rows(count, seed=1, kinds=None):
@@ -81,9 +87,8 @@ def rig_scene(count, res, spp, sampler='tree', kinds=None):
 
 def separate_scene(count, res, spp):
     import mitsuba as mi
-    from mi_quadspot.emitters.quadrig import rig_dict
-    spots = {k: v for k, v in rig_dict(rig_rows(count)).items() if k != 'type'}
-    return mi.load_dict(scene_dict(spots, res, spp))
+    from mi_quadspot.emitters.quadrig import quadspot_dicts
+    return mi.load_dict(scene_dict(quadspot_dicts(rig_rows(count)), res, spp))
 
 
 def render(scene, spp, seed=0):
@@ -115,11 +120,15 @@ def array_bytes(emitter):
             visit(value.matrix)
         elif dr.is_array_v(value):
             total += dr.width(value) * _flat_size(value) * 4
-    for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det', 'm_tree',
-                 'm_grid', 'm_select', 'm_by_family', 'm_family_start'):
+    for name in ('m_angles', 'm_intensity', 'm_power', 'm_to_world', 'm_kind', 'm_by_power', 'm_det',
+                 'm_by_family', 'm_family_start'):
         value = getattr(emitter, name, None)
         if value is not None:
             visit(value)
+    visit(emitter.m_tree.t)  # the light tree's tables
+    visit(emitter.m_grid.g)  # the light grid's lists, cdf and guide
+    visit({k: v for k, v in emitter.m_importance.tables.items()
+           if k in ('position', 'axis', 'to_local')})  # the selection's own per-fixture tables
     for family in emitter.m_families:  # each family's precomputed profiles of every fixture
         for _, state in family.built.values():
             visit(state)
@@ -161,6 +170,100 @@ def _first_render_worker(spec):
     print(json.dumps({'load_s': loaded - start, 'render_s': seconds, 'total_s': time.perf_counter() - start}))
 
 
+def load_attach(count, tree=None):
+    """rig_dict + load + attach_scene of a rig of ``count`` in a fresh process (warm kernel cache) of the
+    package in folder ``tree`` (default this checkout). Returns → dict of seconds."""
+    env = dict(os.environ, PYTHONPATH=tree or os.path.dirname(HERE))
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), '--load-attach', json.dumps({'count': count})],
+                         env=env, capture_output=True, text=True, timeout=600)
+    if out.returncode != 0:
+        raise RuntimeError(f'load-attach worker failed for {count} fixtures:\n{out.stderr[-3000:]}')
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _render_worker(spec):
+    """Load, attach, first render (empty kernel cache: the caller's HOME) and warm renders of one rig."""
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401
+    res, spp = tuple(spec['res']), spec['spp']
+    start = time.perf_counter()
+    scene = rig_scene(spec['count'], res, spp, sampler=spec.get('sampler', 'tree'))
+    loaded = time.perf_counter()
+    _, first = render(scene, spp)
+    warm = [render(scene, spp, seed=k)[1] for k in range(spec['warm'])]
+    print(json.dumps({'load_attach_s': loaded - start, 'first_render_s': first, 'warm_s': sorted(warm)[len(warm) // 2]}))
+
+
+def compare_renders(ref, counts, reps, log, res=(160, 120), spp=16):
+    """This checkout against the package at ``ref``, side by side in interleaved fresh processes (an empty
+    kernel cache each): load + attach, first render and warm render time of rigs of ``counts``
+    fixtures. Returns → {count: {'before': {...}, 'after': {...}, 'ratios': {...}}}."""
+    out = {}
+    with tempfile.TemporaryDirectory(prefix='quadrig-bench-base-') as folder:
+        base = baseline_tree(ref, folder)
+        for count in counts:
+            runs = {'before': [], 'after': []}
+            for r in range(reps):
+                for name in (('before', 'after') if r % 2 == 0 else ('after', 'before')):
+                    with tempfile.TemporaryDirectory(prefix='quadrig-bench-home-') as home:
+                        env = dict(os.environ, HOME=home,
+                                   PYTHONPATH=base if name == 'before' else os.path.dirname(HERE))
+                        spec = json.dumps({'count': count, 'res': res, 'spp': spp, 'warm': 5})
+                        done = subprocess.run([sys.executable, os.path.abspath(__file__), '--load-attach',
+                                               '--render-worker', spec], env=env, capture_output=True, text=True,
+                                              timeout=900)
+                    if done.returncode != 0:
+                        raise RuntimeError(f'render worker ({name}) failed:\n{done.stderr[-3000:]}')
+                    runs[name].append(json.loads(done.stdout.strip().splitlines()[-1]))
+            entry = {'before': {k: summary([r[k] for r in runs['before']]) for k in runs['before'][0]},
+                     'after': {k: summary([r[k] for r in runs['after']]) for k in runs['after'][0]},
+                     'ratios': {k: summary([a[k] / b[k] for a, b in zip(runs['after'], runs['before'])])
+                                for k in runs['before'][0]}}
+            out[count] = entry
+            log(f"{count} fixtures, this checkout / {ref} (interleaved fresh processes, empty kernel cache): "
+                + ', '.join(f"{k} {entry['after'][k]['median']:.3f} / {entry['before'][k]['median']:.3f} s = "
+                            f"{fmt_ratio(entry['ratios'][k])}" for k in entry['ratios']))
+    return out
+
+
+def _load_attach_worker(spec):
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    import mi_quadspot  # noqa: F401
+    from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
+    start = time.perf_counter()
+    entry = rig_dict(rig_rows(spec['count']))
+    scene = mi.load_dict(scene_dict({'rig': entry}, (16, 12), 1))
+    loaded = time.perf_counter()
+    attach_scene(scene)
+    attached = time.perf_counter()
+    print(json.dumps({'load_s': loaded - start, 'attach_s': attached - loaded, 'total_s': attached - start}))
+
+
+def baseline_tree(ref, folder):
+    """The package at git ``ref`` (e.g. ``main``) exported into ``folder``; returns the folder."""
+    root = os.path.dirname(HERE)
+    archive = subprocess.run(['git', '-C', root, 'archive', ref], capture_output=True, check=True).stdout
+    subprocess.run(['tar', '-x', '-C', folder], input=archive, check=True)
+    return folder
+
+
+def compare_load_attach(count, ref, reps, log):
+    """Load + attach of ``count`` fixtures, the package at ``ref`` against this checkout, interleaved
+    rounds of fresh processes. Returns → dict of summaries and the ratio this / ref."""
+    with tempfile.TemporaryDirectory(prefix='quadrig-bench-base-') as folder:
+        base = baseline_tree(ref, folder)
+        times = interleave({'before': lambda: load_attach(count, base)['total_s'],
+                            'after': lambda: load_attach(count)['total_s']}, reps)
+    out = {'ref': ref, 'count': count, 'before_s': summary(times['before']), 'after_s': summary(times['after']),
+           'ratio': ratio(times, 'after', 'before')}
+    log(f"load + attach_scene of {count} fixtures (rig_dict, mi.load_dict, attach_scene; fresh processes, "
+        f"warm kernel cache): {ref} {out['before_s']['median']:.2f} s, this checkout "
+        f"{out['after_s']['median']:.2f} s, ratio {fmt_ratio(out['ratio'])}")
+    return out
+
+
 def run(quick, log):
     import mitsuba as mi
     mi.set_variant('llvm_ad_rgb')
@@ -173,6 +276,7 @@ def run(quick, log):
     reps = 3 if quick else 7
     results = {'res': res, 'spp': spp, 'rmse': {}, 'tree_vs_exact': {}, 'time_per_sample': {},
                'first_render': {}, 'memory': {}}
+    results['load_attach'] = compare_load_attach(3000, BASELINE, reps, log)
 
     for count in counts:
         rig = rig_scene(count, res, spp)
@@ -284,6 +388,12 @@ def write_results(results, path):
                      f"compile, run; fresh process, empty kernel cache) {fmt_ratio(f['ratio'])}; loading the "
                      f"scene (Mitsuba builds every nested quadspot) {f['load_s'][big]['median']:.2f} s against "
                      f"{f['load_s'][t['small']]['median']:.2f} s")
+    la = results.get('load_attach')
+    if la:
+        lines.append(f"- Load and attach_scene of {la['count']} fixtures (rig_dict, mi.load_dict, attach_scene; "
+                     f"fresh processes, warm kernel cache, interleaved): {la['ref']} "
+                     f"{la['before_s']['median']:.2f} s, this checkout {la['after_s']['median']:.2f} s, ratio "
+                     f"{fmt_ratio(la['ratio'])}")
     lines.append('')
     with open(path, 'w') as f:
         f.write('\n'.join(lines))
@@ -293,6 +403,23 @@ if __name__ == '__main__':
     if len(sys.argv) == 3 and sys.argv[1] == '--first-render':
         _first_render_worker(json.loads(sys.argv[2]))
         sys.exit(0)
+    if len(sys.argv) == 4 and sys.argv[2] == '--render-worker':
+        _render_worker(json.loads(sys.argv[3]))
+        sys.exit(0)
+    if '--compare' in sys.argv:  # this checkout against --baseline REF, side by side (no RESULTS file)
+        ref = sys.argv[sys.argv.index('--baseline') + 1] if '--baseline' in sys.argv else BASELINE
+        compare_load_attach(3000, ref, 5, print)
+        compare_renders(ref, (1, 3000), 3, print)
+        sys.exit(0)
+    if len(sys.argv) == 3 and sys.argv[1] == '--load-attach':
+        _load_attach_worker(json.loads(sys.argv[2]))
+        sys.exit(0)
+    if '--load-attach-only' in sys.argv:  # just the side-by-side load + attach comparison
+        compare_load_attach(3000, sys.argv[sys.argv.index('--baseline') + 1] if '--baseline' in sys.argv
+                            else BASELINE, 5, print)
+        sys.exit(0)
+    if '--baseline' in sys.argv:
+        BASELINE = sys.argv[sys.argv.index('--baseline') + 1]
     quick = '--quick' in sys.argv
     started = time.perf_counter()
     out = run(quick, lambda text: print(text, flush=True))

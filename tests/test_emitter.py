@@ -379,3 +379,37 @@ def test_check_llvm(variant_llvm, monkeypatch):
         mi_quadspot.check_llvm('llvm_ad_rgb')
     message = str(info.value)
     assert 'apt-get install libllvm19' in message and '15.0.7' in message, message
+
+
+def test_quadspot_beam_table_is_its_cone_and_its_weight(variant_llvm):
+    """A quadspot's ``beam_cones()`` and ``fixture_intensity`` (BEAMS_PROTOCOL.md): one fixture.
+
+    Reference: the lookat it was given (position, normalised direction), the paper's tau (eq. 8)
+    for the outer cone of a soft spot and the cutoff's half-angle cosine where a cutoff is narrower,
+    the Rec. 709 luminance of its rgb intensity, and ``sample_direction``'s weight (``ds.pdf`` = 1)
+    at points inside and outside the beam.
+    """
+    from mi_quadspot import profiles
+    for params, cos_cutoff in ((dict(field_angle=30.0), profiles.make_profile('soft', field_angle=30.0).tau()),
+                               (dict(profile='warn', exponent=8.0, cutoff_angle=50.0), math.cos(math.radians(25.0)))):
+        emitter = mi.load_dict({'type': 'quadspot', **params, 'intensity': {'type': 'rgb', 'value': [3.0, 2.0, 1.0]},
+                                'to_world': mi.ScalarTransform4f().look_at(origin=[0.5, -0.2, 2.0], target=[0, 0, 0],
+                                                                           up=[0, 0, 1])})
+        beams = emitter.beam_cones()
+        axis = -np.array([0.5, -0.2, 2.0]) / np.linalg.norm([0.5, -0.2, 2.0])
+        assert np.allclose(np.array(beams['position']).ravel(), [0.5, -0.2, 2.0], atol=1e-6)
+        assert np.allclose(np.array(beams['axis']).ravel(), axis, atol=1e-6)
+        assert abs(float(beams['cos_cutoff'][0]) - cos_cutoff) < 2e-6, (params, float(beams['cos_cutoff'][0]))
+        assert abs(float(beams['weight'][0]) - (0.212671 * 3 + 0.715160 * 2 + 0.072169)) < 1e-5
+        rng = np.random.default_rng(2)
+        it = dr.zeros(mi.SurfaceInteraction3f, 256)
+        p = rng.uniform([-1.5, -1.5, 0], [1.5, 1.5, 0], (256, 3))
+        it.p = mi.Point3f(*[mi.Float(p[:, k]) for k in range(3)])
+        ds, weight = emitter.sample_direction(it, mi.Point2f(0.5, 0.5))
+        value, to_light, dist = emitter.fixture_intensity(0, it.p)
+        weight = np.array(weight, dtype=np.float64)
+        assert (weight.max(axis=0) > 0).sum() > 10 and (weight.max(axis=0) == 0).sum() > 10, 'a poor test'
+        assert np.allclose(np.array(value), weight, rtol=1e-6, atol=0)
+        assert np.allclose(np.array(to_light), np.array(ds.d), atol=1e-6)
+        assert np.allclose(np.array(dist), np.array(ds.dist), rtol=1e-6)
+

@@ -449,6 +449,147 @@ def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
     assert np.allclose(chosen, pdf[index], rtol=1e-4), 'the probability returned with a choice differs from its pdf'
 
 
+def _chi2_p_value(counts, expected):
+    """Pearson's chi-square p-value of observed ``counts`` against ``expected`` frequencies, with
+    Mitsuba's pooling of cells below 5 expected (``mi.math.chi2``, what ``mitsuba.chi2`` runs)."""
+    order = np.argsort(expected)
+    value, dof, _, _ = mi.math.chi2(mi.Float64(counts[order]), mi.Float64(expected[order]), 5)
+    assert dof >= 1, 'too few degrees of freedom: a poor test'
+    return 1.0 - mi.math_py.rlgamma(dof / 2, value / 2)
+
+
+def _strategy_points():
+    """A point on the plane (in the scene's box: a grid cell) and one in the air above it, without a
+    normal (a medium point outside the box: the tree)."""
+    return [(0.1, -0.05, 0.0, True), (0.2, 0.1, 0.6, False)]
+
+
+def _points(x, y, z, surface, count):
+    """``count`` interactions at one point, its coordinates opaque (one kernel for every point)."""
+    it = dr.zeros(mi.Interaction3f, count)
+    it.p = mi.Point3f(*[dr.opaque(mi.Float, v, count) for v in (x, y, z)])
+    it.n = mi.Normal3f(0, 0, dr.opaque(mi.Float, 1.0 if surface else 0.0, count))
+    return it
+
+
+def test_every_strategy_samples_its_pmf(variant_llvm, monkeypatch):
+    """Every light-selection strategy: sampled frequencies = ``pmf`` (chi-square), ``pmf`` sums to 1 where lit.
+
+    Reference: Pearson's chi-square test with Mitsuba's pooling (``mi.math.chi2``) of 40000 choices
+    per point against the strategy's own ``pmf`` (a bin for "no fixture", probability 1 - sum),
+    the exact selection's pmf for the sums (exact, grid and the cell distribution give every
+    lit point a fixture; the tree's walk may lose one, so its sum lies in (0, 1]), and for the
+    resampled strategy, whose marginal has no closed form, unbiasedness: the mean of
+    ``1{I = i} / pmf`` is 1 for every fixture ``i`` that lights the point (z-test).
+    """
+    from mi_quadspot.emitters.selection import Point, STRATEGIES, cells
+    monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)  # the resampled strategy resamples every cell
+    emitter = _attached_rig(40, 1)
+    strategies = {name: emitter.strategy(name) for name in STRATEGIES}
+    grid = strategies['grid']
+    strategies['cell_distribution'] = cells.CellDistribution(grid.importance, grid.tree, grid.grid)
+    count, n = 40000, 40
+    rng = np.random.default_rng(11)
+    tested = set()
+    for x, y, z, surface in _strategy_points():
+        it, one = _points(x, y, z, surface, count), _points(x, y, z, surface, n)
+        exact = np.array(strategies['exact'].pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True)))
+        lit = exact > 0
+        assert lit.sum() >= 3 and abs(exact.sum() - 1) < 1e-5, (x, y, z, lit.sum(), exact.sum())
+        sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
+        for name, strategy in strategies.items():
+            if name == 'cell_distribution' and not surface:
+                continue  # draws from grid cells only
+            index, prob = strategy.sample(Point.of(it), sample, mi.Bool(True))
+            index, prob = np.array(index), np.array(prob, dtype=np.float64)
+            chosen = prob > 0
+            what = f'{name} at ({x}, {y}, {z})'
+            if not strategy.marginal:
+                with pytest.raises(NotImplementedError):
+                    strategy.pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True))
+                ratio = np.zeros((n, count))
+                ratio[index[chosen], np.nonzero(chosen)[0]] = 1 / prob[chosen]
+                mean, se = ratio.mean(axis=1), ratio.std(axis=1) / math.sqrt(count)
+                assert np.all(np.isfinite(mean)) and np.all(np.abs(mean[lit] - 1) <= Z_MAX * se[lit] + 1e-3), \
+                    (what, mean[lit], se[lit])
+                assert np.all(mean[~lit] == 0), f'{what}: a fixture that does not light the point is chosen'
+                tested.add(name)
+                continue
+            pmf = np.array(strategy.pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True)), dtype=np.float64)
+            total = pmf.sum()
+            if name == 'bvh' or (name == 'grid' and not surface):
+                assert 0 < total <= 1 + 1e-5 and np.all(pmf[lit] > 0), (what, total)
+            else:
+                assert abs(total - 1) < 1e-5 and np.all(pmf[lit] > 0), (what, total)
+            assert np.allclose(prob[chosen], pmf[index[chosen]], rtol=1e-4), f'{what}: sample and pmf disagree'
+            counts = np.append(np.bincount(index[chosen], minlength=n), (~chosen).sum()).astype(np.float64)
+            expected = np.append(pmf, max(1 - total, 0.0)) * count
+            assert not np.any((expected == 0) & (counts > 0)), f'{what}: samples where the pmf is 0'
+            p_value = _chi2_p_value(counts, expected)
+            assert p_value > 1e-4, f'{what}: chi-square p-value {p_value:.3g}'
+            tested.add(name)
+    assert tested == set(strategies), tested
+
+
+def test_beam_cones_are_the_fixtures_given(variant_llvm):
+    """``beam_cones()``: the positions and directions of the table, the outer cones and the axis intensities.
+
+    Reference: the rows as written (directions normalised here); the outer cone from the paper's
+    tau (eq. 8 for soft, eqs. 14-18 for hard, ``profiles``'s closed forms) or the cutoff_angle's
+    half-angle cosine; the weight as the Rec. 709 luminance of the intensity (a power fixture:
+    power over the profile's closed-form flux).
+    """
+    from mi_quadspot import profiles
+    from mi_quadspot.emitters.quadrig import rig_dict
+    rows = [dict(name='a', position=[0.3, -0.2, 2.0], direction=[0.1, 0.2, -1.0], field_angle=20.0,
+                 intensity=[3.0, 2.0, 1.0]),
+            dict(name='b', position=[-0.5, 0.4, 1.5], target=[0.0, 0.0, 0.0], profile='warn', exponent=30.0,
+                 cutoff_angle=60.0, intensity=2.0),
+            dict(name='c', position=[0.0, 0.8, 1.8], direction=[0.0, -0.3, -1.0], profile='hard',
+                 beam_angle=40.0, power=5.0)]
+    beams = mi.load_dict(rig_dict(rows)).beam_cones()
+    positions = np.array(beams['position']).reshape(3, -1).T
+    axes = np.array(beams['axis']).reshape(3, -1).T
+    assert np.allclose(positions, [r['position'] for r in rows], atol=1e-6)
+    want = [np.array(r['direction'] if 'direction' in r else np.subtract(r['target'], r['position']), float)
+            for r in rows]
+    assert np.allclose(axes, [w / np.linalg.norm(w) for w in want], atol=1e-6)
+    hard = profiles.make_profile('hard', beam_angle=40.0)
+    cos_cutoff = [profiles.make_profile('soft', field_angle=20.0).tau(), math.cos(math.radians(30.0)), hard.tau()]
+    assert np.allclose(np.array(beams['cos_cutoff']), cos_cutoff, atol=2e-6), (np.array(beams['cos_cutoff']), cos_cutoff)
+    y = [0.212671 * 3 + 0.715160 * 2 + 0.072169 * 1, 2.0, 5.0 / hard.flux()]
+    assert np.allclose(np.array(beams['weight']), y, rtol=1e-5), (np.array(beams['weight']), y)
+
+
+@pytest.mark.parametrize('sampler', ['exact', 'resampled'])
+def test_fixture_intensity_times_pmf_is_the_shadow_ray_weight(variant_llvm, ies_file, sampler):
+    """``fixture_intensity(i, p)`` equals ``sample_direction``'s weight times ``ds.pdf`` for the fixture it chose.
+
+    Reference: ``sample_direction`` of the same rig (every profile, a measured file, a gobo,
+    power), its ``ds.d`` and ``ds.dist``, at 4000 points of the plane and the air above it.
+    """
+    from mi_quadspot.emitters.quadrig import attach_scene
+    scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file), sampler=sampler), res=8, spp=1))
+    attach_scene(scene)
+    emitter = scene.emitters()[0]
+    rng = np.random.default_rng(5)
+    count = 4000
+    it = dr.zeros(mi.SurfaceInteraction3f, count)
+    p = rng.uniform([-1, -1, 0], [1, 1, 0.5], (count, 3))
+    p[: count // 2, 2] = 0.0
+    it.p = mi.Point3f(*[mi.Float(p[:, k]) for k in range(3)])
+    it.n = mi.Normal3f(0, 0, dr.select(dr.arange(mi.UInt32, count) < count // 2, 1.0, 0.0))
+    sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
+    ds, weight = emitter.sample_direction(it, sample)
+    value, to_light, dist = emitter.fixture_intensity(mi.UInt32(ds.uv.x), it.p, it.time)
+    chosen = np.array(ds.pdf) > 0
+    weight, value = np.array(weight, dtype=np.float64), np.array(value, dtype=np.float64)
+    assert chosen.sum() > count // 4 and np.any(weight[:, chosen] > 0), 'few points lit: a poor test'
+    assert np.allclose(value[:, chosen], (weight * np.array(ds.pdf))[:, chosen], rtol=1e-5, atol=0)
+    assert np.allclose(np.array(to_light)[:, chosen], np.array(ds.d)[:, chosen], atol=1e-5)
+    assert np.allclose(np.array(dist)[chosen], np.array(ds.dist)[chosen], rtol=1e-6)
+
+
 def _one_point(x, y, z):
     it = dr.zeros(mi.Interaction3f, 1)
     it.p = mi.Point3f(x, y, z)

@@ -15,11 +15,11 @@ active variant; :func:`install` does it now and after every
 import drjit as dr
 import mitsuba as mi
 
-from .quadrig import QuadRig, attach_scene
+from .quadrig import QuadRig, attach_scene, is_rig
 from .quadspot import QuadSpot
 
 __all__ = ['PLUGINS', 'plugin_class', 'register', 'install', 'check_llvm', 'LLVMVersionError', 'attach_scene',
-           'is_ours']
+           'is_ours', 'is_rig']
 
 #: Plugin name -> module-level class body.
 PLUGINS = {'quadspot': QuadSpot, 'quadrig': QuadRig}

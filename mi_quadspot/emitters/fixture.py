@@ -22,11 +22,15 @@ from ..names import did_you_mean
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
-__all__ = ['Fixture', 'TABLE_KEYS', 'float_value', 'check_emitted', 'check_intensity', 'check_power',
+__all__ = ['Fixture', 'TABLE_KEYS', 'QUADSPOT_PARAMETERS', 'float_value', 'check_emitted', 'check_intensity', 'check_power',
            'check_to_world', 'check_unknown', 'gobo_uv', 'INTENSITY_WHAT', 'POWER_WHAT']
 
 INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
 POWER_WHAT = 'the emitted flux (W)'
+#: Every plain-valued property a quadspot reads (nested objects are Mitsuba's to check).
+QUADSPOT_PARAMETERS = ANGLE_PARAMETERS + ('profile', 'fixture', 'filename', 'efficacy', 'intensity',
+                                          'power', 'texture', 'to_world', 'sampling_weight')
+_VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spectrum', 'String')
 #: The keys of a table row (rig_dict's input).
 TABLE_KEYS = ('name', 'position', 'direction', 'target', 'up', 'profile', 'fixture') + \
     ANGLE_PARAMETERS + ('intensity', 'power', 'filename', 'efficacy', 'texture')
@@ -121,12 +125,27 @@ def gobo_uv(d, cutoff_angle):
 # ---------------------------------------------------------------------------
 
 def _look_at(position, target, up):
-    """The 4 x 4 to_world of Mitsuba's ``look_at`` (local +z toward ``target``, +y toward ``up``),
-    computed by Mitsuba itself so that a table gives the very float32 frames a quadspot's
-    ``<lookat>`` gives."""
-    import mitsuba as mi
-    m = mi.ScalarTransform4f().look_at(origin=position.tolist(), target=target.tolist(), up=up.tolist()).matrix
-    return np.array(m, dtype=np.float64).reshape(4, 4)
+    """The 4 x 4 to_world of Mitsuba's ``look_at`` (local +z toward ``target``, +y toward ``up``:
+    columns left = normalize(up x dir), up' = dir x left, dir, position), in Python floats, which a
+    table of thousands of rows builds in milliseconds (Mitsuba's own builds each in float32)."""
+    d = _normalized([t - p for t, p in zip(target, position)])
+    left = _normalized(_cross(up, d))
+    new_up = _cross(d, left)
+    return np.array([[left[0], new_up[0], d[0], position[0]], [left[1], new_up[1], d[1], position[1]],
+                     [left[2], new_up[2], d[2], position[2]], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _norm(v):
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _normalized(v):
+    length = _norm(v)
+    return [c / length for c in v]
 
 
 class Fixture:
@@ -150,7 +169,7 @@ class Fixture:
         if preset is not None:  # a preset; explicit profile/angles override it
             from ..fixtures import resolve
             self.profile, self.angles = resolve(preset, profile, self.angles)
-        self.intensity = [float(v) for v in np.ravel(intensity)]
+        self.intensity = [float(v) for v in (intensity if isinstance(intensity, (list, tuple)) else np.ravel(intensity))]
         self.power = None if power is None else float(power)
         self.matrix = np.eye(4) if matrix is None else np.asarray(matrix, dtype=np.float64).reshape(4, 4)
         self.filename, self.efficacy, self.measured, self.texture = filename, efficacy, measured, texture
@@ -178,24 +197,26 @@ class Fixture:
         position = _vector(row, 'position', where)
         if (row.get('direction') is None) == (row.get('target') is None):
             raise ValueError(f"{where}: fixture '{name}': give exactly one of direction and target")
-        target = position + _vector(row, 'direction', where) if row.get('direction') is not None \
-            else _vector(row, 'target', where)
-        axis = target - position
-        if not np.linalg.norm(axis) > 0:
+        if row.get('direction') is not None:
+            target = [p + d for p, d in zip(position, _vector(row, 'direction', where))]
+        else:
+            target = _vector(row, 'target', where)
+        axis = [t - p for t, p in zip(target, position)]
+        if not _norm(axis) > 0:
             raise ValueError(f"{where}: fixture '{name}': the beam axis has zero length "
                              f"(target equals position)")
-        axis = axis / np.linalg.norm(axis)
+        axis = _normalized(axis)
         if row.get('up') is not None:
             up = _vector(row, 'up', where)
         else:
-            up = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.999 else np.array([0.0, 1.0, 0.0])
-        if not np.linalg.norm(np.cross(axis, up)) > 1e-9:
-            raise ValueError(f"{where}: fixture '{name}': up = {up.tolist()} is parallel to the beam axis")
+            up = [0.0, 0.0, 1.0] if abs(axis[2]) < 0.999 else [0.0, 1.0, 0.0]
+        if not _norm(_cross(axis, up)) > 1e-9:
+            raise ValueError(f"{where}: fixture '{name}': up = {list(up)} is parallel to the beam axis")
         get = {k: row.get(k) for k in TABLE_KEYS}
         angles = {k: float_value(k, get[k]) for k in ANGLE_PARAMETERS if get[k] is not None}
         if get['intensity'] is not None and get['power'] is not None:
             raise ProfileError(f"{where}: fixture '{name}': intensity and power were both given; set one")
-        intensity = (1.0,) if get['intensity'] is None else np.asarray(get['intensity'], dtype=np.float64).ravel()
+        intensity = (1.0,) if get['intensity'] is None else np.ravel(get['intensity']).astype(np.float64).tolist()
         if len(intensity) not in (1, 3):
             raise ValueError(f"{where}: fixture '{name}': intensity = {get['intensity']!r} must be a number "
                              f"or [r, g, b]")
@@ -207,22 +228,70 @@ class Fixture:
                    efficacy=None if get['efficacy'] is None else float(get['efficacy']),
                    texture=get['texture'])._defaults()
 
+    @classmethod
+    def from_properties(cls, props, name=None):
+        """A fixture from the Mitsuba ``Properties`` of a quadspot (XML or ``mi.load_dict``), checked as
+        it is read: a misspelt parameter (named with the likely one), the angles as numbers, a
+        preset, intensity and power not both, a plain intensity (float, rgb, spectrum values) and
+        the power finite in float32 and non-negative. The distribution's source is checked by
+        :meth:`check_source`. ``intensity`` is the plain value given (``[1.0]`` for none or a texture)."""
+        import mitsuba as mi
+        check_unknown([key for key in props.keys() if props.type(key).name in _VALUE_TYPES], QUADSPOT_PARAMETERS,
+                      'quadspot has no parameter')
+        given = {key: float_value(key, props.get(key)) for key in ANGLE_PARAMETERS if key in props}
+        if 'intensity' in props and 'power' in props:
+            raise ProfileError(
+                "intensity and power were both given; set one: intensity is the radiant "
+                "intensity on the axis (W/sr), power the total flux (W)")
+        intensity = [1.0]
+        if 'intensity' in props:
+            kind = props.type('intensity')
+            values = None
+            if kind == mi.Properties.Type.Float:
+                values = intensity = [props.get('intensity')]
+            elif kind == mi.Properties.Type.Color:
+                values = intensity = list(props.get('intensity'))
+            elif kind == mi.Properties.Type.Spectrum:  # <spectrum value="-1"/> would otherwise load
+                values = list(props.get('intensity').values)
+            elif kind == mi.Properties.Type.String:
+                raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
+            if values is not None:  # else a texture object: the quadspot checks it after loading
+                check_emitted('intensity', values, INTENSITY_WHAT)
+        power = None
+        if 'power' in props:
+            power = float_value('power', props.get('power'))
+            check_emitted('power', [power], POWER_WHAT)
+        matrix = np.array(props.get('to_world').matrix, dtype=np.float64) if 'to_world' in props else None
+        return cls(name, profile=props.get('profile') if 'profile' in props else None, angles=given,
+                   preset=props.get('fixture') if 'fixture' in props else None, intensity=intensity, power=power,
+                   matrix=matrix, filename=props.get('filename') if 'filename' in props else None,
+                   efficacy=props.get('efficacy') if 'efficacy' in props else None,
+                   texture=props.get('texture') if 'texture' in props else None)._defaults()
+
     def _defaults(self):
         if self.profile is None:
             self.profile = 'soft'
         return self
 
-    def validate(self, where=''):
-        """The checks a quadspot makes of these values (profile and angles, intensity, power,
-        to_world, the measured file), in Python floats. Reads the measured file. Returns → self."""
+    def check_source(self, where=''):
+        """The distribution's source: ``filename``/``efficacy`` only with ``profile="measured"``, a
+        known profile, and for ``measured`` the file (read here once). Returns → self."""
         if self.profile != 'measured':
             for key, value in (('filename', self.filename), ('efficacy', self.efficacy)):
                 if value is not None:
                     raise ProfileError(f"{where}{key} is a parameter of profile 'measured' only; "
                                        f"this emitter has profile = {self.profile!r}")
-            profiles.check_parameters(self.profile, **self.angles)
+            profiles.profile_class(self.profile)
         elif self.measured is None:
             self.measured = read_measured(self.filename, self.efficacy, self.angles)
+        return self
+
+    def validate(self, where=''):
+        """The checks a quadspot makes of these values (profile and angles, intensity, power,
+        to_world, the measured file), in Python floats. Reads the measured file. Returns → self."""
+        self.check_source(where)
+        if self.profile != 'measured':
+            profiles.check_parameters(self.profile, **self.angles)
         check_emitted('intensity', self.intensity, INTENSITY_WHAT, where)
         if self.power is not None:
             check_emitted('power', [self.power], POWER_WHAT, where)
@@ -292,8 +361,13 @@ def read_measured(filename, efficacy, angles=()):
 
 
 def _vector(row, key, where):
-    value = np.asarray(row[key], dtype=np.float64).ravel()
-    if value.shape != (3,) or not np.all(np.isfinite(value)):
+    """Row entry ``key`` as three finite Python floats (a ValueError naming the fixture otherwise)."""
+    value = row[key]
+    try:
+        value = [float(v) for v in (value.tolist() if hasattr(value, 'tolist') else value)]
+    except (TypeError, ValueError):
+        value = None
+    if value is None or len(value) != 3 or not all(math.isfinite(v) for v in value):
         raise ValueError(f"{where}: fixture '{row.get('name')}': {key} = {row[key]!r} must be three "
                          f"finite numbers [x, y, z]")
     return value

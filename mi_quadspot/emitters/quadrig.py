@@ -30,8 +30,7 @@ from .selection.grid import LightGrid
 from .selection.power import Power
 from .tables import SAFE_ANGLES, Family, family_key, luminance, per_family, table
 
-__all__ = ['QuadRig', 'rig_dict', 'attach_scene', 'is_rig', 'read_quadspot', 'build_light_tree',
-           'build_light_grid']
+__all__ = ['QuadRig', 'rig_dict', 'quadspot_dicts', 'fixture_records', 'attach_scene', 'is_rig']
 
 #: The plain-valued properties a quadrig reads (its fixtures: the ``fixtures`` table, nested
 #: quadspot objects, and the textures the table's rows name).
@@ -313,11 +312,10 @@ class QuadRig(DeltaLight):
         measured = {}  # (filename, efficacy) -> the table, read once for all the fixtures that use it
         for row in table_rows:
             record = Fixture.from_table_row(row, textures)
-            if record.profile == 'measured':
-                key = (record.filename, record.efficacy)
-                if key not in measured:
-                    measured[key] = record.validate(f"quadrig: fixture '{record.name}': ").measured
+            key = (record.filename, record.efficacy)
+            if record.profile == 'measured' and key in measured:
                 record.measured = measured[key]
+            measured[key] = record.check_source(f"quadrig: fixture '{record.name}': ").measured
             fixtures.append(record)
         fixtures += [_child_record(props.get(key), key) for key in children]
         if not fixtures:
@@ -418,9 +416,17 @@ class QuadRig(DeltaLight):
                                        f"does not take {name}; its entry must stay 0, not {values[i]:g}")
             if fam.measured is not None:
                 continue
+            checked = set()  # fixtures of equal angles are checked once
             for i in members:
+                given = {k: float(angles[k][i]) for k in fam.names}
+                if tuple(given.values()) in checked:
+                    continue
+                checked.add(tuple(given.values()))
                 try:
-                    profiles.check_parameters(fam.profile, **{k: float(angles[k][i]) for k in fam.names})
+                    profiles.check_parameters(fam.profile, **given)
+                    if fam.texture is not None and not profiles.make_profile(fam.profile, **given).cutoff_angle() < 180:
+                        raise ProfileError("texture: a projected texture (gobo) needs an outer cone narrower "
+                                           "than 180 degrees (set cutoff_angle)")
                 except ProfileError as error:
                     raise ProfileError(f"quadrig: fixture '{names[i]}': {error}") from None
         check_intensity(np.array(dr.detach(self.m_intensity), dtype=np.float64), names)
@@ -769,7 +775,7 @@ class QuadRig(DeltaLight):
         counts = {}
         for k in self.m_kind_np:
             counts[self.m_families[k].describe()] = counts.get(self.m_families[k].describe(), 0) + 1
-        lines = [f"QuadRig[", f"  fixtures = {self.m_count},", f"  sampler = {self.m_sampler},",
+        lines = ["QuadRig[", f"  fixtures = {self.m_count},", f"  sampler = {self.m_sampler},",
                  f"  tree depth = {self.m_tree.depth},", f"  flux = {self.m_total_flux:.6g} W,"]
         lines += [f"  {count} x {what}," for what, count in counts.items()]
         lines.append("]")

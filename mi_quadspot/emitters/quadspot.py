@@ -8,23 +8,15 @@ import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
-from .fixture import (INTENSITY_WHAT, POWER_WHAT, Fixture, check_emitted, check_to_world, check_unknown,
-                      float_value, gobo_uv, read_measured)
+from .fixture import (INTENSITY_WHAT, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted, check_to_world,
+                      gobo_uv)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
 __all__ = ['QuadSpot', 'KNOWN_PARAMETERS']
 
 #: Every plain-valued XML property quadspot reads (nested objects are Mitsuba's to check).
-KNOWN_PARAMETERS = ANGLE_PARAMETERS + ('profile', 'fixture', 'filename', 'efficacy', 'intensity',
-                                       'power', 'texture', 'to_world', 'sampling_weight')
-_VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spectrum', 'String')
-
-
-def _check_unknown(props):
-    """Name a misspelt parameter at once: otherwise 'feild_angle' would surface as 'no angle given'."""
-    check_unknown([key for key in props.keys() if props.type(key).name in _VALUE_TYPES], KNOWN_PARAMETERS,
-                  'quadspot has no parameter')
+KNOWN_PARAMETERS = QUADSPOT_PARAMETERS
 
 
 #: Half-width of the band across the cutoff cone that carries the cut's derivative, relative to
@@ -62,34 +54,11 @@ def cutoff_edge(open_profile, u_cutoff, u):
     return term, in_band
 
 
-def _float_property(props, name, single=True):
-    """The XML/dict property ``name`` as a Python float (:func:`.fixture.float_value`)."""
-    return float_value(name, props.get(name), single)
-
-
 #: Smallest versine (1 - cos of a half angle) a quadspot renders with: float32's smallest normal
 #: number is 1.2e-38, and the profiles square and divide by versines of this size.
 NARROWEST_VERSINE = 1e-30
 #: The parameters a refused update restores (the first part of their traverse keys).
 _RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
-
-
-def _check_intensity(props):
-    """A negative, NaN or float32-infinite radiant intensity is an error, not a silent clamp."""
-    if 'intensity' not in props:
-        return
-    kind = props.type('intensity')
-    if kind == mi.Properties.Type.Float:
-        values = [props.get('intensity')]
-    elif kind == mi.Properties.Type.Color:
-        values = list(props.get('intensity'))
-    elif kind == mi.Properties.Type.Spectrum:  # <spectrum value="-1"/> would otherwise load
-        values = list(props.get('intensity').values)
-    elif kind == mi.Properties.Type.String:
-        raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
-    else:
-        return  # a texture object: checked after loading (_check_intensity_texture)
-    check_emitted('intensity', values, INTENSITY_WHAT)
 
 
 #: Wavelengths (nm) at which a spectral intensity is checked after an update: Mitsuba's range.
@@ -172,17 +141,10 @@ class _Table:
         return self.table
 
 
-def _distribution_source(props, profile, given):
-    """The source for ``profile`` (``measured`` reads ``filename`` and ``efficacy``)."""
-    if profile != 'measured':
-        for name in ('filename', 'efficacy'):
-            if name in props:
-                raise ProfileError(f"{name} is a parameter of profile 'measured' only; "
-                                   f"this emitter has profile = {profile!r}")
-        profiles.profile_class(profile)
-        return _Analytic(profile)
-    return _Table(read_measured(props.get('filename') if 'filename' in props else None,
-                                props.get('efficacy') if 'efficacy' in props else None, given))
+def _distribution_source(record):
+    """The source for the record's profile (``measured``: its table, read by :meth:`.fixture.Fixture.check_source`)."""
+    record.check_source()
+    return _Table(record.measured) if record.profile == 'measured' else _Analytic(record.profile)
 
 
 def _jit():
@@ -339,26 +301,11 @@ class QuadSpot(DeltaLight):
 
     def __init__(self, props):
         mi.Emitter.__init__(self, props)  # not super(): the body is shared by per-variant classes
-        _check_unknown(props)
-        self.m_profile = props.get('profile', 'soft')
-        given = {name: _float_property(props, name) for name in ANGLE_PARAMETERS
-                 if name in props}
-        self.m_fixture = props.get('fixture') if 'fixture' in props else None
-        if self.m_fixture is not None:  # a preset; explicit profile/angles override it
-            from ..fixtures import resolve
-            self.m_profile, given = resolve(
-                self.m_fixture, props.get('profile') if 'profile' in props else None, given)
-        if 'intensity' in props and 'power' in props:
-            raise ProfileError(
-                "intensity and power were both given; set one: intensity is the radiant "
-                "intensity on the axis (W/sr), power the total flux (W)")
-        _check_intensity(props)
+        # The record checks what was given (fixture.py, the checks a rig's rows get too).
+        record = Fixture.from_properties(props, self.id())
+        self.m_profile, given, self.m_fixture = record.profile, record.angles, record.preset
         self.m_intensity = props.get_emissive_texture('intensity', 1.0)
-        self.m_power = None
-        if 'power' in props:
-            power = _float_property(props, 'power')
-            check_emitted('power', [power], POWER_WHAT)
-            self.m_power = _parameter(power)
+        self.m_power = None if record.power is None else _parameter(record.power)
         self.m_texture = props.get('texture') if 'texture' in props else None
         self.m_flags = mi.EmitterFlags.DeltaPosition
         if self.m_texture is not None:
@@ -372,7 +319,7 @@ class QuadSpot(DeltaLight):
         dr.make_opaque(matrix)
         self.m_to_world = mi.AffineTransform4f(matrix)
         self.m_angles = {name: _parameter(value) for name, value in given.items()}
-        self.m_source = _distribution_source(props, self.m_profile, given)
+        self.m_source = _distribution_source(record)
         self.m_good = None  # the last accepted parameters (_snapshot), restored when an update is refused
         self.parameters_changed()
 

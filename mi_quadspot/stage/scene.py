@@ -62,24 +62,15 @@ def fixture_dicts(plot):
     return out
 
 
-def _look_at(position, direction, up):
-    import mitsuba as mi
-    p = np.asarray(position, dtype=np.float64)
-    return mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + np.asarray(direction)).tolist(),
-                                          up=list(up))
-
-
 def _quadspot(fixture, beam):
-    """A ``quadspot`` dict: RGB intensity, or in spectral variants the blackbody-times-gel spectrum."""
+    """A ``quadspot`` dict from the fixture's row (the record rig_dict builds, :class:`..emitters.fixture.Fixture`):
+    RGB intensity, or in spectral variants the blackbody-times-gel spectrum."""
     import mitsuba as mi
-    angles = {k: fixture[k] for k in ('beam_angle', 'field_angle', 'exponent', 'cutoff_angle')
-              if k in fixture}
+    from ..emitters.fixture import Fixture
+    spot = Fixture.from_row(fixture, where='scene_dict').quadspot_dict()
     if mi.is_spectral:
-        intensity = light.intensity_spectrum(beam.cct_K, beam.gel, light.luminance(beam.intensity))
-    else:
-        intensity = {'type': 'rgb', 'value': [float(c) for c in fixture['intensity']]}
-    return {'type': 'quadspot', 'profile': fixture['profile'], **angles, 'intensity': intensity,
-            'to_world': _look_at(fixture['position'], fixture['direction'], fixture['up'])}
+        spot['intensity'] = light.intensity_spectrum(beam.cct_K, beam.gel, light.luminance(beam.intensity))
+    return spot
 
 
 def lit_points(plot, floor_z=0.0):

@@ -71,6 +71,16 @@ def build_light_tree(positions, axes, theta_e, phi):
     while stack:
         node, members, level = stack.pop()
         depth = max(depth, level)
+        if len(members) == 1:  # a leaf: the fixture's own position and cone (half the nodes, cheaply)
+            i = int(members[0])
+            tree['bmin'][node] = tree['bmax'][node] = positions[i]
+            tree['axis'][node] = axes[i]
+            tree['cos_o'][node], tree['sin_o'][node] = 1.0, 0.0
+            tree['cos_e'][node] = math.cos(theta_e[i]) if theta_e[i] < math.pi else -2.0
+            tree['phi'][node] = float(phi[i])
+            tree['fixture'][node] = i
+            tree['leaf_of'][i] = node
+            continue
         p = positions[members]
         tree['bmin'][node], tree['bmax'][node] = p.min(axis=0), p.max(axis=0)
         w, theta_o, te = _cone(axes[members], theta_e[members])
@@ -125,7 +135,7 @@ def build_light_tree(positions, axes, theta_e, phi):
 def _cone(axes, theta_e):
     """(axis, theta_o, theta_e) of the cone that holds every beam axis and outer cone of a set."""
     mean = axes.sum(axis=0)
-    norm = np.linalg.norm(mean)
+    norm = math.sqrt(float(mean @ mean))
     if len(axes) == 1:
         return axes[0], 0.0, float(theta_e[0])
     if not norm > 1e-6 * len(axes):

@@ -60,19 +60,25 @@ def cell_distribution(grid, importance, kind, domain):
     entries = int(start[-1])
     cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
     res = grid['res']
-    index = np.stack([cell % res[0], (cell // res[0]) % res[1], cell // (res[0] * res[1])], axis=1)
     corners = np.array([[0.5, 0.5, 0.5]] + [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
     if np.any(res == 1):  # a flat axis: its corners are the cell's own plane (the box's)
         corners = np.unique(np.where(res == 1, 0.5, corners), axis=0)
     fixture = mi.UInt32(grid['fixtures'].astype(np.uint32))
+    # Each entry's cell as integer coordinates, in Dr.Jit (the corners are made there too).
+    # (Opaque: the box and resolution are kernel parameters, not literals, so every rig's box
+    # runs the same compiled kernel.)
+    c = mi.UInt32(cell.astype(np.uint32))
+    rx, rxy = dr.opaque(mi.UInt32, int(res[0])), dr.opaque(mi.UInt32, int(res[0] * res[1]))
+    index = mi.Point3f(mi.Float(c % rx), mi.Float((c // rx) % dr.opaque(mi.UInt32, int(res[1]))), mi.Float(c // rxy))
+    lo_cell = dr.opaque(mi.Point3f, [float(v) for v in grid['lo']])
+    size = dr.opaque(mi.Vector3f, [float(v) for v in grid['size']])
     weight = mi.Float(0.0)
     # A flat box (a floor, a cyclorama) is a plane: its points' normal is its flat axis.
     lo, hi = domain
     flat = (hi - lo) <= 1e-3 * float(np.linalg.norm(hi - lo))
     normal = mi.Vector3f(*[float(v) for v in flat]) if flat.sum() == 1 else mi.Vector3f(0.0)
     for offset in corners:
-        at = grid['lo'] + (index + offset) * grid['size']
-        p = mi.Point3f(*[mi.Float(at[:, k]) for k in range(3)])
+        p = lo_cell + (index + mi.Vector3f(*[float(v) for v in offset])) * size
         # The mean: the largest favours beams whose edge crosses the cell (2.2x the exact
         # selection's noise at 300 fixtures against 1.7x, bench_rig).
         weight = weight + importance.exact(fixture, Point(p, normal, mi.Bool(flat.sum() == 1)), mi.Bool(True))
@@ -87,7 +93,9 @@ def cell_distribution(grid, importance, kind, domain):
     # By family, strongest first within each: the stratified draws of resample then fall one
     # in each band of weight, and mostly in one family across neighbouring lanes (one profile
     # per symbolic call, where lanes of all families would call each).
-    order = np.lexsort((-q, kind[grid['fixtures']], cell))
+    # (The lists are in (cell, family) order already: one sort key for both, then the weight.)
+    slot = np.repeat(np.arange(len(grid['start']) - 1), np.diff(grid['start']))
+    order = np.lexsort((-q, slot))
     q, drawn = q[order], grid['fixtures'][order]
     cum = np.cumsum(q)
     base = np.concatenate([[0.0], cum])[start[:-1]]

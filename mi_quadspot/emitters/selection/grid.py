@@ -64,25 +64,55 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     centres = np.empty((len(grid), 3))
     centres[order] = lo + (grid + 0.5) * size
     radius = 0.5 * float(np.linalg.norm(size))
-    pairs_cell, pairs_fixture = [], []
-    chunk = max(1, 4_000_000 // len(centres))
-    for s in range(0, len(a), chunk):
-        v = centres[None, :, :] - a[s:s + chunk, None, :]
-        d = np.linalg.norm(v, axis=2)
-        cos_angle = np.einsum('nc,nmc->nm', w[s:s + chunk], v) / np.maximum(d, 1e-30)
-        angle = np.arccos(np.clip(cos_angle, -1, 1))
-        reach = te[s:s + chunk, None] + np.arcsin(np.clip(radius / np.maximum(d, 1e-30), 0, 1))
-        fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
-        pairs_cell.append(cell)
-        pairs_fixture.append(fixture + s)
-    fixture = np.concatenate(pairs_fixture)
+    cell, fixture = _cone_meets_sphere(a, w, te, centres, radius)
     kind = np.zeros(len(a), np.int64) if kind is None else np.asarray(kind, np.int64)
     families = int(kind.max()) + 1 if len(kind) else 1
-    slot = np.concatenate(pairs_cell) * families + kind[fixture]  # (cell, family), cell-major
+    slot = cell * families + kind[fixture]  # (cell, family), cell-major
     by_slot = np.argsort(slot, kind='stable')
     start = np.zeros(len(centres) * families + 1, np.int64)
     np.cumsum(np.bincount(slot, minlength=len(centres) * families), out=start[1:])
     return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_slot]}
+
+
+#: Widening of the cone test in float32 (radians, and relative for the distances), far above its
+#: rounding: a pair listed too many costs time only, one missed would be a bias.
+PAIR_MARGIN = (1e-4, 1e-5)
+#: Pairs (fixture, cell) tested per kernel launch.
+PAIR_CHUNK = 1 << 23
+
+
+def _cone_meets_sphere(positions, axes, theta_e, centres, radius):
+    """``(cell, fixture)`` NumPy index arrays of every pair where fixture's cone (apex ``positions``,
+    unit ``axes``, half-angle ``theta_e``) meets the sphere of radius ``radius`` about cell centre
+    ``centres``: ``angle <= theta_e + asin(radius / d)`` or ``d <= radius``; fixture-major, cells
+    ascending. In Dr.Jit (float32, on every core), the angle as ``atan2(|w x v|, w . v)``, accurate at
+    every angle, and widened by ``PAIR_MARGIN``."""
+    cells = len(centres)
+    centre = mi.Point3f(*[mi.Float(centres[:, k]) for k in range(3)])
+    out_cell, out_fixture = [], []
+    chunk = max(1, PAIR_CHUNK // cells)
+    for s in range(0, len(positions), chunk):
+        m = min(chunk, len(positions) - s)
+        pos = mi.Point3f(*[mi.Float(positions[s:s + m, k]) for k in range(3)])
+        axis = mi.Vector3f(*[mi.Float(axes[s:s + m, k]) for k in range(3)])
+        te = mi.Float(theta_e[s:s + m])
+        index = dr.arange(mi.UInt32, m * cells)
+        width = dr.opaque(mi.UInt32, cells)  # parameters, not literals: one kernel for every grid
+        r = dr.opaque(mi.Float, radius)
+        f = index // width
+        c = index - f * width
+        v = mi.Vector3f(dr.gather(mi.Point3f, centre, c) - dr.gather(mi.Point3f, pos, f))
+        w = dr.gather(mi.Vector3f, axis, f)
+        d = dr.norm(v)
+        angle = dr.atan2(dr.norm(dr.cross(w, v)), dr.dot(w, v))
+        reach = dr.gather(mi.Float, te, f) + dr.asin(dr.minimum(r / dr.maximum(d, 1e-30), 1.0))
+        hit = (d <= r * (1 + PAIR_MARGIN[1])) | (angle <= reach * (1 + PAIR_MARGIN[1]) + PAIR_MARGIN[0])
+        found = np.array(dr.compress(hit), dtype=np.int64)
+        if found.size > 1 and np.any(found[1:] < found[:-1]):
+            found = np.sort(found)
+        out_fixture.append(found // cells + s)
+        out_cell.append(found % cells)
+    return np.concatenate(out_cell), np.concatenate(out_fixture)
 
 
 class LightGrid:
