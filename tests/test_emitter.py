@@ -391,7 +391,7 @@ def test_quadspot_beam_table_is_its_cone_and_its_weight(variant_llvm):
     """
     from mi_quadspot import profiles
     for params, cos_cutoff in ((dict(field_angle=30.0), profiles.make_profile('soft', field_angle=30.0).tau()),
-                               (dict(profile='warn', exponent=8.0, cutoff_angle=50.0), math.cos(math.radians(25.0)))):
+                               (dict(profile='warn', exponent=40.0, cutoff_angle=50.0), math.cos(math.radians(25.0)))):
         emitter = mi.load_dict({'type': 'quadspot', **params, 'intensity': {'type': 'rgb', 'value': [3.0, 2.0, 1.0]},
                                 'to_world': mi.ScalarTransform4f().look_at(origin=[0.5, -0.2, 2.0], target=[0, 0, 0],
                                                                            up=[0, 0, 1])})

@@ -338,8 +338,20 @@ def test_light_grid_cells_list_every_fixture_that_lights_them():
     """Every point of the box lies in a cell that lists every fixture whose outer cone holds it.
 
     Reference: the cones themselves (angle between the beam axis and the point <= theta_e), at
-    20000 random points of a 3D box and of a flat one (a floor).
+    20000 random points of a 3D box and of a flat one (a floor). No variant: the NumPy test of pairs.
     """
+    _check_grid_lists()
+
+
+def test_light_grid_lists_every_fixture_in_a_jit_variant(variant_llvm):
+    """The same in ``llvm_ad_rgb``, where the (fixture, cell) pairs are tested in Dr.Jit (float32, widened).
+
+    Reference: the cones themselves, in float64 NumPy, as above.
+    """
+    _check_grid_lists()
+
+
+def _check_grid_lists():
     from mi_quadspot.emitters.selection.grid import build_light_grid
     rng = np.random.default_rng(7)
     n = 60
@@ -561,7 +573,7 @@ def test_beam_cones_are_the_fixtures_given(variant_llvm):
     assert np.allclose(np.array(beams['weight']), y, rtol=1e-5), (np.array(beams['weight']), y)
 
 
-@pytest.mark.parametrize('sampler', ['exact', 'resampled'])
+@pytest.mark.parametrize('sampler', ['exact', 'grid'])
 def test_fixture_intensity_times_pmf_is_the_shadow_ray_weight(variant_llvm, ies_file, sampler):
     """``fixture_intensity(i, p)`` equals ``sample_direction``'s weight times ``ds.pdf`` for the fixture it chose.
 

@@ -88,6 +88,8 @@ def _cone_meets_sphere(positions, axes, theta_e, centres, radius):
     ascending. In Dr.Jit (float32, on every core), the angle as ``atan2(|w x v|, w . v)``, accurate at
     every angle, and widened by ``PAIR_MARGIN``."""
     cells = len(centres)
+    if mi.variant() is None or not dr.is_jit_v(mi.Float):
+        return _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius)
     centre = mi.Point3f(*[mi.Float(centres[:, k]) for k in range(3)])
     out_cell, out_fixture = [], []
     chunk = max(1, PAIR_CHUNK // cells)
@@ -112,6 +114,22 @@ def _cone_meets_sphere(positions, axes, theta_e, centres, radius):
             found = np.sort(found)
         out_fixture.append(found // cells + s)
         out_cell.append(found % cells)
+    return np.concatenate(out_cell), np.concatenate(out_fixture)
+
+
+def _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius):
+    """:func:`_cone_meets_sphere` in NumPy (float64), where no JIT variant is active."""
+    out_cell, out_fixture = [], []
+    chunk = max(1, 4_000_000 // len(centres))
+    for s in range(0, len(positions), chunk):
+        v = centres[None, :, :] - positions[s:s + chunk, None, :]
+        d = np.linalg.norm(v, axis=2)
+        angle = np.arctan2(np.linalg.norm(np.cross(axes[s:s + chunk, None, :], v), axis=2),
+                           np.einsum('nc,nmc->nm', axes[s:s + chunk], v))
+        reach = theta_e[s:s + chunk, None] + np.arcsin(np.clip(radius / np.maximum(d, 1e-30), 0, 1))
+        fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
+        out_cell.append(cell)
+        out_fixture.append(fixture + s)
     return np.concatenate(out_cell), np.concatenate(out_fixture)
 
 
