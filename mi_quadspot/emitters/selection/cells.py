@@ -63,26 +63,33 @@ def cell_distribution(grid, importance, kind, domain):
     corners = np.array([[0.5, 0.5, 0.5]] + [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
     if np.any(res == 1):  # a flat axis: its corners are the cell's own plane (the box's)
         corners = np.unique(np.where(res == 1, 0.5, corners), axis=0)
-    fixture = mi.UInt32(grid['fixtures'].astype(np.uint32))
-    # Each entry's cell as integer coordinates, in Dr.Jit (the corners are made there too).
-    # (Opaque: the box and resolution are kernel parameters, not literals, so every rig's box
-    # runs the same compiled kernel.)
-    c = mi.UInt32(cell.astype(np.uint32))
-    rx, rxy = dr.opaque(mi.UInt32, int(res[0])), dr.opaque(mi.UInt32, int(res[0] * res[1]))
-    index = mi.Point3f(mi.Float(c % rx), mi.Float((c // rx) % dr.opaque(mi.UInt32, int(res[1]))), mi.Float(c // rxy))
-    lo_cell = dr.opaque(mi.Point3f, [float(v) for v in grid['lo']])
-    size = dr.opaque(mi.Vector3f, [float(v) for v in grid['size']])
-    weight = mi.Float(0.0)
     # A flat box (a floor, a cyclorama) is a plane: its points' normal is its flat axis.
     lo, hi = domain
     flat = (hi - lo) <= 1e-3 * float(np.linalg.norm(hi - lo))
     normal = mi.Vector3f(*[float(v) for v in flat]) if flat.sum() == 1 else mi.Vector3f(0.0)
-    for offset in corners:
-        p = lo_cell + (index + mi.Vector3f(*[float(v) for v in offset])) * size
-        # The mean: the largest favours beams whose edge crosses the cell (2.2x the exact
-        # selection's noise at 300 fixtures against 1.7x, bench_rig).
-        weight = weight + importance.exact(fixture, Point(p, normal, mi.Bool(flat.sum() == 1)), mi.Bool(True))
-    q = np.array(weight, dtype=np.float64)
+    # (Opaque: the box and resolution are kernel parameters, not literals, so every rig's box
+    # runs the same compiled kernel.)
+    rx, ry = dr.opaque(mi.UInt32, int(res[0])), dr.opaque(mi.UInt32, int(res[1]))
+    rxy = dr.opaque(mi.UInt32, int(res[0] * res[1]))
+    lo_cell = dr.opaque(mi.Point3f, [float(v) for v in grid['lo']])
+    size = dr.opaque(mi.Vector3f, [float(v) for v in grid['size']])
+    q = np.zeros(entries)
+    entry_kind = kind[grid['fixtures']]
+    for g, family in enumerate(importance.families):  # one profile per kernel, not every family per lane
+        members = np.nonzero(entry_kind == g)[0]
+        if not len(members):
+            continue
+        fixture = mi.UInt32(grid['fixtures'][members].astype(np.uint32))
+        c = mi.UInt32(cell[members].astype(np.uint32))  # the entry's cell as integer coordinates
+        index = mi.Point3f(mi.Float(c % rx), mi.Float((c // rx) % ry), mi.Float(c // rxy))
+        weight = mi.Float(0.0)
+        for offset in corners:
+            p = lo_cell + (index + mi.Vector3f(*[float(v) for v in offset])) * size
+            # The mean: the largest favours beams whose edge crosses the cell (2.2x the exact
+            # selection's noise at 300 fixtures against 1.7x, bench_rig).
+            weight = weight + importance.exact(fixture, Point(p, normal, mi.Bool(flat.sum() == 1)), mi.Bool(True),
+                                               family)
+        q[members] = np.array(weight, dtype=np.float64)
     listing = np.diff(start) > 0  # cells with a list (reduceat needs non-empty ranges)
     floor = np.zeros(len(start) - 1)
     floor[listing] = CELL_FLOOR * np.maximum.reduceat(q, start[:-1][listing])
@@ -93,9 +100,15 @@ def cell_distribution(grid, importance, kind, domain):
     # By family, strongest first within each: the stratified draws of resample then fall one
     # in each band of weight, and mostly in one family across neighbouring lanes (one profile
     # per symbolic call, where lanes of all families would call each).
-    # (The lists are in (cell, family) order already: one sort key for both, then the weight.)
-    slot = np.repeat(np.arange(len(grid['start']) - 1), np.diff(grid['start']))
-    order = np.lexsort((-q, slot))
+    # (The lists are in (cell, family) order already: one float key, the slot (cell, family) plus one
+    # minus the weight relative to the slot's largest, sorts both at once; np.lexsort of the two
+    # took 20 times as long. Near-equal weights may swap: any order makes a valid distribution.)
+    slots = np.diff(grid['start'])
+    slot = np.repeat(np.arange(len(slots)), slots)
+    filled = slots > 0
+    largest = np.zeros(len(slots))
+    largest[filled] = np.maximum.reduceat(q, grid['start'][:-1][filled])
+    order = np.argsort(slot + (1.0 - 0.5 * q / largest[slot]))
     q, drawn = q[order], grid['fixtures'][order]
     cum = np.cumsum(q)
     base = np.concatenate([[0.0], cum])[start[:-1]]
