@@ -152,13 +152,12 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     tree for medium points off it. ``resample``: the grid with every cell resampled from its
     distribution (``CELL_EXACT_MAX = 0``), as the long lists of large rigs are.
     """
-    from mi_quadspot.emitters import quadrig
-    from mi_quadspot.emitters.quadrig import attach_scene
+    from mi_quadspot.emitters.quadrig import attach_scene, quadspot_dicts
+    from mi_quadspot.emitters.selection import cells
     if sampler == 'resample':
-        monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+        monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)
         sampler = 'grid'
-    fixtures = mixed_fixtures(ies_file) if count == 8 else \
-        {k: v for k, v in _random_rig(count, 5, 'tree').items() if k not in ('type', 'sampler')}
+    fixtures = mixed_fixtures(ies_file) if count == 8 else quadspot_dicts(_random_rows(count, 5))
     spp = 64 if integrator == 'ptracer' else 16
     scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree' if sampler == 'grid' else sampler), integrator,
                                     medium=medium))
@@ -212,8 +211,15 @@ def _selection_table(emitter, it):
 
 
 def _random_rig(count, seed, sampler):
-    """``count`` fixtures of mixed profiles and widths at 1.5-2.5 above the plane, aimed into [-1, 1]^2."""
+    """A rig (rig_dict) of :func:`_random_rows` with ``sampler``."""
     from mi_quadspot.emitters.quadrig import rig_dict
+    out = rig_dict(_random_rows(count, seed))
+    out['sampler'] = sampler
+    return out
+
+
+def _random_rows(count, seed):
+    """``count`` fixtures of mixed profiles and widths at 1.5-2.5 above the plane, aimed into [-1, 1]^2."""
     rng = np.random.default_rng(seed)
     kinds = [dict(profile='soft', field_angle=20.0), dict(profile='hard', beam_angle=40.0),
              dict(profile='dual', beam_angle=12.0, field_angle=25.0), dict(profile='warn', exponent=30.0, cutoff_angle=60.0)]
@@ -222,17 +228,15 @@ def _random_rig(count, seed, sampler):
         rows.append(dict(name=f'f{i}', position=rng.uniform([-1, -1, 1.5], [1, 1, 2.5]).tolist(),
                          target=rng.uniform([-1, -1, 0], [1, 1, 0]).tolist(),
                          intensity=float(rng.uniform(0.5, 2)), **kinds[i % len(kinds)]))
-    out = rig_dict(rows)
-    out['sampler'] = sampler
-    return out
+    return rows
 
 
 def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
-    """Exact: sum of p_i = 1 where any beam reaches; tree: p_i > 0 wherever the exact p_i > 0, sum at most 1.
+    """Exact: sum of p_i = 1 where any beam reaches; tree (``bvh``): p_i > 0 wherever the exact p_i > 0, sum at most 1.
 
     Reference: the exact per-point selection, whose p_i is the fixture's contribution.
     """
-    tree = mi.load_dict(_random_rig(40, 1, 'tree'))
+    tree = mi.load_dict(_random_rig(40, 1, 'bvh'))
     exact = mi.load_dict(_random_rig(40, 1, 'exact'))
     it = _reference_points(400, 2)
     p_tree, p_exact = _selection_table(tree, it), _selection_table(exact, it)
@@ -248,10 +252,10 @@ def test_tree_probabilities_cover_the_exact_ones(variant_llvm):
     assert np.mean(p_tree[p_exact == 0] == 0) > 0.5
 
 
-def _attached_rig(count, seed):
-    """The random rig (tree sampler) in the test scene, with the scene's box (the 2 x 2 plane) given."""
+def _attached_rig(count, seed, sampler='grid'):
+    """The random rig (``grid`` sampler) in the test scene, with the scene's box (the 2 x 2 plane) given."""
     from mi_quadspot.emitters.quadrig import attach_scene
-    entry = _random_rig(count, seed, 'tree')
+    entry = _random_rig(count, seed, sampler)
     scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
     attach_scene(scene)
     return scene.emitters()[0]
@@ -268,7 +272,7 @@ def _plane_points(count, seed):
 
 
 def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
-    """With the scene's box given, the tree sampler's p_i on the plane is the exact selection's.
+    """With the scene's box given, the ``grid`` sampler's p_i on the plane is the exact selection's.
 
     Reference: the exact per-point selection over all 40 fixtures (each cell lists every fixture
     that can light it, so the choice within the cell is the exact one); off the plane the tree's
@@ -287,7 +291,7 @@ def test_grid_probabilities_equal_the_exact_ones_in_the_scene_box(variant_llvm):
 
 
 def test_auto_sampler_takes_the_grid_once_the_scene_box_is_known(variant_llvm):
-    """``sampler="auto"``: exact for a rig of 40 alone, the grid (``tree``) once attach_scene gave the box.
+    """``sampler="auto"``: exact for a rig of 40 alone, the resampled grid (``resampled``, was ``tree``) once attach_scene gave the box.
 
     Reference: the rule documented for ``EXACT_MAX_FIXTURES`` and ``GRID_MIN_FIXTURES``.
     """
@@ -295,7 +299,7 @@ def test_auto_sampler_takes_the_grid_once_the_scene_box_is_known(variant_llvm):
     entry = _random_rig(40, 1, 'auto')
     assert 'sampler = exact' in str(mi.load_dict(entry))
     scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
-    assert attach_scene(scene) == 1 and 'sampler = tree' in str(scene.emitters()[0])
+    assert attach_scene(scene) == 1 and 'sampler = resampled' in str(scene.emitters()[0])
 
 
 def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(variant_llvm):
@@ -308,8 +312,8 @@ def test_point_outside_every_beam_gets_no_fixture_and_inside_one_beam_gets_it(va
     targets = {'a': [-0.6, 0.0, 0.0], 'b': [0.6, 0.0, 0.0], 'c': [0.0, 0.6, 0.0]}
     fixtures = {k: {'type': 'quadspot', 'field_angle': 10.0, 'to_world': look_at([t[0], t[1], 2.0], t)}
                 for k, t in targets.items()}
-    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='tree'), res=8, spp=1))
-    tree = mi.load_dict(rig(fixtures, sampler='tree')['rig'])
+    scene = mi.load_dict(scene_dict(rig(fixtures, sampler='grid'), res=8, spp=1))
+    tree = mi.load_dict(rig(fixtures, sampler='bvh')['rig'])
     assert attach_scene(scene) == 1
     for emitter, what in ((scene.emitters()[0], 'grid'), (tree, 'tree')):
         dark = _one_point(0.0, -0.5, 0.0)
@@ -334,9 +338,21 @@ def test_light_grid_cells_list_every_fixture_that_lights_them():
     """Every point of the box lies in a cell that lists every fixture whose outer cone holds it.
 
     Reference: the cones themselves (angle between the beam axis and the point <= theta_e), at
-    20000 random points of a 3D box and of a flat one (a floor).
+    20000 random points of a 3D box and of a flat one (a floor). No variant: the NumPy test of pairs.
     """
-    from mi_quadspot.emitters.quadrig import build_light_grid
+    _check_grid_lists()
+
+
+def test_light_grid_lists_every_fixture_in_a_jit_variant(variant_llvm):
+    """The same in ``llvm_ad_rgb``, where the (fixture, cell) pairs are tested in Dr.Jit (float32, widened).
+
+    Reference: the cones themselves, in float64 NumPy, as above.
+    """
+    _check_grid_lists()
+
+
+def _check_grid_lists():
+    from mi_quadspot.emitters.selection.grid import build_light_grid
     rng = np.random.default_rng(7)
     n = 60
     positions = rng.uniform([-5, -5, 3], [5, 5, 6], (n, 3))
@@ -368,20 +384,22 @@ def test_cell_draws_follow_the_cell_distribution(variant_llvm):
     Reference: the probabilities as differences of the stored cdf, and the weights they were made
     from (each listed fixture at least CELL_FLOOR of the largest: all can be drawn); binomial errors.
     """
-    from mi_quadspot.emitters.quadrig import CELL_FLOOR
+    from mi_quadspot.emitters.selection.cells import CELL_FLOOR, CellDistribution
     emitter = _attached_rig(40, 1)
-    families = len(emitter.m_families)
-    start = np.array(emitter.m_grid['start'])[::families]
+    grid = emitter.strategy('grid').grid
+    families = grid.families
+    start = np.array(grid.g['start'])[::families]
     cell = int(np.argmax(np.diff(start)))
     first, end = int(start[cell]), int(start[cell + 1])
     assert end - first >= 10, f'the longest list has {end - first} fixtures: a poor test'
-    cdf = np.array(emitter.m_grid['cdf'])[first:end].astype(np.float64)
+    cdf = np.array(grid.g['cdf'])[first:end].astype(np.float64)
     pmf = np.diff(np.concatenate([[0.0], cdf]))
     assert cdf[-1] == 1.0 and np.all(pmf > 0) and pmf.min() >= 0.5 * CELL_FLOOR * pmf.max()
     count = 200000
     xi = dr.arange(mi.Float, count) / count + 0.5 / count
-    fixture, prob, valid = emitter._cell_candidate(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
-    drawn = np.array(emitter.m_grid['fixtures'])[first:end]
+    fixture, prob = CellDistribution(None, None, grid).draw(mi.UInt32(first), mi.UInt32(end), xi, mi.Bool(True))
+    valid = prob > 0
+    drawn = np.array(grid.g['fixtures'])[first:end]
     assert np.all(np.array(valid))
     freq = np.array([np.mean(np.array(fixture) == j) for j in drawn])
     se = np.sqrt(pmf * (1 - pmf) / count) + 1e-12
@@ -397,21 +415,22 @@ def test_resampled_choice_estimates_the_exact_total(variant_llvm, monkeypatch):
     normaliser), against the mean of 200000 resampled choices with its standard error; the
     estimator of unoccluded light is I_i D_i / r^2 / p_i, whose luminance this is.
     """
-    from mi_quadspot.emitters import quadrig
-    monkeypatch.setattr(quadrig, 'CELL_EXACT_MAX', 0)
+    from mi_quadspot.emitters.selection import Point, cells, reservoir
+    monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)
     emitter = _attached_rig(40, 1)
+    resampled = emitter.strategy('resampled')
+    imp = resampled.importance
     for x, y in ((0.1, -0.05), (-0.4, 0.3)):
         count = 200000
         it = _points_at(x, y, count)
         rng = np.random.default_rng(3)
         sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
-        index, prob, valid = emitter._choose(it, sample, mi.Bool(True))
-        p, n, has_n = emitter._reference_point(it)
-        w = np.array(emitter._exact_importance(index, p, n, has_n, valid))
+        index, prob = resampled.sample(Point.of(it), sample, mi.Bool(True))
+        valid = prob > 0
+        w = np.array(imp.exact(index, Point.of(it), valid))
         est = np.where(np.array(valid), w / np.where(np.array(valid), np.array(prob), 1.0), 0.0)
         one = _points_at(x, y, 1)
-        p1, n1, h1 = emitter._reference_point(one)
-        total = float(emitter._exact_total(p1, n1, h1, mi.Bool(True))[0])
+        total = float(reservoir.scan(imp, Point.of(one), mi.Bool(True), imp.all_fixtures(mi.Bool(True)))[0][0])
         lit = int((_selection_table(emitter, one)[0] > 0).sum())
         assert total > 0 and lit >= 3, f'{lit} fixtures light ({x}, {y}): a poor test'
         se = est.std() / math.sqrt(count)
@@ -419,7 +438,7 @@ def test_resampled_choice_estimates_the_exact_total(variant_llvm, monkeypatch):
         assert est.std() < total, 'the resampled estimate is noisier than its mean'
 
 
-@pytest.mark.parametrize('sampler', ['tree', 'exact', 'grid'])
+@pytest.mark.parametrize('sampler', ['bvh', 'exact', 'grid'])
 def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
     """Frequencies of ``select_fixture`` at one point over 200000 samples match ``selection_pdf`` (binomial errors).
 
@@ -440,6 +459,147 @@ def test_sampled_choices_follow_selection_pdf(variant_llvm, sampler):
     assert np.all(np.abs(freq - pdf) <= Z_MAX * se + 2.0 / count), (freq, pdf)
     chosen = np.array(prob)[np.array(valid)]
     assert np.allclose(chosen, pdf[index], rtol=1e-4), 'the probability returned with a choice differs from its pdf'
+
+
+def _chi2_p_value(counts, expected):
+    """Pearson's chi-square p-value of observed ``counts`` against ``expected`` frequencies, with
+    Mitsuba's pooling of cells below 5 expected (``mi.math.chi2``, what ``mitsuba.chi2`` runs)."""
+    order = np.argsort(expected)
+    value, dof, _, _ = mi.math.chi2(mi.Float64(counts[order]), mi.Float64(expected[order]), 5)
+    assert dof >= 1, 'too few degrees of freedom: a poor test'
+    return 1.0 - mi.math_py.rlgamma(dof / 2, value / 2)
+
+
+def _strategy_points():
+    """A point on the plane (in the scene's box: a grid cell) and one in the air above it, without a
+    normal (a medium point outside the box: the tree)."""
+    return [(0.1, -0.05, 0.0, True), (0.2, 0.1, 0.6, False)]
+
+
+def _points(x, y, z, surface, count):
+    """``count`` interactions at one point, its coordinates opaque (one kernel for every point)."""
+    it = dr.zeros(mi.Interaction3f, count)
+    it.p = mi.Point3f(*[dr.opaque(mi.Float, v, count) for v in (x, y, z)])
+    it.n = mi.Normal3f(0, 0, dr.opaque(mi.Float, 1.0 if surface else 0.0, count))
+    return it
+
+
+def test_every_strategy_samples_its_pmf(variant_llvm, monkeypatch):
+    """Every light-selection strategy: sampled frequencies = ``pmf`` (chi-square), ``pmf`` sums to 1 where lit.
+
+    Reference: Pearson's chi-square test with Mitsuba's pooling (``mi.math.chi2``) of 40000 choices
+    per point against the strategy's own ``pmf`` (a bin for "no fixture", probability 1 - sum),
+    the exact selection's pmf for the sums (exact, grid and the cell distribution give every
+    lit point a fixture; the tree's walk may lose one, so its sum lies in (0, 1]), and for the
+    resampled strategy, whose marginal has no closed form, unbiasedness: the mean of
+    ``1{I = i} / pmf`` is 1 for every fixture ``i`` that lights the point (z-test).
+    """
+    from mi_quadspot.emitters.selection import Point, STRATEGIES, cells
+    monkeypatch.setattr(cells, 'CELL_EXACT_MAX', 0)  # the resampled strategy resamples every cell
+    emitter = _attached_rig(40, 1)
+    strategies = {name: emitter.strategy(name) for name in STRATEGIES}
+    grid = strategies['grid']
+    strategies['cell_distribution'] = cells.CellDistribution(grid.importance, grid.tree, grid.grid)
+    count, n = 40000, 40
+    rng = np.random.default_rng(11)
+    tested = set()
+    for x, y, z, surface in _strategy_points():
+        it, one = _points(x, y, z, surface, count), _points(x, y, z, surface, n)
+        exact = np.array(strategies['exact'].pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True)))
+        lit = exact > 0
+        assert lit.sum() >= 3 and abs(exact.sum() - 1) < 1e-5, (x, y, z, lit.sum(), exact.sum())
+        sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
+        for name, strategy in strategies.items():
+            if name == 'cell_distribution' and not surface:
+                continue  # draws from grid cells only
+            index, prob = strategy.sample(Point.of(it), sample, mi.Bool(True))
+            index, prob = np.array(index), np.array(prob, dtype=np.float64)
+            chosen = prob > 0
+            what = f'{name} at ({x}, {y}, {z})'
+            if not strategy.marginal:
+                with pytest.raises(NotImplementedError):
+                    strategy.pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True))
+                ratio = np.zeros((n, count))
+                ratio[index[chosen], np.nonzero(chosen)[0]] = 1 / prob[chosen]
+                mean, se = ratio.mean(axis=1), ratio.std(axis=1) / math.sqrt(count)
+                assert np.all(np.isfinite(mean)) and np.all(np.abs(mean[lit] - 1) <= Z_MAX * se[lit] + 1e-3), \
+                    (what, mean[lit], se[lit])
+                assert np.all(mean[~lit] == 0), f'{what}: a fixture that does not light the point is chosen'
+                tested.add(name)
+                continue
+            pmf = np.array(strategy.pmf(Point.of(one), dr.arange(mi.UInt32, n), mi.Bool(True)), dtype=np.float64)
+            total = pmf.sum()
+            if name == 'bvh' or (name == 'grid' and not surface):
+                assert 0 < total <= 1 + 1e-5 and np.all(pmf[lit] > 0), (what, total)
+            else:
+                assert abs(total - 1) < 1e-5 and np.all(pmf[lit] > 0), (what, total)
+            assert np.allclose(prob[chosen], pmf[index[chosen]], rtol=1e-4), f'{what}: sample and pmf disagree'
+            counts = np.append(np.bincount(index[chosen], minlength=n), (~chosen).sum()).astype(np.float64)
+            expected = np.append(pmf, max(1 - total, 0.0)) * count
+            assert not np.any((expected == 0) & (counts > 0)), f'{what}: samples where the pmf is 0'
+            p_value = _chi2_p_value(counts, expected)
+            assert p_value > 1e-4, f'{what}: chi-square p-value {p_value:.3g}'
+            tested.add(name)
+    assert tested == set(strategies), tested
+
+
+def test_beam_cones_are_the_fixtures_given(variant_llvm):
+    """``beam_cones()``: the positions and directions of the table, the outer cones and the axis intensities.
+
+    Reference: the rows as written (directions normalised here); the outer cone from the paper's
+    tau (eq. 8 for soft, eqs. 14-18 for hard, ``profiles``'s closed forms) or the cutoff_angle's
+    half-angle cosine; the weight as the Rec. 709 luminance of the intensity (a power fixture:
+    power over the profile's closed-form flux).
+    """
+    from mi_quadspot import profiles
+    from mi_quadspot.emitters.quadrig import rig_dict
+    rows = [dict(name='a', position=[0.3, -0.2, 2.0], direction=[0.1, 0.2, -1.0], field_angle=20.0,
+                 intensity=[3.0, 2.0, 1.0]),
+            dict(name='b', position=[-0.5, 0.4, 1.5], target=[0.0, 0.0, 0.0], profile='warn', exponent=30.0,
+                 cutoff_angle=60.0, intensity=2.0),
+            dict(name='c', position=[0.0, 0.8, 1.8], direction=[0.0, -0.3, -1.0], profile='hard',
+                 beam_angle=40.0, power=5.0)]
+    beams = mi.load_dict(rig_dict(rows)).beam_cones()
+    positions = np.array(beams['position']).reshape(3, -1).T
+    axes = np.array(beams['axis']).reshape(3, -1).T
+    assert np.allclose(positions, [r['position'] for r in rows], atol=1e-6)
+    want = [np.array(r['direction'] if 'direction' in r else np.subtract(r['target'], r['position']), float)
+            for r in rows]
+    assert np.allclose(axes, [w / np.linalg.norm(w) for w in want], atol=1e-6)
+    hard = profiles.make_profile('hard', beam_angle=40.0)
+    cos_cutoff = [profiles.make_profile('soft', field_angle=20.0).tau(), math.cos(math.radians(30.0)), hard.tau()]
+    assert np.allclose(np.array(beams['cos_cutoff']), cos_cutoff, atol=2e-6), (np.array(beams['cos_cutoff']), cos_cutoff)
+    y = [0.212671 * 3 + 0.715160 * 2 + 0.072169 * 1, 2.0, 5.0 / hard.flux()]
+    assert np.allclose(np.array(beams['weight']), y, rtol=1e-5), (np.array(beams['weight']), y)
+
+
+def test_fixture_intensity_times_pmf_is_the_shadow_ray_weight(variant_llvm, ies_file, sampler='exact'):
+    """``fixture_intensity(i, p)`` equals ``sample_direction``'s weight times ``ds.pdf`` for the fixture it chose.
+
+    Reference: ``sample_direction`` of the same rig (every profile, a measured file, a gobo,
+    power), its ``ds.d`` and ``ds.dist``, at 4000 points of the plane and the air above it. (The
+    exact selection: the identity holds for any strategy, and its kernels compile fastest.)
+    """
+    from mi_quadspot.emitters.quadrig import attach_scene
+    scene = mi.load_dict(scene_dict(rig(mixed_fixtures(ies_file), sampler=sampler), res=8, spp=1))
+    attach_scene(scene)
+    emitter = scene.emitters()[0]
+    rng = np.random.default_rng(5)
+    count = 4000
+    it = dr.zeros(mi.SurfaceInteraction3f, count)
+    p = rng.uniform([-1, -1, 0], [1, 1, 0.5], (count, 3))
+    p[: count // 2, 2] = 0.0
+    it.p = mi.Point3f(*[mi.Float(p[:, k]) for k in range(3)])
+    it.n = mi.Normal3f(0, 0, dr.select(dr.arange(mi.UInt32, count) < count // 2, 1.0, 0.0))
+    sample = mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count)))
+    ds, weight = emitter.sample_direction(it, sample)
+    value, to_light, dist = emitter.fixture_intensity(mi.UInt32(ds.uv.x), it.p, it.time)
+    chosen = np.array(ds.pdf) > 0
+    weight, value = np.array(weight, dtype=np.float64), np.array(value, dtype=np.float64)
+    assert chosen.sum() > count // 4 and np.any(weight[:, chosen] > 0), 'few points lit: a poor test'
+    assert np.allclose(value[:, chosen], (weight * np.array(ds.pdf))[:, chosen], rtol=1e-5, atol=0)
+    assert np.allclose(np.array(to_light)[:, chosen], np.array(ds.d)[:, chosen], atol=1e-5)
+    assert np.allclose(np.array(dist)[chosen], np.array(ds.dist)[chosen], rtol=1e-6)
 
 
 def _one_point(x, y, z):
@@ -787,7 +947,7 @@ def test_light_tree_nodes_bound_their_fixtures():
 
     Reference: the fixtures themselves (positions, axes, cone angles), node by node.
     """
-    from mi_quadspot.emitters.quadrig import TREE_CLUSTER, build_light_tree
+    from mi_quadspot.emitters.selection.bvh import TREE_CLUSTER, build_light_tree
     rng = np.random.default_rng(3)
     n = 97
     positions = rng.uniform(-5, 5, (n, 3))

@@ -1,6 +1,5 @@
 """The ``quadspot`` emitter: a thin Mitsuba 3 adapter over an intensity distribution of :mod:`mi_quadspot.profiles` or :mod:`mi_quadspot.measured`."""
 
-import difflib
 import math
 
 import drjit as dr
@@ -9,27 +8,15 @@ import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
+from .fixture import (INTENSITY_WHAT, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted, check_to_world,
+                      gobo_uv)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
 __all__ = ['QuadSpot', 'KNOWN_PARAMETERS']
 
 #: Every plain-valued XML property quadspot reads (nested objects are Mitsuba's to check).
-KNOWN_PARAMETERS = ANGLE_PARAMETERS + ('profile', 'fixture', 'filename', 'efficacy', 'intensity',
-                                       'power', 'texture', 'to_world', 'sampling_weight')
-_VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spectrum', 'String')
-
-
-def _check_unknown(props):
-    """Name a misspelt parameter at once: otherwise 'feild_angle' would surface as 'no angle given'."""
-    for key in props.keys():
-        kind = props.type(key).name
-        if kind in _VALUE_TYPES and key not in KNOWN_PARAMETERS:
-            close = difflib.get_close_matches(key, KNOWN_PARAMETERS, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ''
-            raise ProfileError(
-                f"quadspot has no parameter '{key}'; {hint}known parameters: "
-                f"{', '.join(KNOWN_PARAMETERS)}")
+KNOWN_PARAMETERS = QUADSPOT_PARAMETERS
 
 
 #: Half-width of the band across the cutoff cone that carries the cut's derivative, relative to
@@ -67,57 +54,11 @@ def cutoff_edge(open_profile, u_cutoff, u):
     return term, in_band
 
 
-def _float_property(props, name, single=True):
-    """The XML/dict property ``name`` as a Python float; a ProfileError naming it if it is not a number.
-
-    With ``single``, a value finite in float64 but beyond float32 (where the
-    renders store it, and it would become Inf) is refused too.
-    """
-    value = props.get(name)
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ProfileError(f"{name} = {value!r} is not a number") from None
-    if single and math.isfinite(value) and abs(value) > FLOAT32_MAX:
-        raise ProfileError(f"{name} = {value:g} is beyond single precision: at most {FLOAT32_MAX:.4g} "
-                           f"in magnitude")
-    return value
-
-
-def _check_emitted(name, values, what):
-    """Raise ProfileError unless every one of ``values`` is finite in float32 and non-negative."""
-    values = [float(v) for v in values]
-    if not all(math.isfinite(v) and 0 <= v <= FLOAT32_MAX for v in values):
-        shown = values[0] if len(values) == 1 else values
-        raise ProfileError(f"{name} = {shown} is not allowed: {what} must be non-negative and "
-                           f"finite in single precision (at most {FLOAT32_MAX:.4g})")
-
-
-_INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
 #: Smallest versine (1 - cos of a half angle) a quadspot renders with: float32's smallest normal
 #: number is 1.2e-38, and the profiles square and divide by versines of this size.
 NARROWEST_VERSINE = 1e-30
-_POWER_WHAT = 'the emitted flux (W)'
 #: The parameters a refused update restores (the first part of their traverse keys).
 _RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
-
-
-def _check_intensity(props):
-    """A negative, NaN or float32-infinite radiant intensity is an error, not a silent clamp."""
-    if 'intensity' not in props:
-        return
-    kind = props.type('intensity')
-    if kind == mi.Properties.Type.Float:
-        values = [props.get('intensity')]
-    elif kind == mi.Properties.Type.Color:
-        values = list(props.get('intensity'))
-    elif kind == mi.Properties.Type.Spectrum:  # <spectrum value="-1"/> would otherwise load
-        values = list(props.get('intensity').values)
-    elif kind == mi.Properties.Type.String:
-        raise ProfileError(f"intensity = {props.get('intensity')!r} is not a number or a spectrum")
-    else:
-        return  # a texture object: checked after loading (_check_intensity_texture)
-    _check_emitted('intensity', values, _INTENSITY_WHAT)
 
 
 #: Wavelengths (nm) at which a spectral intensity is checked after an update: Mitsuba's range.
@@ -143,7 +84,7 @@ def _check_intensity_texture(texture):
             if bad.any():
                 raise ProfileError(f"intensity: the spectrum is {array[bad][0]} at "
                                    f"{np.ravel(_CHECK_WAVELENGTHS)[bad.nonzero()[0][0] % 48]:.0f} nm; "
-                                   f"{_INTENSITY_WHAT} must be non-negative and finite in single "
+                                   f"{INTENSITY_WHAT} must be non-negative and finite in single "
                                    f"precision (at most {FLOAT32_MAX:.4g})")
     else:
         values = mi.traverse(texture)
@@ -154,8 +95,8 @@ def _check_intensity_texture(texture):
             array = np.ravel(np.array(dr.detach(value), dtype=np.float64))
             bad = array[~(np.isfinite(array) & (array >= 0) & (array <= FLOAT32_MAX))]
             if bad.size:  # the whole value when it is a colour, else the first bad one
-                _check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], _INTENSITY_WHAT)
-    _check_emitted('intensity', [largest], _INTENSITY_WHAT)
+                check_emitted(f'intensity.{key}', array if array.size <= 4 else bad[:1], INTENSITY_WHAT)
+    check_emitted('intensity', [largest], INTENSITY_WHAT)
     return largest
 
 
@@ -200,29 +141,10 @@ class _Table:
         return self.table
 
 
-def _distribution_source(props, profile, given):
-    """The source for ``profile`` (``measured`` reads ``filename`` and ``efficacy``)."""
-    if profile != 'measured':
-        for name in ('filename', 'efficacy'):
-            if name in props:
-                raise ProfileError(f"{name} is a parameter of profile 'measured' only; "
-                                   f"this emitter has profile = {profile!r}")
-        profiles.profile_class(profile)
-        return _Analytic(profile)
-    if 'filename' not in props:
-        raise ProfileError("profile 'measured' needs filename: an IES (.ies) or "
-                           "EULUMDAT (.ldt) photometric file")
-    if given:
-        raise ProfileError(f"profile 'measured' takes its distribution from the file; "
-                           f"remove {', '.join(given)}")
-    from .. import measured
-    filename = str(props.get('filename'))
-    if not filename.strip():
-        raise ProfileError(f"filename = {filename!r} is empty: profile 'measured' needs the path of "
-                           f"an IES (.ies) or EULUMDAT (.ldt) photometric file")
-    efficacy = _float_property(props, 'efficacy', single=False) if 'efficacy' in props else measured.DEFAULT_EFFICACY
-    path = mi.file_resolver().resolve(filename)
-    return _Table(measured.Measured(str(path), efficacy=efficacy))
+def _distribution_source(record):
+    """The source for the record's profile (``measured``: its table, read by :meth:`.fixture.Fixture.check_source`)."""
+    record.check_source()
+    return _Table(record.measured) if record.profile == 'measured' else _Analytic(record.profile)
 
 
 def _jit():
@@ -379,26 +301,11 @@ class QuadSpot(DeltaLight):
 
     def __init__(self, props):
         mi.Emitter.__init__(self, props)  # not super(): the body is shared by per-variant classes
-        _check_unknown(props)
-        self.m_profile = props.get('profile', 'soft')
-        given = {name: _float_property(props, name) for name in ANGLE_PARAMETERS
-                 if name in props}
-        self.m_fixture = props.get('fixture') if 'fixture' in props else None
-        if self.m_fixture is not None:  # a preset; explicit profile/angles override it
-            from ..fixtures import resolve
-            self.m_profile, given = resolve(
-                self.m_fixture, props.get('profile') if 'profile' in props else None, given)
-        if 'intensity' in props and 'power' in props:
-            raise ProfileError(
-                "intensity and power were both given; set one: intensity is the radiant "
-                "intensity on the axis (W/sr), power the total flux (W)")
-        _check_intensity(props)
+        # The record checks what was given (fixture.py, the checks a rig's rows get too).
+        record = Fixture.from_properties(props, self.id())
+        self.m_profile, given, self.m_fixture = record.profile, record.angles, record.preset
         self.m_intensity = props.get_emissive_texture('intensity', 1.0)
-        self.m_power = None
-        if 'power' in props:
-            power = _float_property(props, 'power')
-            _check_emitted('power', [power], _POWER_WHAT)
-            self.m_power = _parameter(power)
+        self.m_power = None if record.power is None else _parameter(record.power)
         self.m_texture = props.get('texture') if 'texture' in props else None
         self.m_flags = mi.EmitterFlags.DeltaPosition
         if self.m_texture is not None:
@@ -412,7 +319,7 @@ class QuadSpot(DeltaLight):
         dr.make_opaque(matrix)
         self.m_to_world = mi.AffineTransform4f(matrix)
         self.m_angles = {name: _parameter(value) for name, value in given.items()}
-        self.m_source = _distribution_source(props, self.m_profile, given)
+        self.m_source = _distribution_source(record)
         self.m_good = None  # the last accepted parameters (_snapshot), restored when an update is refused
         self.parameters_changed()
 
@@ -453,12 +360,9 @@ class QuadSpot(DeltaLight):
         values = {name: profiles.to_float(value) for name, value in self.m_angles.items()}
         self.m_source.check(values)
         if self.m_power is not None:
-            _check_emitted('power', [profiles.to_float(self.m_power)], _POWER_WHAT)
+            check_emitted('power', [profiles.to_float(self.m_power)], POWER_WHAT)
         largest = _check_intensity_texture(self.m_intensity)
-        if not np.all(np.isfinite(np.array(self.m_to_world.matrix, dtype=np.float64))):
-            matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4).tolist()
-            raise ProfileError(f"to_world = {matrix} is not allowed: the emitter-to-world transform "
-                               f"must be finite")
+        check_to_world(np.array(self.m_to_world.matrix, dtype=np.float64))
         weight = self.sampling_weight()
         if not (math.isfinite(weight) and weight >= 0):
             raise ProfileError(f"sampling_weight = {weight} is not allowed: the relative probability "
@@ -610,9 +514,7 @@ class QuadSpot(DeltaLight):
     def _gobo(self, profile, local_dir, si, active):
         if self.m_texture is None:
             return 1.0
-        tan_cutoff = dr.tan(dr.deg2rad(0.5 * profile.cutoff_angle()))
-        si.uv = mi.Point2f(0.5 + 0.5 * local_dir.x / (local_dir.z * tan_cutoff),
-                           0.5 + 0.5 * local_dir.y / (local_dir.z * tan_cutoff))
+        si.uv = gobo_uv(local_dir, profile.cutoff_angle())
         return self.m_texture.eval(si, active)
 
     def _radiance(self, it, local_dir, active):
@@ -715,6 +617,61 @@ class QuadSpot(DeltaLight):
     def fixture_profiles(self):
         """``[profile]``, in the order of :meth:`fixture_names`."""
         return [self.m_profile]
+
+    def fixture_record(self, name=None):
+        """This quadspot's current parameters as a :class:`.fixture.Fixture` record (what a rig reads
+        of a nested quadspot): ``name`` (default the id), the intensity texture evaluated (a
+        constant colour), to_world's matrix, the measured table and the gobo object."""
+        si = _zeros(mi.SurfaceInteraction3f)
+        color = self.m_intensity.eval(si)
+        matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4)
+        record = Fixture(self.id() if name is None else name, self.m_profile,
+                         {k: profiles.to_float(v) for k, v in self.m_angles.items()},
+                         intensity=[profiles.to_float(color[k]) for k in range(len(color))],
+                         power=None if self.m_power is None else profiles.to_float(self.m_power),
+                         matrix=matrix, measured=getattr(self.m_source, 'table', None), texture=self.m_texture)
+        record.preset = self.m_fixture  # its angles are resolved already
+        return record
+
+    # -- the beam table (BEAMS_PROTOCOL.md) -------------------------------
+    def beam_cones(self):
+        """The light's cone for the haze integrator: dict of detached arrays of width 1.
+
+        ``position`` (Point3f), ``axis`` (Vector3f, unit, local +z in world space), ``cos_cutoff``
+        (Float: cosine of the half angle of the outer cone, the profile's D = 0 cone or its
+        cutoff_angle; -1 where it emits over the whole sphere), ``weight`` (Float: luminance of the
+        axis radiant intensity, W/sr; a measured table's peak; in spectral variants the
+        intensity spectrum's mean).
+        """
+        profile = self.m_cache
+        u_end = profiles.to_float(profile.u_end)
+        si = _zeros(mi.SurfaceInteraction3f)
+        if mi.is_spectral:
+            value = float(self.m_intensity.mean())
+        else:
+            color = np.ravel(np.array(self.m_intensity.eval(si), dtype=np.float64))
+            value = float(np.dot(color, [0.212671, 0.715160, 0.072169])) if color.size == 3 else float(color[0])
+        scale = profiles.to_float(dr.detach(self._axis_scale(profile)))
+        matrix = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4)
+        axis = matrix[:3, 2] / np.linalg.norm(matrix[:3, 2])
+        return {'position': mi.Point3f(*[mi.Float([matrix[k, 3]]) for k in range(3)]),
+                'axis': mi.Vector3f(*[mi.Float([axis[k]]) for k in range(3)]),
+                'cos_cutoff': mi.Float([-1.0 if u_end >= 2 else 1.0 - u_end]), 'weight': mi.Float([value * scale])}
+
+    def fixture_intensity(self, index, p, time=0.0, active=True, wavelengths=None):
+        """``(value, to_light, dist)``: the unoccluded ``I(w) / r^2`` (Spectrum) this light sends to
+        world point ``p``, the unit vector from ``p`` to it and the distance: ``sample_direction``'s
+        weight (its ``ds.pdf`` is 1). ``index`` is ignored (one fixture); ``wavelengths``: the
+        ray's, in spectral variants."""
+        it = _zeros(mi.SurfaceInteraction3f)
+        it.p = _as(mi.Point3f, p)
+        it.time = _as(mi.Float, time)
+        if wavelengths is not None:
+            it.wavelengths = wavelengths
+        to_point = it.p - self.m_to_world.translation()
+        dist = dr.norm(to_point)
+        value = self._weight(it, to_point, _as(mi.Bool, active))
+        return value, mi.Vector3f(-to_point * dr.rcp(dist)), dist
 
     def metadata(self):
         """``[(id, info)]``: this light for EXR headers and listings, in plain Python values
