@@ -19,7 +19,7 @@ LAYERS = [
     {'xp', 'names', 'frames', 'colour', 'deprecation'},
     {'profiles', 'photometry', 'gobo'},
     {'measured', 'fixtures'},
-    {'emitters', 'integrators'},
+    {'emitters', 'integrators', 'registry'},
     {'exr', 'scene', 'fit', 'plots', 'lux'},
     {'stage', 'batch', 'dmx'},
     {'cli', '__main__', '__init__'},

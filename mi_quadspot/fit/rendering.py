@@ -250,9 +250,10 @@ class _Parameter:
 
 def _make_parameter(scene, params, name):
     """:class:`_Parameter`, or :class:`_FixtureArrayParameter` for a per-fixture array of a ``quadrig``."""
+    from ..emitters import is_rig
     key = name.rsplit('.', 1)[0] if name.endswith(('.to_world.rotation', '.to_world.translation')) else name
     emitter_id = key.partition('.')[0]
-    rig = next((e for e in scene.emitters() if e.id() == emitter_id and hasattr(e, 'm_fixture_names')), None)
+    rig = next((e for e in scene.emitters() if e.id() == emitter_id and is_rig(e)), None)
     if rig is None or key not in params:
         return _Parameter(scene, params, name)
     return _FixtureArrayParameter(scene, params, name, len(rig.fixture_names()))

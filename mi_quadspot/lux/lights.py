@@ -1,4 +1,4 @@
-"""The lights whose direct illuminance is computed exactly, and the one adapter onto today's emitters.
+"""The lights whose direct illuminance is computed exactly.
 
 Exact: every delta light, whose ``I(w) / r^2`` (or irradiance) at a point is a
 closed form: ``quadspot`` and each fixture of a ``quadrig`` (this package), and
@@ -17,60 +17,37 @@ from .grid import LuxError
 __all__ = ['Light', 'exact_lights', 'fixture_intensity', 'light_positions']
 
 
-# ---------------------------------------------------------------------------------------------
-# ADAPTER, to be replaced by the emitters' public beam table (BEAMS_PROTOCOL.md):
-# ``emitter.fixture_intensity(index, p, time, active)`` once it lands on both emitters. Until
-# then it is built from what today's emitters offer: a quadrig's ``eval_direction`` with the
-# fixture's index in ``ds.uv.x`` (its documented contract: I_i D_i(w) / r^2 of that fixture),
-# and, for a quadspot and Mitsuba's delta lights, ``sample_direction``, whose weight times
-# ``ds.pdf`` (1 for a delta light) is I D(w) / r^2 exactly. Nothing else in mi_quadspot.lux
-# evaluates an emitter.
-# ---------------------------------------------------------------------------------------------
-def fixture_intensity(emitter, index, p, time=0.0, active=True, positions=None):
+def fixture_intensity(emitter, index, p, time=0.0, active=True):
     """The unoccluded ``I_i(w) / r^2`` (W/m^2 per unit cos, ``mi.Spectrum``; a directional light's
     irradiance, its ``dist`` beyond the scene's bounding sphere) that fixture ``index``
     (UInt32; ignored by a single light) of ``emitter`` sends to the world points ``p`` (Point3f).
 
-    ``positions`` (Point3f, one per fixture) is needed for a quadrig. Returns → (value,
-    to_light: unit Vector3f from ``p`` toward the fixture, dist: Float).
+    This package's emitters answer it themselves (``fixture_intensity``, their beam table);
+    for Mitsuba's delta lights ``sample_direction``'s weight times ``ds.pdf`` (1 for a delta
+    light) is I D(w) / r^2 exactly.  Returns → (value, to_light: unit Vector3f from ``p`` toward
+    the fixture, dist: Float).
     """
-    if hasattr(emitter, 'fixture_intensity'):  # the public beam table, once the emitters have it
+    if hasattr(emitter, 'fixture_intensity'):
         return emitter.fixture_intensity(index, p, time, active)
     it = dr.zeros(mi.Interaction3f, dr.width(p))
     it.p, it.time = mi.Point3f(p), mi.Float(time)
-    active = mi.Bool(active)
-    if _is_rig(emitter):
-        position = dr.gather(mi.Point3f, positions, index, active)
-        ds = dr.zeros(mi.DirectionSample3f, dr.width(p))
-        ds.p, ds.uv, ds.delta = position, mi.Point2f(mi.Float(index), 0.0), True
-        value = emitter.eval_direction(it, ds, active)
-        to_light = mi.Vector3f(position - it.p)
-        dist = dr.norm(to_light)
-        return value, to_light / dr.select(dist > 0, dist, 1.0), dist
-    ds, weight = emitter.sample_direction(it, mi.Point2f(0.5), active)
+    ds, weight = emitter.sample_direction(it, mi.Point2f(0.5), mi.Bool(active))
     return weight * ds.pdf, ds.d, ds.dist
-
-
-def _is_rig(emitter):
-    """Whether ``emitter`` holds many fixtures (a quadrig: it lists them with ``fixtures()``)."""
-    return hasattr(emitter, 'fixtures')
 
 
 class Light:
     """One emitter of the scene computed exactly: ``emitter``, its ``name`` and ``kind``, its fixtures'
     world ``positions`` ((F, 3) float64; none for a directional light, which is one fixture at
-    infinity) and, for a rig, their Dr.Jit copy (``table``)."""
+    infinity)."""
 
     def __init__(self, emitter, name, kind, positions):
         self.emitter, self.name, self.kind = emitter, name, kind
         self.positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        self.table = mi.Point3f(*[mi.Float(self.positions[:, k]) for k in range(3)])
         self.count = max(1, len(self.positions))
 
     def intensity(self, index, p, active=True):
         """:func:`fixture_intensity` of this light's fixture ``index`` at ``p``."""
-        return fixture_intensity(self.emitter, index, p, 0.0, active,
-                                 positions=self.table)
+        return fixture_intensity(self.emitter, index, p, 0.0, active)
 
 
 def _kind(emitter):
@@ -80,8 +57,8 @@ def _kind(emitter):
 
 def light_positions(emitter):
     """World positions (F, 3) of a delta-position emitter's fixtures (one for a single light)."""
-    if _is_rig(emitter):
-        return np.array([f['position'] for f in emitter.fixtures()], dtype=np.float64)
+    if hasattr(emitter, 'beam_cones'):
+        return np.array(emitter.beam_cones()['position'], dtype=np.float64).reshape(3, -1).T
     box = emitter.bbox()
     return np.array([[float(box.min[k]) for k in range(3)]])
 

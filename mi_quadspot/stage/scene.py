@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import colour
 from . import geometry as geo
 from . import light
 
@@ -70,7 +71,7 @@ def _quadspot(fixture, beam):
     from ..emitters.fixture import Fixture
     spot = Fixture.from_row(fixture, where='scene_dict').quadspot_dict()
     if mi.is_spectral:
-        spot['intensity'] = light.intensity_spectrum(beam.cct_K, beam.gel, light.luminance(beam.intensity))
+        spot['intensity'] = colour.intensity_spectrum(beam.cct_K, beam.gel, colour.luminance(beam.intensity))
     return spot
 
 
