@@ -11,6 +11,8 @@ a literal that the tests read back from the XML with the standard library.
 import io
 import zipfile
 
+import dpkt
+
 from stage_files import write_mvr
 
 IDENTITY = '{1,0,0,0}{0,1,0,0}{0,0,1,0}{0,0,0,1}'
@@ -172,3 +174,25 @@ def write_plot(path, fixtures=FIXTURES):
     gdtfs = {spec: GDTFS[spec]() for spec in {f[2] for f in fixtures}}
     children = ''.join(fixture_xml(n, u, s, a, i) for i, (n, u, s, a) in enumerate(fixtures))
     return write_mvr(path, children, gdtfs), gdtfs
+
+
+# Packets as the senders and a capture hold them (sACN by the sacn package itself; IPv4/UDP by dpkt).
+
+CID_A, CID_B = tuple(range(16)), tuple(range(100, 116))
+
+
+def sacn_bytes(universe, values, cid=CID_A, priority=100, sequence=1, terminated=False):
+    from sacn.messages.data_packet import DataPacket
+    packet = DataPacket(cid=cid, sourceName='test', universe=universe, dmxData=tuple(values),
+                        priority=priority, sequence=sequence, streamTerminated=terminated)
+    return bytes(packet.getBytes())
+
+
+def ethernet_udp(payload, dport, src='127.0.0.1', fragment=False):
+    import socket
+    udp = dpkt.udp.UDP(sport=40000, dport=dport, data=payload)
+    udp.ulen = len(udp)
+    ip = dpkt.ip.IP(src=socket.inet_aton(src), dst=socket.inet_aton('127.0.0.1'), p=dpkt.ip.IP_PROTO_UDP,
+                    data=udp, mf=int(fragment))
+    ip.len = len(ip)
+    return bytes(dpkt.ethernet.Ethernet(src=b'\x00' * 6, dst=b'\xff' * 6, type=dpkt.ethernet.ETH_TYPE_IP, data=ip))

@@ -283,3 +283,9 @@ def run_chi2(sample_dir, pdf_sr, theta_max, sample_count=400_000, res=61):
                          sample_count=sample_count, res=res, ires=6)
     ok = test.run(0.01)
     return ok, test.p_value, test.messages, float(test.pdf_sum[0])
+
+
+def chi2_sf(chi2, dof):
+    """P(X >= chi2) for a chi-square variable of ``dof`` degrees of freedom (Wilson-Hilferty, 1931)."""
+    z = ((chi2 / dof) ** (1 / 3) - (1 - 2 / (9 * dof))) / math.sqrt(2 / (9 * dof))
+    return 0.5 * math.erfc(z / math.sqrt(2))

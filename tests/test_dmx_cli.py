@@ -12,8 +12,8 @@ import zipfile
 
 import dmx_files
 import dpkt
+from dmx_files import ethernet_udp, sacn_bytes
 from references import STAGE_DIR, shared_file
-from test_dmx_record import ethernet_udp, sacn_bytes
 
 from mi_quadspot import cli
 

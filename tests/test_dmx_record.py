@@ -14,16 +14,9 @@ import dpkt
 import numpy as np
 import pytest
 
+from dmx_files import CID_B, ethernet_udp, sacn_bytes
 from mi_quadspot.dmx import record
 
-CID_A, CID_B = tuple(range(16)), tuple(range(100, 116))
-
-
-def sacn_bytes(universe, values, cid=CID_A, priority=100, sequence=1, terminated=False):
-    from sacn.messages.data_packet import DataPacket
-    packet = DataPacket(cid=cid, sourceName='test', universe=universe, dmxData=tuple(values),
-                        priority=priority, sequence=sequence, streamTerminated=terminated)
-    return bytes(packet.getBytes())
 
 
 def deliver(receiver, datagrams, port=None):
@@ -118,16 +111,6 @@ def test04_a_flood_coalesces_to_the_latest_state():
                          for i in range(100)])
         assert list(rx.merger.state) == [1] and rx.merger.counts['stale_sequence'] == 0
         assert rx.merger.state[1][:2].tolist() == [(1999) % 256, 99]
-
-
-def ethernet_udp(payload, dport, src='127.0.0.1', fragment=False):
-    import socket
-    udp = dpkt.udp.UDP(sport=40000, dport=dport, data=payload)
-    udp.ulen = len(udp)
-    ip = dpkt.ip.IP(src=socket.inet_aton(src), dst=socket.inet_aton('127.0.0.1'), p=dpkt.ip.IP_PROTO_UDP,
-                    data=udp, mf=int(fragment))
-    ip.len = len(ip)
-    return bytes(dpkt.ethernet.Ethernet(src=b'\x00' * 6, dst=b'\xff' * 6, type=dpkt.ethernet.ETH_TYPE_IP, data=ip))
 
 
 @pytest.mark.parametrize('kind', ['pcap', 'pcapng'])

@@ -13,16 +13,10 @@ import numpy as np
 import pytest
 
 from mi_quadspot.integrators import cones, equiangular as ea
-from references import integrate
+from references import chi2_sf, integrate
 
 # (delta, D, t_a, t_b): a light beside the middle of the interval, one far off it, one ahead of
 # the interval, a ray passing 2 mm from the light (narrow peak), an interval running to infinity.
-def chi2_sf(chi2, dof):
-    """P(X >= chi2) for a chi-square variable of ``dof`` degrees of freedom (Wilson-Hilferty, 1931)."""
-    z = ((chi2 / dof) ** (1 / 3) - (1 - 2 / (9 * dof))) / math.sqrt(2 / (9 * dof))
-    return 0.5 * math.erfc(z / math.sqrt(2))
-
-
 CASES = [(5.0, 1.0, 0.0, 10.0), (2.0, 30.0, 0.5, 4.0), (-3.0, 0.4, 0.0, 7.0),
          (4.0, 0.002, 3.0, 5.0), (1.0, 2.0, 0.0, math.inf)]
 

@@ -19,8 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from references import Reference, integrate
-from test_equiangular import chi2_sf
+from references import Reference, chi2_sf, integrate
 
 mi = pytest.importorskip('mitsuba')
 dr = pytest.importorskip('drjit')

@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import colour
 from ..stage import light as stage_light
 
 __all__ = ['BeamValues', 'BeamProgram', 'StageBinding', 'fixture_beams', 'iris_cutoff_angle', 'dmx_profile', 'kind_of',
@@ -208,7 +209,7 @@ def _slot(function, channel_set, gdtf_type):
 def _slot_filter(slot):
     """``(linear sRGB transmittance, warning or None)`` of a colour wheel slot (open where unreadable)."""
     try:
-        rgb, note = stage_light.xyY_to_rgb(float(slot.color.x), float(slot.color.y), float(slot.color.Y))
+        rgb, note = colour.xyY_to_rgb(float(slot.color.x), float(slot.color.y), float(slot.color.Y))
     except (TypeError, ValueError) as error:
         return np.ones(3), f'wheel slot {slot.name!r}: {error}: open'
     return rgb, note
@@ -219,7 +220,7 @@ def _cct_rgb(kelvin):
     :func:`mi_quadspot.stage.light.blackbody_rgb` (1000 K to 40000 K)."""
     global _CCT_TABLE
     if _CCT_TABLE is None:
-        _CCT_TABLE = np.array([stage_light.blackbody_rgb(1e6 / m)[0] for m in _MIRED])
+        _CCT_TABLE = np.array([colour.blackbody_rgb(1e6 / m)[0] for m in _MIRED])
     mired = np.clip(1e6 / np.asarray(kelvin, dtype=np.float64), _MIRED[0], _MIRED[-1])
     return np.stack([np.interp(mired, _MIRED, _CCT_TABLE[:, i]) for i in range(3)], axis=-1)
 
@@ -239,14 +240,14 @@ def _ct_filter(target, base):
     the temperatures are equal): a colour correction gel's colour, not its loss."""
     target, base = np.asarray(target, dtype=np.float64), np.asarray(base, dtype=np.float64)
     ratio = _cct_rgb(target) / _cct_rgb(base)
-    ratio = ratio / (ratio @ stage_light.LUMINANCE)[..., None]
+    ratio = ratio / (ratio @ colour.LUMINANCE)[..., None]
     return np.where((np.abs(target - base) <= 1e-9 * base)[..., None], 1.0, ratio)
 
 
 def _normalise(rgb):
     """``(rgb / luminance, luminance)`` with negative components set to 0 first (rows of an array)."""
     rgb = np.maximum(rgb, 0.0)
-    lum = rgb @ stage_light.LUMINANCE
+    lum = rgb @ colour.LUMINANCE
     safe = np.where(lum > 0, lum, 1.0)
     return rgb / safe[..., None], lum
 
@@ -376,7 +377,7 @@ def _apply(b, groups, gdtf_type, base, base_cct):
                                   f'rendered as its mean duty {STROBE_DUTY:g}')
     source, _ = _normalise(base)
     if additive:
-        rgb = stage_light.XYZ_TO_SRGB @ mix
+        rgb = colour.XYZ_TO_SRGB @ mix
         if np.any(rgb < 0):
             b.warnings.append(f'the emitter mix lies outside the sRGB gamut (rgb {np.round(rgb, 4).tolist()}): '
                               f'negative components set to 0')
@@ -542,7 +543,7 @@ class BeamProgram:
         np.add.at(full, rows[ok], self.f_xyz[fk[ok], 1])
         additive = np.zeros(n, dtype=bool)
         additive[rows[ok]] = True
-        emitted, _ = _normalise(mix @ stage_light.XYZ_TO_SRGB.T)
+        emitted, _ = _normalise(mix @ colour.XYZ_TO_SRGB.T)
         source = np.where((additive & (mix[:, 1] > 0))[:, None], emitted, self.base)
         level = np.where(additive, np.divide(mix[:, 1], full, out=np.zeros(n), where=full > 0), 1.0)
         # filters
