@@ -270,7 +270,7 @@ def test_list_json_has_the_issues_keys_for_beams_and_skipped(tmp_path):
     listing = json.loads(result.stdout)
     keys = {'fixture', 'uuid', 'fixture_id', 'gdtf', 'mode', 'beam', 'profile', 'beam_angle',
             'field_angle', 'flux_lm', 'power_W', 'cct_K', 'position_m', 'direction', 'warnings'}
-    assert set(listing) == {'beams', 'skipped'}
+    assert set(listing) == {'beams', 'skipped', 'warnings'}  # issue 22: plot warnings reach --json
     (beam,) = listing['beams']
     assert keys <= set(beam) and beam['profile'] == 'dual' and beam['beam_angle'] == pytest.approx(19)
     assert listing['skipped'] == [{'fixture': 'Missing', 'uuid': 'E0000000-0000-0000-0000-000000000001',

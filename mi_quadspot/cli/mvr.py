@@ -1,13 +1,12 @@
 """``quadspot mvr``: list, render or export an MVR stage plot with its GDTF fixtures."""
 
-import json
 import sys
 from pathlib import Path
 
 from ..scene import DEFAULT_VARIANT, set_variant
 from ..stage import scene as stage_scene
 from ..stage.mvr import MVRError, read_mvr
-from .common import CLIError, add_subcommand, check_writable, parse_resolution
+from .common import CLIError, add_subcommand, check_writable, json_text, parse_resolution
 from .render import render_to_exr
 
 __all__ = ['add_parser', 'run']
@@ -29,7 +28,9 @@ are listed as skipped with the reason, and the rest still render.
 
 def _read(args):
     try:
-        return read_mvr(args.plot, load_geometry=not args.list, default_beam=args.default_beams)
+        # --list loads the fixtures' own models only: their shading warnings, not the venue.
+        return read_mvr(args.plot, load_geometry='fixtures' if args.list else True,
+                        default_beam=args.default_beams)
     except MVRError as error:
         raise CLIError(str(error)) from error
 
@@ -40,7 +41,7 @@ def _print_listing(plot, stream):
     for b in plot.beams:
         rows.append((b.fixture[:28], b.fixture_id or '-', b.beam[:18], b.profile, f'{b.beam_angle:.1f}',
                      f'{b.field_angle:.1f}', f'{b.flux_lm:.0f}', f'{b.power_W:.3g}', f'{b.cct_K:.0f}',
-                     f'pan/tilt {b.pan:.1f}/{b.tilt:.1f}' if b.aim == 'pan/tilt' else b.aim,
+                     f'{b.aim} {b.pan:.1f}/{b.tilt:.1f}' if b.aim.startswith('pan/tilt') else b.aim,
                      ' '.join(f'{c:.2f}' for c in b.position_m),
                      ' '.join(f'{c:+.2f}' for c in b.direction)))
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
@@ -79,11 +80,14 @@ def run(args):
                        f"written next to it)")
     if args.output:
         check_writable(Path(args.output))
+    if args.xml:
+        if Path(args.xml).suffix.lower() != '.xml':
+            raise CLIError(f"--xml {args.xml!r}: the scene must be an .xml file (its PLY meshes go beside it)")
+        check_writable(Path(args.xml), '--xml')
     if args.list:
         plot = _read(args)
         if args.json:
-            json.dump(plot.listing(), sys.stdout, indent=1)
-            sys.stdout.write('\n')
+            sys.stdout.write(json_text(plot.listing()) + '\n')
         else:
             _print_listing(plot, sys.stdout)
         return 0
@@ -91,6 +95,9 @@ def run(args):
     plot = _read(args)
     for w in plot.warnings:
         print(f'quadspot: warning: {w}', file=sys.stderr)
+    for b in plot.beams:
+        for w in b.warnings:
+            print(f'quadspot: warning: {b.fixture} ({b.uuid}) {b.beam}: {w}', file=sys.stderr)
     if plot.skipped and not args.quiet:
         print(f'quadspot: {len(plot.skipped)} fixture(s) or beam(s) skipped (see --list)', file=sys.stderr)
     set_variant(args.variant)

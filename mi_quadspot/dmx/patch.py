@@ -45,12 +45,12 @@ import io
 import math
 import re
 import xml.etree.ElementTree as ElementTree
-import zipfile
 from dataclasses import dataclass, field
 
 import numpy as np
 import pygdtf
 
+from ..stage import gdtf as stage_gdtf
 from ..stage import mvr as stage_mvr
 
 __all__ = ['read_patch', 'read_gdtf', 'Patch', 'FixturePatch', 'Channel', 'ChannelFunction',
@@ -243,16 +243,12 @@ def _shift_values(root):
 
 
 def _description(data):
-    """``(root element, archive or None)`` of GDTF archive bytes or a description.xml path."""
+    """``(root element, archive or None)`` of GDTF archive bytes or a description.xml path
+    (the stage reader's bounded read)."""
     try:
-        if isinstance(data, (bytes, bytearray)):
-            archive = zipfile.ZipFile(io.BytesIO(data))
-            if 'description.xml' not in archive.namelist():
-                raise PatchError('the archive has no description.xml')
-            return ElementTree.fromstring(archive.read('description.xml')), archive
-        return ElementTree.parse(str(data)).getroot(), None
-    except (zipfile.BadZipFile, ElementTree.ParseError, OSError) as error:
-        raise PatchError(f'cannot read the GDTF: {type(error).__name__}: {error}') from error
+        return stage_gdtf.read_description(data)
+    except stage_gdtf.GDTFError as error:
+        raise PatchError(str(error)) from error
 
 
 def _xyY(color):
@@ -274,15 +270,7 @@ def read_gdtf(data, modes=None, spec=''):
     ft_node = root.find('FixtureType')
     if ft_node is None:
         raise PatchError('description.xml has no <FixtureType>')
-    collect = ft_node.find('DMXModes')
-    if collect is not None and modes is not None:
-        wanted = set(modes)
-        present = [m for m in collect.findall('DMXMode')]
-        names = {m.get('Name') for m in present}
-        keep_first = bool(wanted - names)
-        for index, node in enumerate(present):
-            if node.get('Name') not in wanted and not (keep_first and index == 0):
-                collect.remove(node)
+    stage_gdtf.keep_modes(root, modes)  # the stage reader's one mechanism
     _shift_values(ft_node)
     try:
         gdtf = pygdtf.FixtureType(dsc_file=io.BytesIO(ElementTree.tostring(root)))
@@ -488,8 +476,8 @@ def read_patch(path):
             types[spec] = f"GDTFSpec {spec!r} is not in the archive" if spec else 'no GDTFSpec'
             continue
         try:
-            types[spec] = read_gdtf(reader.package.read(member), modes, spec)
-        except PatchError as error:
+            types[spec] = read_gdtf(reader.member_bytes(member), modes, spec)
+        except (PatchError, stage_mvr.ArchiveError) as error:
             types[spec] = f'GDTF {member!r}: {error}'
     fixtures, skipped, warnings = [], [], []
     for node in nodes:

@@ -21,8 +21,10 @@ import pygdtf
 
 from .. import frames
 from ..deprecation import moved_names
+from .archive import ArchiveError, read_member
 
-__all__ = ['FixtureType', 'BeamChain', 'Link', 'Model', 'GDTFError', 'load_fixture_type']
+__all__ = ['FixtureType', 'BeamChain', 'Link', 'Model', 'GDTFError', 'load_fixture_type', 'keep_modes',
+           'read_description']
 
 #: ``rotation`` lived here until the frame arithmetic got one module (:mod:`mi_quadspot.frames`).
 __getattr__ = moved_names(__name__, {'rotation': frames})
@@ -141,10 +143,13 @@ class FixtureType:
     def _walk(self, geometry, links, motions, chains, models, seen, position=None, label=None):
         name = geometry.name or ''
         motion = motions.get(name, {})
-        kind = 'pan' if 'pan' in motion else ('tilt' if 'tilt' in motion else None)
-        link = Link(name, _matrix(position if position is not None else geometry.position),
-                    kind, motion.get(kind) if kind else None)
-        here = links + [link]
+        kinds = [k for k in ('pan', 'tilt') if k in motion]
+        here = links + [Link(name, _matrix(position if position is not None else geometry.position),
+                             kinds[0] if kinds else None, motion.get(kinds[0]) if kinds else None)]
+        if len(kinds) == 2:
+            # One geometry driven by both Pan and Tilt (a mirror scanner, some heads): pan about
+            # its Z, then tilt about the turned X, as two links at the same place.
+            here.append(Link(name, np.eye(4), 'tilt', motion['tilt']))
         if isinstance(geometry, pygdtf.GeometryReference):
             target = self.gdtf.geometries.get_geometry_by_name(geometry.geometry) \
                 if geometry.geometry else None
@@ -175,7 +180,10 @@ class FixtureType:
         return self.raw_beams.get(beam.name, {})
 
     def model_file(self, model):
-        """``(bytes, extension)`` of a model's mesh in the archive (glTF preferred), or None."""
+        """``(bytes, extension)`` of a model's mesh in the archive (glTF preferred), or None.
+
+        Raises ArchiveError (naming the member) for a member beyond :mod:`.archive`'s bounds.
+        """
         if self.archive is None or not str(model.file or ''):
             return None
         stem = model.file.name
@@ -183,7 +191,7 @@ class FixtureType:
         for folder, ext in (('models/gltf/', 'glb'), ('models/gltf/', 'gltf'), ('models/3ds/', '3ds')):
             path = f'{folder}{stem}.{ext}'
             if path in names:
-                return self.archive.read(path), ext
+                return read_member(self.archive, path, f'GDTF {self.name!r}: '), ext
         return None
 
 
@@ -194,24 +202,53 @@ def _raw_beams(root):
     return beams
 
 
-def load_fixture_type(data=None, description=None):
-    """A :class:`FixtureType` from GDTF archive bytes ``data`` or a bare ``description.xml`` path.
+def read_description(data):
+    """``(description.xml root element, archive or None)`` of GDTF archive bytes or a
+    ``description.xml`` path, the member read within :mod:`.archive`'s bounds.
 
-    Raises GDTFError when the archive or its description cannot be read.
+    Raises GDTFError (an ArchiveError's message naming the member) when it cannot be read.
     """
     try:
-        if data is not None:
+        if isinstance(data, (bytes, bytearray)):
             archive = zipfile.ZipFile(io.BytesIO(data))
             if 'description.xml' not in archive.namelist():
                 raise GDTFError('the archive has no description.xml')
-            gdtf = pygdtf.FixtureType(io.BytesIO(data))
-            root = ElementTree.fromstring(archive.read('description.xml'))
-        else:
-            archive = None
-            gdtf = pygdtf.FixtureType(dsc_file=str(description))
-            root = ElementTree.parse(str(description)).getroot()
-    except GDTFError:
-        raise
+            return ElementTree.fromstring(read_member(archive, 'description.xml')), archive
+        return ElementTree.parse(str(data)).getroot(), None
+    except (zipfile.BadZipFile, ElementTree.ParseError, ArchiveError, OSError) as error:
+        raise GDTFError(f'cannot read the GDTF: {type(error).__name__}: {error}') from error
+
+
+def keep_modes(root, modes):
+    """Remove from the description ``root`` every ``<DMXMode>`` not named in ``modes`` (in place).
+
+    pygdtf builds every mode (deep copies of the geometry tree per mode: a GDTF of 165 modes
+    takes it about 27 s); a plot needs only the modes its fixtures use. When a name of
+    ``modes`` is not in the file the first mode is kept too (the readers fall back to it).
+    ``modes`` None keeps all. Returns ``root``.
+    """
+    collect = root.find('FixtureType/DMXModes')
+    if collect is not None and modes is not None:
+        wanted = set(modes)
+        present = collect.findall('DMXMode')
+        keep_first = bool(wanted - {m.get('Name') for m in present})
+        for index, node in enumerate(present):
+            if node.get('Name') not in wanted and not (keep_first and index == 0):
+                collect.remove(node)
+    return root
+
+
+def load_fixture_type(data=None, description=None, modes=None):
+    """A :class:`FixtureType` from GDTF archive bytes ``data`` or a bare ``description.xml`` path.
+
+    Parameter ``modes`` (iterable of str or None): the DMX modes to read (:func:`keep_modes`;
+    None: all).
+    Raises GDTFError when the archive or its description cannot be read.
+    """
+    root, archive = read_description(data if data is not None else description)
+    keep_modes(root, modes)
+    try:
+        gdtf = pygdtf.FixtureType(dsc_file=io.BytesIO(ElementTree.tostring(root)))
     except Exception as error:  # noqa: BLE001  pygdtf raises whatever a broken file makes it hit
         raise GDTFError(f'cannot read the GDTF: {type(error).__name__}: {error}') from error
     name = ' '.join(x for x in (gdtf.manufacturer, gdtf.long_name or gdtf.name) if x)

@@ -21,9 +21,10 @@ import math
 from .. import colour, profiles
 from ..deprecation import moved_names
 from ..measured import DEFAULT_EFFICACY
+from ..xp import FLOAT32_MAX
 
 __all__ = ['EFFICACY', 'HARD_TYPES', 'SOFT_TYPES', 'DARK_TYPES', 'choose_profile',
-           'zoomed_angles', 'power_from_flux']
+           'zoomed_angles', 'power_from_flux', 'check_renderable', 'NARROWEST_VERSINE', 'STAGE_EXTENT']
 
 #: The colour functions that lived here until they got their own module (:mod:`mi_quadspot.colour`).
 __getattr__ = moved_names(__name__, {name: colour for name in colour.__all__})
@@ -137,3 +138,46 @@ def zoomed_angles(zoom, beam_angle, field_angle):
 def power_from_flux(flux_lm, efficacy=EFFICACY):
     """Radiant power (W) quadspot emits for a luminous flux ``flux_lm`` (lm): ``flux / efficacy``."""
     return flux_lm / efficacy
+
+
+#: Smallest versine (1 - cos of a half angle) a beam may have: the quadspot's own bound
+#: (``emitters.quadspot.NARROWEST_VERSINE``, checked equal in the tests), repeated here so that
+#: listing a plot needs no Mitsuba.
+NARROWEST_VERSINE = 1e-30
+
+#: Largest distance (m) of a beam origin from the plot's origin: 100 km. Beyond it float32
+#: world coordinates keep no centimetre (their spacing at 1e5 m is 8 mm) and the scene's
+#: bounding box, which the rig's light grid spans, is no longer a stage.
+STAGE_EXTENT = 1e5
+
+
+def check_renderable(profile, angles, intensity, position):
+    """Raise ProfileError unless the quadspot renders this beam in float32 (its contract).
+
+    The quadspot's load-time checks, in Python floats: the profile and its
+    angles valid (:func:`profiles.make_profile`), every versine the kernel
+    divides by above :data:`NARROWEST_VERSINE`, the axis ``intensity`` (W/sr,
+    RGB) finite, non-negative and within float32, and so the emitted flux
+    (intensity times the profile's flux); the beam origin finite and within
+    :data:`STAGE_EXTENT` of the origin. The listing and the render of a plot
+    agree because the reader skips, with this reason, what fails here.
+    """
+    built = profiles.make_profile(profile, **angles)
+    flux = float(profiles.to_float(built.flux()))
+    versines = [float(profiles.to_float(built.u_end))] + [
+        float(profiles.angle_to_u(v)) for k, v in angles.items() if k.endswith('_angle')]
+    if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
+        shown = ', '.join(f'{k} = {v:g}' for k, v in angles.items())
+        raise profiles.ProfileError(f'{profile} with {shown} degrees is too narrow for single '
+                                    f'precision (flux {flux:.3g} sr; the versine of a half angle must '
+                                    f'stay above {NARROWEST_VERSINE:g})')
+    values = [float(c) for c in intensity]
+    if not all(math.isfinite(v) and 0 <= v <= FLOAT32_MAX for v in values) \
+            or max(values) * flux > FLOAT32_MAX:
+        raise profiles.ProfileError(f'axis intensity {[float(f"{v:.4g}") for v in values]} W/sr over a '
+                                    f'flux of {flux:.4g} sr is beyond single precision (at most '
+                                    f'{FLOAT32_MAX:.4g} W/sr, and {FLOAT32_MAX:.4g} W in all)')
+    point = [float(c) for c in position]
+    if not all(math.isfinite(c) and abs(c) <= STAGE_EXTENT for c in point):
+        raise profiles.ProfileError(f'beam origin {point} m is beyond {STAGE_EXTENT:g} m of the plot '
+                                    f'origin (float32 world coordinates)')

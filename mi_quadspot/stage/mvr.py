@@ -16,7 +16,9 @@ Rules (see also :mod:`.light`):
   channels' physical ranges (``aim = 'pan/tilt'``; a focus out of reach is a
   warning with the error left); a fixed unit is turned as a whole about its
   MVR origin (``aim = 'unit turned'``). Without a focus the fixture keeps its
-  stored ``Pan``/``Tilt`` CustomCommands (``aim = 'as placed'``).
+  stored ``Pan``/``Tilt`` CustomCommands (``aim = 'pan/tilt commands'`` when it has
+  such commands and axes, else ``'as placed'``); a command that is not a finite number is ignored
+  with a warning. A mirrored MVR matrix (determinant < 0) is warned of.
 * Zoom: a ``..._Zoom.Zoom...,f VALUE`` CustomCommand is the beam angle of every
   beam of the fixture, the field angle keeping the GDTF's field/beam ratio.
 * Colour: the ``ColorTemperature`` blackbody times the fixture's gel ``Color``.
@@ -28,6 +30,7 @@ Rules (see also :mod:`.light`):
   both with a warning; a beam of BeamType None or Glow is listed as skipped.
 """
 
+import difflib
 import math
 import re
 import time
@@ -45,10 +48,11 @@ from . import geometry as geo
 from . import light
 from . import aim
 from .aim import aim_at
+from .archive import ArchiveError, read_member
 from .plot import Skipped, StageBeam, StageObject, StagePlot
 
 # StagePlot, StageBeam, Skipped, StageObject: the types read_mvr returns, defined in .plot.
-__all__ = ['read_mvr', 'MVRError', 'StagePlot', 'StageBeam', 'Skipped', 'StageObject',
+__all__ = ['read_mvr', 'MVRError', 'ArchiveError', 'StagePlot', 'StageBeam', 'Skipped', 'StageObject',
            'mvr_matrix', 'parse_custom_commands', 'DEFAULT_BEAM']
 
 #: The beam given to a fixture without a usable GDTF Beam when ``default_beam=True``: the GDTF
@@ -134,6 +138,25 @@ class _Scene(pymvr.GeneralSceneDescription):
         self._read_xml()
 
 
+#: Deepest nesting of objects (ChildLists within ChildLists) read: real plots nest a few levels;
+#: pymvr reads the tree recursively (about nine Python frames per level).
+MAX_NESTING = 50
+
+
+def _check_nesting(path, root):
+    """MVRError naming the object where the ChildLists nest deeper than :data:`MAX_NESTING`."""
+    stack = [(root, 0, '')]
+    while stack:
+        element, depth, owner = stack.pop()
+        if element.tag == 'ChildList':
+            depth += 1
+            if depth > MAX_NESTING:
+                raise MVRError(f"'{path}': objects nest deeper than {MAX_NESTING} ChildLists (in "
+                               f"{owner!r}): not read")
+        owner = element.get('name') or owner
+        stack.extend((child, depth, owner) for child in element)
+
+
 def _open(path):
     """``(zip archive, pymvr scene, {uuid: bad matrix text})``; MVRError if it is not an MVR."""
     path = Path(path)
@@ -146,12 +169,15 @@ def _open(path):
     if 'GeneralSceneDescription.xml' not in package.namelist():
         raise MVRError(f"'{path}' is not an MVR file (no GeneralSceneDescription.xml in the archive)")
     try:
-        text = package.read('GeneralSceneDescription.xml').decode('utf-8').rstrip('\x00')
+        text = read_member(package, 'GeneralSceneDescription.xml').decode('utf-8').rstrip('\x00')
         root = ElementTree.fromstring(text)
+    except ArchiveError as error:
+        raise MVRError(f"'{path}': {error}") from error
     except (UnicodeDecodeError, ElementTree.ParseError) as error:
         raise MVRError(f"'{path}': GeneralSceneDescription.xml is not readable XML ({error})") from error
     if root.tag != 'GeneralSceneDescription':
         raise MVRError(f"'{path}' is not an MVR file (root element <{root.tag}>)")
+    _check_nesting(path, root)
     bad = {}
     # pymvr parses every Matrix with float() and would lose the whole file on one bad one:
     # a malformed matrix is recorded for its object and replaced by the identity here.
@@ -179,22 +205,33 @@ _CHILD_KINDS = (('scene_objects', 'SceneObject'), ('group_objects', 'GroupObject
 
 
 def _walk(child_list, parent, out, bad):
-    """Append ``(kind, node, world 4x4 or None, bad matrix text or None)`` for every object below."""
-    if child_list is None:
-        return
-    for attribute, kind in _CHILD_KINDS:
-        for node in getattr(child_list, attribute, None) or []:
-            uuid = getattr(node, 'uuid', '') or ''
-            text = bad.get(uuid)
-            world = None
-            if text is None:
-                try:
-                    world = parent @ mvr_matrix(node.matrix.matrix)
-                except ValueError as error:
-                    text = str(error)
-            out.append((kind, node, world, text))
-            # Children of an object whose own placement is unknown cannot be placed either.
-            _walk(getattr(node, 'child_list', None), world if world is not None else parent, out, bad)
+    """Append ``(kind, node, world 4x4 or None, bad matrix text or None)`` for every object below,
+    depth first in the file's order (an explicit stack: no recursion limit)."""
+    stack = [('list', child_list, parent)]
+    while stack:
+        what, item, parent = stack.pop()
+        if what == 'entry':
+            out.append(item)
+            continue
+        if item is None:
+            continue
+        below = []
+        for attribute, kind in _CHILD_KINDS:
+            for node in getattr(item, attribute, None) or []:
+                uuid = getattr(node, 'uuid', '') or ''
+                text = bad.get(uuid)
+                world = None
+                if text is None:
+                    try:
+                        world = parent @ mvr_matrix(node.matrix.matrix)
+                    except ValueError as error:
+                        text = str(error)
+                # Children of an object whose own placement is unknown cannot be placed either.
+                below.append((('entry', (kind, node, world, text), None),
+                              ('list', getattr(node, 'child_list', None),
+                               world if world is not None else parent)))
+        for entry, children in reversed(below):
+            stack += [children, entry]
 
 
 def _matrix_or_identity(matrix):
@@ -215,6 +252,7 @@ class _Reader:
         self.package, self.scene, self.bad = _open(path)
         self.load_geometry, self.default_beam = load_geometry, default_beam
         self.names = {n.lower(): n for n in self.package.namelist()}
+        self.modes = {}  # GDTFSpec -> the DMX modes the plot uses (read only those: gdtf.keep_modes)
         self.types = {}
         self.meshes = {}
         self.warnings = []
@@ -228,6 +266,10 @@ class _Reader:
             self.warnings.append(text)
 
     # -- files ------------------------------------------------------------
+    def member_bytes(self, member):
+        """The bytes of an archive member within :mod:`.archive`'s bounds (ArchiveError naming it)."""
+        return read_member(self.package, member)
+
     def find(self, name):
         """The archive member for ``name`` (exact, then case-insensitive, with or without .gdtf)."""
         if not name:
@@ -241,17 +283,32 @@ class _Reader:
                 return self.names[c.lower()]
         return None
 
+    def near(self, name):
+        """``'; nearest member: ...'`` naming the archive's .gdtf members that nearly match ``name``
+        (the same file name after a ``Maker@`` prefix, or a close spelling), else ``''``."""
+        def stem(text):
+            text = text[:-5] if text.lower().endswith('.gdtf') else text
+            return text.lower().rsplit('@', 1)[-1]
+        members = {stem(n): n for n in self.names.values() if n.lower().endswith('.gdtf')}
+        close = [members[s] for s in members if s == stem(name)]
+        close += [members[s] for s in difflib.get_close_matches(stem(name), members, n=3, cutoff=0.8)
+                  if members[s] not in close]
+        return f"; nearest member{'s' if len(close) > 1 else ''}: {', '.join(map(repr, close[:3]))} " \
+               f"(a GDTFSpec names the member exactly, .gdtf optional)" if close else ''
+
     def fixture_type(self, spec):
         """``(FixtureType, None)`` or ``(None, reason)`` for a GDTFSpec."""
         if spec in self.types:
             return self.types[spec]
         member = self.find(spec)
         if member is None:
-            result = (None, f"GDTFSpec {spec!r} is not in the archive" if spec else 'no GDTFSpec')
+            result = (None, f"GDTFSpec {spec!r} is not in the archive{self.near(spec)}" if spec
+                      else 'no GDTFSpec')
         else:
             try:
-                result = (gdtf_module.load_fixture_type(self.package.read(member)), None)
-            except gdtf_module.GDTFError as error:
+                result = (gdtf_module.load_fixture_type(self.member_bytes(member), modes=self.modes.get(spec)),
+                          None)
+            except (gdtf_module.GDTFError, ArchiveError) as error:
                 result = (None, f"GDTF {member!r}: {error}")
         self.types[spec] = result
         return result
@@ -270,7 +327,7 @@ class _Reader:
                                       'dependencies (trimesh reads glTF/glb)')
             else:
                 self.warn_once(error.ext, f'{error}: skipped')
-        except geo.MeshError as error:
+        except (geo.MeshError, ArchiveError) as error:
             mesh = None
             self.warnings.append(f'{key}: {error}')
         self.geometry_seconds += time.perf_counter() - start
@@ -281,7 +338,7 @@ class _Reader:
     def object_geometry(self, kind, node, world):
         """The models of a non-fixture object: its Geometry3D files and Symbols, and the models of
         its GDTF (MVR 1.5 trusses, supports and scene objects may be GDTF-described)."""
-        if not self.load_geometry:
+        if not self.load_geometry or self.load_geometry == 'fixtures':
             return
         geometries = getattr(node, 'geometries', None)
         if geometries is not None:
@@ -303,7 +360,7 @@ class _Reader:
                 self.warnings.append(f'{kind} {node.name!r}: model file {name!r} is not in the archive')
                 continue
             ext = member.rsplit('.', 1)[-1].lower()
-            mesh = self.mesh(member, lambda m=member, e=ext: geo.load_mesh(self.package.read(m), e))
+            mesh = self.mesh(member, lambda m=member, e=ext: geo.load_mesh(self.member_bytes(m), e))
             if mesh is not None:
                 self.objects.append(StageObject(node.name, kind, node.uuid,
                                                 mesh.transformed(world @ _matrix_or_identity(g3d.matrix)),
@@ -321,9 +378,13 @@ class _Reader:
             return
         for model in models:
             m = model.model
-            found = ft.model_file(m)
-            mesh = None
             key = f'{ft.name}/{m.name}'
+            try:
+                found = ft.model_file(m)
+            except ArchiveError as error:
+                self.warn_once(key, f'{node.name!r}: {error}: model skipped')
+                found = None
+            mesh = None
             if found is not None:
                 mesh = self.mesh(key, lambda f=found: geo.load_mesh(*f))
                 size = np.array([m.length, m.width, m.height], dtype=np.float64)
@@ -375,9 +436,17 @@ class _Reader:
             chains, models = [gdtf_module.BeamChain(None, [gdtf_module.Link('default', np.eye(4))],
                                                     'default')], []
         commands = parse_custom_commands(getattr(node, 'custom_commands', None) or [])
+        for attribute, (_, value) in list(commands.items()):
+            if not math.isfinite(value):
+                warnings.append(f'CustomCommand {attribute} = {value}: not a finite number: ignored')
+                del commands[attribute]
         pan = commands.get('Pan', (None, 0.0))[1]
         tilt = commands.get('Tilt', (None, 0.0))[1]
-        aim, focus = 'as placed', None
+        moved = ('Pan' in commands or 'Tilt' in commands) and any(c.axes() for c in chains)
+        aim, focus = 'pan/tilt commands' if moved else 'as placed', None
+        if np.linalg.det(world[:3, :3]) < 0:
+            warnings.append('the MVR Matrix is mirrored (determinant < 0): each beam is placed as its '
+                            'mirror image about its own x axis, leaving along the mirrored -Z')
         if node.focus:
             focus = focus_points.get(node.focus)
             if focus is None:
@@ -447,17 +516,31 @@ class _Reader:
             flux = 0.0
         cct = float(values['color_temperature'])
         try:
-            color, note = colour.blackbody_rgb(cct)
+            with np.errstate(all='ignore'):  # a temperature of 1 K overflows: refused below
+                color, note = colour.blackbody_rgb(cct)
         except ValueError as error:
             warnings.append(f'{error}: 6000 K used')
             cct = 6000.0
             color, note = colour.blackbody_rgb(cct)
+        if not np.all(np.isfinite(color)):
+            self.skipped.append(Skipped(name, uuid, f'beam {chain.label!r}: ColorTemperature {cct:g} K '
+                                                    f'has no colour (its blackbody is not finite)'))
+            return
         if note:
             warnings.append(note)
         power = light.power_from_flux(flux)
         intensity = power / profiles.to_float(built.flux()) * color * gel
-        frame = world @ chain.transform(pan, tilt)
-        r = frames.nearest_rotation(frame[:3, :3])  # MVR matrices may carry a scale
+        with np.errstate(all='ignore'):  # an offset of 1e308 overflows: refused below
+            frame = world @ chain.transform(pan, tilt)
+        try:
+            light.check_renderable(profile, angles, intensity, frame[:3, 3])
+            if not np.all(np.isfinite(frame)):
+                raise profiles.ProfileError(f'beam frame {frame[:3].tolist()} is not finite')
+        except profiles.ProfileError as error:
+            self.skipped.append(Skipped(name, uuid, f'beam {chain.label!r}: {error}'))
+            return
+        local = frame[:3, :3] if np.linalg.det(frame[:3, :3]) > 0 else frame[:3, :3] @ np.diag([-1.0, 1, 1])
+        r = frames.nearest_rotation(local)  # MVR matrices may carry a scale (and a mirror: warned)
         direction = -r[:, 2] + 0.0  # + 0.0: no negative zeros in the listing
         self.beams.append(StageBeam(
             fixture=name, uuid=uuid, fixture_id=fixture_id, gdtf=spec, mode=mode, beam=chain.label,
@@ -487,6 +570,9 @@ class _Reader:
                     self.warnings.append(f'FocusPoint {node.name!r}: malformed Matrix {bad_text!r}')
                 else:
                     focus_points[node.uuid] = world[:3, 3].copy()
+        for kind, node, _, _ in entries:
+            if getattr(node, 'gdtf_spec', None):
+                self.modes.setdefault(node.gdtf_spec, set()).add(getattr(node, 'gdtf_mode', None) or '')
         fixtures = 0
         for kind, node, world, bad_text in entries:
             # A fault of one object (whatever pygdtf or trimesh raise on a broken file) is reported
@@ -516,8 +602,9 @@ def read_mvr(path, load_geometry=True, default_beam=False):
     """Read an MVR stage plot.
 
     Parameter ``path`` (str or Path): the ``.mvr`` archive.
-    Parameter ``load_geometry`` (bool): load the models (SceneObjects,
-    Trusses, Supports, fixture models; glTF/glb through trimesh).
+    Parameter ``load_geometry`` (bool or ``'fixtures'``): load the models (SceneObjects,
+    Trusses, Supports, fixture models; glTF/glb through trimesh); ``'fixtures'``: only the
+    fixtures' own models (what the "own model shades the beam" warning needs).
     Parameter ``default_beam`` (bool): give a fixture without a usable GDTF
     Beam one default beam (:data:`DEFAULT_BEAM`) instead of skipping it.
 

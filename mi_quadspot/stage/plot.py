@@ -35,7 +35,7 @@ class StageBeam:
     position_m: list
     direction: list
     up: list
-    aim: str                     # 'pan/tilt', 'unit turned', 'as placed'
+    aim: str                     # 'pan/tilt', 'pan/tilt commands', 'unit turned', 'as placed'
     pan: float = 0.0
     tilt: float = 0.0
     focus: list = None           # the focus point (m) when there is one
@@ -85,4 +85,4 @@ class StagePlot:
 
     def listing(self):
         return {'beams': [b.listing() for b in self.beams],
-                'skipped': [s.listing() for s in self.skipped]}
+                'skipped': [s.listing() for s in self.skipped], 'warnings': list(self.warnings)}

@@ -20,7 +20,9 @@ g = 0.4) fills a box around everything, camera included (``volpath``).
 """
 
 import math
+import os
 import re
+import tempfile
 import warnings
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -285,7 +287,6 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
 
 def load_stage(plot, **options):
     """``mi.Scene`` of the plot: :func:`scene_dict` with its meshes in a temporary folder."""
-    import tempfile
     import mitsuba as mi
     from ..emitters import attach_scene
     with tempfile.TemporaryDirectory(prefix='quadspot_stage_') as folder:
@@ -366,10 +367,26 @@ def write_xml(plot, path, **options):
     image of ``mi.load_dict(scene_dict(...))``. Returns the path.
     """
     path = Path(path)
-    scene = scene_dict(plot, path.parent, **options)
-    for value in scene.values():
-        if isinstance(value, dict) and value.get('type') == 'ply':
-            value['filename'] = Path(value['filename']).name  # beside the XML file
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Everything is written in a temporary folder beside the target and moved into place at the
+    # end, the XML file last: a failed export leaves neither new meshes nor a half-written scene.
+    with tempfile.TemporaryDirectory(dir=path.parent, prefix='.quadspot-xml-') as folder:
+        scene = scene_dict(plot, folder, **options)
+        meshes = []
+        for value in scene.values():
+            if isinstance(value, dict) and value.get('type') == 'ply':
+                meshes.append(Path(value['filename']))
+                value['filename'] = meshes[-1].name  # beside the XML file
+        staged = Path(folder) / path.name
+        staged.write_text(_xml_text(plot, scene) + '\n', encoding='utf-8')
+        for mesh in meshes:
+            os.replace(mesh, path.parent / mesh.name)
+        os.replace(staged, path)
+    return path
+
+
+def _xml_text(plot, scene):
+    """The XML document of ``scene`` (a :func:`scene_dict`), its meshes named as they are."""
     root = ElementTree.Element('scene', version='3.0.0')
     defaults = _parametrise(scene)
     for name, (value, _) in defaults.items():
@@ -382,11 +399,9 @@ def write_xml(plot, path, **options):
             for name, (_, where) in defaults.items():
                 element.find(where).set('value', f'${name}')
     ElementTree.indent(root, space='    ')
-    # A comment may not hold '--' (XML 1.0, 2.5): a plot's file name could.
-    note = (f'Stage plot {Path(plot.path).name}: {len(plot.beams)} beams, {len(plot.skipped)} skipped '
-            f'(quadspot mvr)').replace('--', '- -')
-    text = '\n'.join(['<?xml version="1.0" encoding="utf-8"?>',
+    # A comment may not hold '--' (XML 1.0, 2.5): a plot's file name could ('a---b' too).
+    note = re.sub(r'-(?=-)', '- ', f'Stage plot {Path(plot.path).name}: {len(plot.beams)} beams, '
+                                   f'{len(plot.skipped)} skipped (quadspot mvr)')
+    return '\n'.join(['<?xml version="1.0" encoding="utf-8"?>',
                       ElementTree.tostring(ElementTree.Comment(f' {note} '), encoding='unicode'),
                       ElementTree.tostring(root, encoding='unicode')])
-    path.write_text(text + '\n', encoding='utf-8')
-    return path
