@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ['write_exr', 'read_exr', 'write_png_preview', 'write_side_by_side', 'srgb_encode']
+__all__ = ['write_exr', 'read_exr', 'write_png_preview', 'write_side_by_side', 'srgb_encode', 'lit_fraction']
 
 #: Prefix of the header attributes this package writes.
 PREFIX = 'quadspot:'
@@ -18,6 +18,12 @@ def _as_image(image):
     if array.ndim != 3:
         raise ValueError(f'expected an image of shape (height, width, channels), got {array.shape}')
     return array
+
+
+def lit_fraction(image):
+    """The fraction of pixels of ``image`` with a channel above zero (NaN counts as unlit)."""
+    array = _as_image(image)
+    return float(np.mean(np.max(np.nan_to_num(array, nan=0.0), axis=-1) > 0)) if array.size else 0.0
 
 
 def write_exr(path, image, metadata=None):

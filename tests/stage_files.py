@@ -28,18 +28,21 @@ def beam(name, beam_type, beam_angle, field_angle, flux=1000.0, cct=3200.0, z=-0
             f'Position="{{1,0,0,0}}{{0,1,0,0}}{{0,0,1,{z}}}{{0,0,0,1}}"/>')
 
 
-def gdtf_description(name, geometries, channels='', mode='Default', root='Base'):
-    """A GDTF description.xml with one DMX mode over the geometry ``root``."""
+def gdtf_description(name, geometries, channels='', mode='Default', root='Base', models='', modes=()):
+    """A GDTF description.xml with one DMX mode over the geometry ``root`` (and ``modes`` more, named,
+    with the same channels); ``models``: the ``<Model>`` elements."""
+    more = ''.join(f'<DMXMode Name="{m}" Geometry="{root}"><DMXChannels>{channels}</DMXChannels>'
+                   f'<Relations/><FTMacros/></DMXMode>' for m in modes)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <GDTF DataVersion="1.2">
   <FixtureType Name="{name}" ShortName="{name}" LongName="{name}" Manufacturer="Test"
                Description="" FixtureTypeID="00000000-0000-0000-0000-0000000000A1" RefFT="" Thumbnail="">
     <AttributeDefinitions><ActivationGroups/><FeatureGroups/><Attributes/></AttributeDefinitions>
-    <Wheels/><PhysicalDescriptions/><Models/>
+    <Wheels/><PhysicalDescriptions/><Models>{models}</Models>
     <Geometries>{geometries}</Geometries>
     <DMXModes>
       <DMXMode Name="{mode}" Geometry="{root}"><DMXChannels>{channels}</DMXChannels>
-        <Relations/><FTMacros/></DMXMode>
+        <Relations/><FTMacros/></DMXMode>{more}
     </DMXModes>
   </FixtureType>
 </GDTF>"""
@@ -107,3 +110,41 @@ def write_mvr(path, children, gdtfs):
         for name, data in gdtfs.items():
             z.writestr(name, data)
     return Path(path)
+
+
+def one_geometry_gdtf(beam_xml):
+    """A fixed unit: Base and the given Beam element below it."""
+    return gdtf_description('One', '<Geometry Name="Base" Position="{1,0,0,0}{0,1,0,0}{0,0,1,0}{0,0,0,1}">'
+                                   f'{beam_xml}</Geometry>')
+
+
+def scanner_gdtf(pan=(-80, 80), tilt=(-60, 60)):
+    """A mirror scanner: Base and one Mirror geometry driven by both a Pan and a Tilt channel, 0.2 m
+    down, a Spot beam 0.1 m below it."""
+    geometries = ('<Geometry Name="Base" Position="{1,0,0,0}{0,1,0,0}{0,0,1,0}{0,0,0,1}">'
+                  '<Axis Name="Mirror" Position="{1,0,0,0}{0,1,0,0}{0,0,1,-0.2}{0,0,0,1}">'
+                  f'{beam("Lens", "Spot", 15, 20)}</Axis></Geometry>')
+    return gdtf_description('Scanner', geometries, channel('Mirror', 'Pan', *pan, offset='1')
+                            + channel('Mirror', 'Tilt', *tilt, offset='2'))
+
+
+def zoom_gdtf(low=11, high=58):
+    """A fixed wash whose Zoom channel (geometry Base) runs ``low``-``high`` degrees."""
+    return gdtf_description('Zoomer', '<Geometry Name="Base" Position="{1,0,0,0}{0,1,0,0}{0,0,1,0}'
+                                      f'{{0,0,0,1}}">{beam("Lens", "Wash", 30, 45)}</Geometry>',
+                            channel('Base', 'Zoom', low, high, offset='1'))
+
+
+def boxed_gdtf():
+    """A fixed spot whose Body (a 0.4 m cube model) encloses the beam origin 0.1 m below its centre."""
+    geometries = ('<Geometry Name="Body" Model="Box" Position="{1,0,0,0}{0,1,0,0}{0,0,1,0}{0,0,0,1}">'
+                  f'{beam("Lens", "Spot", 19, 26)}</Geometry>')
+    return gdtf_description('Boxed', geometries, root='Body',
+                            models='<Model Name="Box" Length="0.4" Width="0.4" Height="0.4" '
+                                   'PrimitiveType="Cube"/>')
+
+
+def group_xml(name, uuid, children, matrix='{1,0,0}{0,1,0}{0,0,1}{0,0,0}'):
+    """An MVR GroupObject holding the XML ``children``."""
+    return (f'<GroupObject name="{name}" uuid="{uuid}"><Matrix>{matrix}</Matrix>'
+            f'<ChildList>{children}</ChildList></GroupObject>')

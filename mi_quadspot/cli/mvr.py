@@ -98,6 +98,9 @@ def run(args):
     for b in plot.beams:
         for w in b.warnings:
             print(f'quadspot: warning: {b.fixture} ({b.uuid}) {b.beam}: {w}', file=sys.stderr)
+    if args.camera == 'auto':
+        for w in stage_scene.scene_notes(plot):
+            print(f'quadspot: warning: {w}', file=sys.stderr)
     if plot.skipped and not args.quiet:
         print(f'quadspot: {len(plot.skipped)} fixture(s) or beam(s) skipped (see --list)', file=sys.stderr)
     set_variant(args.variant)

@@ -38,6 +38,10 @@ def run(args):
     return render_to_exr(scene, args.scene, output, args.variant, parameters, spp, passes, args.quiet)
 
 
+#: Fraction of pixels receiving light below which a render is reported as black or nearly so.
+DARK_FRACTION = 0.005
+
+
 def render_to_exr(scene, scene_path, output, variant, parameters, spp, passes, quiet, extra=None):
     """Render in passes with a progress bar and write OUTPUT.exr (with the render's metadata and
     ``extra``) and its PNG preview; returns the exit code (130 when interrupted)."""
@@ -58,6 +62,10 @@ def render_to_exr(scene, scene_path, output, variant, parameters, spp, passes, q
     output = Path(output)
     exr.write_exr(output, image, metadata)
     preview = exr.write_png_preview(output.with_suffix('.png'), image)
+    lit = exr.lit_fraction(image)
+    if lit < DARK_FRACTION:
+        print(f"quadspot: warning: the image is black or nearly so ({100 * lit:.2g}% of the pixels "
+              f"receive light): check the camera, the lights and where they point", file=sys.stderr)
     if not quiet:
         print(f"wrote {output} and {preview} ({done} spp, {seconds:.1f} s)", file=sys.stderr)
     return 130 if interrupted else 0

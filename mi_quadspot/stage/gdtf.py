@@ -104,6 +104,16 @@ class FixtureType:
 
     def motions(self, mode):
         """``{geometry name: {'pan'|'tilt': (low, high)}}`` of the mode's Pan/Tilt channels (degrees)."""
+        return self.physical_ranges(mode, ('Pan', 'Tilt'))
+
+    def zoom_range(self, mode):
+        """``(low, high)`` degrees of the mode's Zoom channels (all geometries), or None."""
+        found = [r['zoom'] for r in self.physical_ranges(mode, ('Zoom',)).values()]
+        return (min(r[0] for r in found), max(r[1] for r in found)) if found else None
+
+    def physical_ranges(self, mode, attributes):
+        """``{geometry name: {attribute in lower case: (low, high)}}``: the physical range of each
+        channel of ``mode`` driving one of ``attributes``."""
         found = {}
         dmx_mode = self.gdtf.dmx_modes.get_mode_by_name(mode)
         # pygdtf lists channels without a DMX offset (Vectorworks' Pan/Tilt/Zoom) as virtual ones.
@@ -112,7 +122,7 @@ class FixtureType:
         for channel in channels:
             for logical in channel.logical_channels:
                 kind = str(logical.attribute)
-                if kind not in ('Pan', 'Tilt'):
+                if kind not in attributes:
                     continue
                 values = []
                 for function in logical.channel_functions:

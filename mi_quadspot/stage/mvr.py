@@ -20,7 +20,8 @@ Rules (see also :mod:`.light`):
   such commands and axes, else ``'as placed'``); a command that is not a finite number is ignored
   with a warning. A mirrored MVR matrix (determinant < 0) is warned of.
 * Zoom: a ``..._Zoom.Zoom...,f VALUE`` CustomCommand is the beam angle of every
-  beam of the fixture, the field angle keeping the GDTF's field/beam ratio.
+  beam of the fixture, the field angle keeping the GDTF's field/beam ratio; a value outside the
+  mode's Zoom channel range is clamped to it, with a warning.
 * Colour: the ``ColorTemperature`` blackbody times the fixture's gel ``Color``.
 * Bad input never loses the rest: a fixture with a malformed matrix, no GDTF
   in the archive, an unreadable GDTF or no Beam geometry (Capture's stubs) is
@@ -59,6 +60,10 @@ __all__ = ['read_mvr', 'MVRError', 'ArchiveError', 'StagePlot', 'StageBeam', 'Sk
 #: format's own defaults (pygdtf fills them in the same way).
 DEFAULT_BEAM = {'beam_type': 'Wash', 'beam_angle': 25.0, 'field_angle': 25.0,
                 'luminous_flux': 10000.0, 'color_temperature': 6000.0}
+
+#: The plot-level warning of 3DS models (listed by --list too, which loads no venue model).
+THREE_DS_SKIPPED = ('3DS models are skipped: no maintained 3DS reader is among the dependencies '
+                    '(trimesh reads glTF/glb)')
 
 #: A fixture's own model crossing its beam within this distance (m) of the beam origin is warned of.
 SHADE_DISTANCE = 1.0
@@ -323,8 +328,7 @@ class _Reader:
         except geo.UnsupportedFormat as error:
             mesh = None
             if error.ext == '3ds':
-                self.warn_once('3ds', '3DS models are skipped: no maintained 3DS reader is among the '
-                                      'dependencies (trimesh reads glTF/glb)')
+                self.warn_once('3ds', THREE_DS_SKIPPED)
             else:
                 self.warn_once(error.ext, f'{error}: skipped')
         except (geo.MeshError, ArchiveError) as error:
@@ -338,6 +342,10 @@ class _Reader:
     def object_geometry(self, kind, node, world):
         """The models of a non-fixture object: its Geometry3D files and Symbols, and the models of
         its GDTF (MVR 1.5 trusses, supports and scene objects may be GDTF-described)."""
+        if self.load_geometry == 'fixtures':  # no venue model loaded; the 3DS ones still named
+            for g3d in getattr(getattr(node, 'geometries', None), 'geometry3d', None) or []:
+                if (g3d.file_name or '').lower().endswith('.3ds'):
+                    self.warn_once('3ds', THREE_DS_SKIPPED)
         if not self.load_geometry or self.load_geometry == 'fixtures':
             return
         geometries = getattr(node, 'geometries', None)
@@ -456,6 +464,12 @@ class _Reader:
             if note:
                 warnings.append(note)
         zoom = commands.get('Zoom')
+        span = ft.zoom_range(mode) if zoom is not None and ft is not None and mode in ft.modes else None
+        if span is not None and not span[0] <= zoom[1] <= span[1]:
+            clamped = min(max(zoom[1], span[0]), span[1])
+            warnings.append(f'Zoom command {zoom[1]:g} degrees is outside the GDTF Zoom range '
+                            f'{span[0]:g}-{span[1]:g}: clamped to {clamped:g}')
+            zoom = (zoom[0], clamped)
         gel, gel_warning = np.ones(3), None
         color = getattr(node, 'color', None)
         if color is not None:

@@ -13,8 +13,10 @@ the way up to the lowest beam), inside the venue's walls (on the side with the
 most room when the -Y wall is too close, see :func:`auto_camera`), looking at
 a point 1 m above the lit area's centre; or the name of an MVR object, which is placed at that
 object's origin looking along its local +Y with its local +Z up.
-Floor: a 0.5-grey plane is added at z = 0 (MVR's ground level) when no
-upward-facing surface of the plot lies under the centre of the lit area.
+Floor: a 0.5-grey plane is added at z = 0 (MVR's ground level; :data:`FLOOR_DROP`
+below the lowest downward beam when that leaves at or below z = 0, :func:`floor_height`) when no
+upward-facing surface of the plot lies under the centre of the lit area. The camera frames the
+lit points near their median (:func:`framed`); :func:`scene_notes` says what was moved or left out.
 Haze: a homogeneous medium (``sigma_t`` per metre, albedo 0.9, Henyey-Greenstein
 g = 0.4) fills a box around everything, camera included (``volpath``).
 """
@@ -33,13 +35,22 @@ from . import geometry as geo
 from . import light
 
 __all__ = ['fixture_dicts', 'scene_dict', 'write_xml', 'load_stage', 'auto_camera', 'lit_points',
-           'floor_needed', 'MATERIAL_REFLECTANCE']
+           'floor_needed', 'floor_height', 'framed', 'scene_notes', 'MATERIAL_REFLECTANCE',
+           'FLOOR_DROP', 'FRAME_RADIUS']
 
 #: Reflectance of the plain diffuse material every model gets.
 MATERIAL_REFLECTANCE = 0.5
 
 #: Horizontal field of view of the camera, degrees.
 CAMERA_FOV = 60.0
+
+#: Depth (m) below the lowest downward beam at which the floor goes when that beam leaves at or
+#: below z = 0 (a plot drawn with its origin at the grid, not at the stage floor).
+FLOOR_DROP = 5.0
+
+#: The auto camera frames the lit points within this distance (m) of their median, or 4 times
+#: their median distance from it if that is more: one fixture 1 km away leaves the rest framed.
+FRAME_RADIUS = 30.0
 
 
 def _name(beam, index):
@@ -96,6 +107,40 @@ def lit_points(plot, floor_z=0.0):
     return np.array(points).reshape(-1, 3)
 
 
+def floor_height(plot):
+    """The floor's z (m): MVR's ground level 0, unless a downward beam leaves at or below it;
+    then :data:`FLOOR_DROP` below the lowest such beam (its light would never reach z = 0)."""
+    down = [b.position_m[2] for b in plot.beams if b.direction[2] < -1e-3]
+    lowest = min(down, default=1.0)
+    return 0.0 if lowest > 0.0 else lowest - FLOOR_DROP
+
+
+def framed(points):
+    """The lit ``points`` (N, 3) the auto camera frames: those within :data:`FRAME_RADIUS` (or
+    4 median distances) of their median. Returns → ``(kept points, number left out)``."""
+    if len(points) < 3:
+        return points, 0
+    median = np.median(points, axis=0)
+    distance = np.linalg.norm(points - median, axis=1)
+    keep = distance <= max(FRAME_RADIUS, 4.0 * float(np.median(distance)))
+    return points[keep], int(np.sum(~keep))
+
+
+def scene_notes(plot):
+    """Warnings of the automatic floor and camera: a floor moved below the beams, beams left
+    out of the frame."""
+    notes = []
+    floor_z = floor_height(plot)
+    if floor_z != 0.0:
+        notes.append(f'downward beams leave at or below z = 0: the floor is put at z = {floor_z:g} m, '
+                     f'{FLOOR_DROP:g} m below the lowest')
+    _, out = framed(lit_points(plot, floor_z))
+    if out:
+        notes.append(f'{out} beam(s) land far from the rest (beyond {FRAME_RADIUS:g} m or 4 median '
+                     f'distances of the lit area): the auto camera frames the rest')
+    return notes
+
+
 def _meshes(plot, markers=False):
     """The plot's models merged in one mesh (FocusPoint markers only with ``markers``)."""
     return geo.merge([o.mesh for o in plot.objects if markers or o.kind != 'FocusPoint'])
@@ -141,7 +186,7 @@ def auto_camera(plot, mesh, floor_z=0.0, aspect=None):
     if aspect is not None:
         warnings.warn('auto_camera: aspect is ignored (the camera is placed by its horizontal field '
                       'of view) and will be removed', DeprecationWarning, stacklevel=2)
-    points = lit_points(plot, floor_z)
+    points = framed(lit_points(plot, floor_z))[0]
     if not len(points):
         points = mesh.vertices if len(mesh.faces) else np.zeros((1, 3))
     lo, hi = points.min(axis=0), points.max(axis=0)
@@ -218,9 +263,9 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     mesh_dir = Path(mesh_dir)
     mesh_dir.mkdir(parents=True, exist_ok=True)
     mesh = _meshes(plot, markers)
-    floor_z = 0.0
+    floor_z = floor_height(plot)
     points = lit_points(plot, floor_z)
-    centre = points.mean(axis=0) if len(points) else np.zeros(3)
+    centre = framed(points)[0].mean(axis=0) if len(points) else np.zeros(3)
     below = min([b.position_m[2] for b in plot.beams], default=10.0)
     width, height = resolution
     scene = {'type': 'scene'}
