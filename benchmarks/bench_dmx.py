@@ -156,13 +156,13 @@ def run(quick=False, log=print):
     return results
 
 
-def bench_modes(log=print, count=165):
-    """read_gdtf of one mode against all of a GDTF with ``count`` modes (the iSpiiderX's ten, copied)."""
+def many_mode_gdtf(count=165):
+    """GDTF archive bytes: the iSpiiderX with its ten DMX modes copied to ``count`` (a real
+    pixel bar's GDTF has 165); mode ``'Mode 4 - Full RGBW'`` is one of the originals."""
     import copy
     import io
     import xml.etree.ElementTree as ET
     import zipfile
-    from mi_quadspot.dmx import patch
     root = ET.parse(STAGE_DIR / 'robe_ispiiderx_description.xml').getroot()
     modes = root.find('FixtureType/DMXModes')
     original = list(modes)
@@ -173,7 +173,13 @@ def bench_modes(log=print, count=165):
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, 'w') as z:
         z.writestr('description.xml', ET.tostring(root))
-    data = buffer.getvalue()
+    return buffer.getvalue()
+
+
+def bench_modes(log=print, count=165):
+    """read_gdtf of one mode against all of a GDTF with ``count`` modes (the iSpiiderX's ten, copied)."""
+    from mi_quadspot.dmx import patch
+    data = many_mode_gdtf(count)
     out = {}
     for key, wanted in (('one', ['Mode 4 - Full RGBW']), ('all', None)):
         t0 = time.perf_counter()

@@ -14,6 +14,11 @@ Times, per round (rounds interleaved with :func:`common.interleave`):
 
 Reports medians [quartiles] in seconds and the share of geometry loading in
 the whole (read + build), and writes benchmarks/RESULTS_stage.md.
+
+``--modes``: the listing (``read_mvr`` without venue models, as ``quadspot mvr --list``) of a
+150-fixture plot of one pixel bar whose GDTF has 165 DMX modes (the iSpiiderX's ten copied,
+:func:`bench_dmx.many_mode_gdtf`), reading only the mode the plot uses (the reader's
+``gdtf.keep_modes``) against reading all 165 (``keep_modes`` made a no-op), interleaved.
 """
 
 import argparse
@@ -92,6 +97,44 @@ def run(quick=False, log=print, plot_path=None):
     return result
 
 
+def run_modes(quick=False, log=print, fixtures=150):
+    """The listing of a ``fixtures``-fixture plot of one 165-mode GDTF: used modes against all."""
+    import tempfile as tmp
+    from unittest import mock
+    sys.path.insert(0, str(HERE.parent / 'tests'))
+    import stage_files as sf
+    from bench_dmx import many_mode_gdtf
+    from mi_quadspot.stage import gdtf, mvr
+    children = ''.join(sf.fixture_xml(f'Bar {i}', f'00000000-0000-0000-0000-{i:012d}', 'Bar',
+                                      mode='Mode 4 - Full RGBW',
+                                      matrix=f'{{1,0,0}}{{0,1,0}}{{0,0,1}}{{{500 * i},0,6000}}')
+                       for i in range(fixtures))
+    folder = tmp.mkdtemp(prefix='bench_stage_')
+    path = sf.write_mvr(Path(folder) / 'bars.mvr', children, {'Bar.gdtf': many_mode_gdtf(165)})
+    state = {}
+
+    def used():
+        start = time.perf_counter()
+        state['plot'] = mvr.read_mvr(path, load_geometry='fixtures')
+        return time.perf_counter() - start
+
+    def every():
+        with mock.patch.object(gdtf, 'keep_modes', lambda root, modes: root):
+            start = time.perf_counter()
+            mvr.read_mvr(path, load_geometry='fixtures')
+            return time.perf_counter() - start
+
+    reps = 1 if quick else 3
+    times = interleave({'used_modes': used, 'all_modes': every}, reps, warmup=0)
+    result = {k: summary(v) for k, v in times.items()}
+    result['ratio'] = summary([a / u for a, u in zip(times['all_modes'], times['used_modes'])])
+    result['beams'], result['fixtures'], result['reps'] = len(state['plot'].beams), fixtures, reps
+    log(f"{fixtures} fixtures of a 165-mode GDTF ({result['beams']} beams): listing with the used mode "
+        f"{fmt_ratio(result['used_modes'], 3)} s, all modes {fmt_ratio(result['all_modes'], 3)} s, "
+        f"ratio {fmt_ratio(result['ratio'], 3)}")
+    return result
+
+
 def write_results(result, path):
     counts = result['counts']
     lines = ['# Stage plot benchmark', '',
@@ -107,6 +150,12 @@ def write_results(result, path):
     for key, label in labels.items():
         lines.append(f'| {label} | {fmt_ratio(result[key], 3)} |')
     lines += ['', f"Geometry loading is {fmt_ratio(result['geometry_share'], 3)} of read + build.", '']
+    if 'modes' in result:
+        m = result['modes']
+        lines += [f"`--modes`: listing a plot of {m['fixtures']} fixtures of one pixel bar whose GDTF has "
+                  f"165 DMX modes ({m['beams']} beams), {m['reps']} interleaved rounds: the used mode "
+                  f"only {fmt_ratio(m['used_modes'], 3)} s, all modes {fmt_ratio(m['all_modes'], 3)} s "
+                  f"(ratio {fmt_ratio(m['ratio'], 3)}).", '']
     Path(path).write_text('\n'.join(lines))
 
 
@@ -114,9 +163,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--quick', action='store_true')
     parser.add_argument('--plot', default=None)
+    parser.add_argument('--modes', action='store_true', help='also the 150-fixture, 165-mode listing '
+                                                             '(about three minutes)')
     parser.add_argument('--out', default=str(HERE / 'RESULTS_stage.md'))
     args = parser.parse_args(argv)
     result = run(args.quick, print, args.plot)
+    if args.modes:
+        result['modes'] = run_modes(args.quick, print)
     if 'skipped' not in result:
         write_results(result, args.out)
         print(f'wrote {args.out}')

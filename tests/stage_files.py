@@ -38,7 +38,7 @@ def gdtf_description(name, geometries, channels='', mode='Default', root='Base',
   <FixtureType Name="{name}" ShortName="{name}" LongName="{name}" Manufacturer="Test"
                Description="" FixtureTypeID="00000000-0000-0000-0000-0000000000A1" RefFT="" Thumbnail="">
     <AttributeDefinitions><ActivationGroups/><FeatureGroups/><Attributes/></AttributeDefinitions>
-    <Wheels/><PhysicalDescriptions/><Models>{models}</Models>
+    <Wheels/><PhysicalDescriptions/>{f'<Models>{models}</Models>' if models else '<Models/>'}
     <Geometries>{geometries}</Geometries>
     <DMXModes>
       <DMXMode Name="{mode}" Geometry="{root}"><DMXChannels>{channels}</DMXChannels>

@@ -97,6 +97,7 @@ class FixtureType:
     name: str
     archive: object = None
     raw_beams: dict = field(default_factory=dict)
+    walked: dict = field(default_factory=dict, repr=False)  # mode -> walk(mode), shared read-only
 
     @property
     def modes(self):
@@ -107,8 +108,11 @@ class FixtureType:
         return self.physical_ranges(mode, ('Pan', 'Tilt'))
 
     def zoom_range(self, mode):
-        """``(low, high)`` degrees of the mode's Zoom channels (all geometries), or None."""
-        found = [r['zoom'] for r in self.physical_ranges(mode, ('Zoom',)).values()]
+        """``(low, high)`` degrees of the mode's Zoom channels (all geometries), or None.
+
+        GDTF's defaults PhysicalFrom 0, PhysicalTo 1 (what pygdtf fills in where a file gives
+        no range, as Vectorworks' virtual Zoom channels do) count as no range."""
+        found = [r['zoom'] for r in self.physical_ranges(mode, ('Zoom',)).values() if r['zoom'] != (0.0, 1.0)]
         return (min(r[0] for r in found), max(r[1] for r in found)) if found else None
 
     def physical_ranges(self, mode, attributes):
@@ -143,11 +147,14 @@ class FixtureType:
         references' own matrices), which the pygdtf helper drops. An unknown
         mode gives ``([], [])``.
         """
+        if mode in self.walked:  # once per mode: a plot has many fixtures of one type
+            return self.walked[mode]
         dmx_mode = self.gdtf.dmx_modes.get_mode_by_name(mode)
         root = self.gdtf.geometries.get_geometry_by_name(dmx_mode.geometry) if dmx_mode else None
         chains, models = [], []
         if root is not None:
             self._walk(root, [], self.motions(mode), chains, models, set())
+        self.walked[mode] = (chains, models)
         return chains, models
 
     def _walk(self, geometry, links, motions, chains, models, seen, position=None, label=None):

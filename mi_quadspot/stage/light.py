@@ -24,7 +24,7 @@ from ..measured import DEFAULT_EFFICACY
 from ..xp import FLOAT32_MAX
 
 __all__ = ['EFFICACY', 'HARD_TYPES', 'SOFT_TYPES', 'DARK_TYPES', 'choose_profile',
-           'zoomed_angles', 'power_from_flux', 'check_renderable', 'NARROWEST_VERSINE', 'STAGE_EXTENT']
+           'zoomed_angles', 'power_from_flux', 'check_renderable', 'check_profile', 'NARROWEST_VERSINE', 'STAGE_EXTENT']
 
 #: The colour functions that lived here until they got their own module (:mod:`mi_quadspot.colour`).
 __getattr__ = moved_names(__name__, {name: colour for name in colour.__all__})
@@ -151,17 +151,10 @@ NARROWEST_VERSINE = 1e-30
 STAGE_EXTENT = 1e5
 
 
-def check_renderable(profile, angles, intensity, position):
-    """Raise ProfileError unless the quadspot renders this beam in float32 (its contract).
-
-    The quadspot's load-time checks, in Python floats: the profile and its
-    angles valid (:func:`profiles.make_profile`), every versine the kernel
-    divides by above :data:`NARROWEST_VERSINE`, the axis ``intensity`` (W/sr,
-    RGB) finite, non-negative and within float32, and so the emitted flux
-    (intensity times the profile's flux); the beam origin finite and within
-    :data:`STAGE_EXTENT` of the origin. The listing and the render of a plot
-    agree because the reader skips, with this reason, what fails here.
-    """
+def check_profile(profile, angles):
+    """The solid-angle flux (sr) of the profile ``profile`` set by ``angles``; ProfileError unless
+    it is valid (:func:`profiles.make_profile`) and every versine the quadspot's kernel divides by
+    stays above :data:`NARROWEST_VERSINE` (the first half of :func:`check_renderable`)."""
     built = profiles.make_profile(profile, **angles)
     flux = float(profiles.to_float(built.flux()))
     versines = [float(profiles.to_float(built.u_end))] + [
@@ -171,6 +164,22 @@ def check_renderable(profile, angles, intensity, position):
         raise profiles.ProfileError(f'{profile} with {shown} degrees is too narrow for single '
                                     f'precision (flux {flux:.3g} sr; the versine of a half angle must '
                                     f'stay above {NARROWEST_VERSINE:g})')
+    return flux
+
+
+def check_renderable(profile, angles, intensity, position, flux=None):
+    """Raise ProfileError unless the quadspot renders this beam in float32 (its contract).
+
+    The quadspot's load-time checks, in Python floats: the profile and its
+    angles valid and not too narrow (:func:`check_profile`, skipped when its
+    ``flux`` is given), the axis ``intensity`` (W/sr, RGB) finite,
+    non-negative and within float32, and so the emitted flux (intensity times
+    the profile's flux); the beam origin ``position`` finite and within
+    :data:`STAGE_EXTENT` of the origin. The listing and the render of a plot
+    agree because the reader skips, with this reason, what fails here.
+    """
+    if flux is None:
+        flux = check_profile(profile, angles)
     values = [float(c) for c in intensity]
     if not all(math.isfinite(v) and 0 <= v <= FLOAT32_MAX for v in values) \
             or max(values) * flux > FLOAT32_MAX:

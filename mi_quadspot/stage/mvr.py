@@ -259,6 +259,7 @@ class _Reader:
         self.names = {n.lower(): n for n in self.package.namelist()}
         self.modes = {}  # GDTFSpec -> the DMX modes the plot uses (read only those: gdtf.keep_modes)
         self.types = {}
+        self.lights = {}  # (fixture type, Beam, zoom) -> what it emits (beam_light)
         self.meshes = {}
         self.warnings = []
         self.warned = set()
@@ -494,60 +495,80 @@ class _Reader:
                     b.warnings.append(f"the fixture's own model lies across the beam {t:.3f} m from "
                                       f"its origin and shades it")
 
-    def beam(self, node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
-             fixture_id, warnings):
-        name, uuid = node.name or '', node.uuid or ''
-        if chain.beam is not None:
-            b = chain.beam
+    def beam_light(self, ft, b, zoom):
+        """What the GDTF Beam ``b`` (None: :data:`DEFAULT_BEAM`) emits at ``zoom``, once per fixture
+        type, beam and zoom: ``{'values', 'notes', 'profile', 'angles', 'beam_angle', 'field_angle',
+        'solid_angle', 'color', 'error'}`` (``error`` the skip reason, or None)."""
+        key = (id(ft), id(b), zoom)
+        if key in self.lights:
+            return self.lights[key]
+        notes, out = [], {'error': None}
+        if b is not None:
             raw = ft.raw(b)
             values = {'beam_type': str(b.beam_type), 'beam_angle': b.beam_angle,
                       'field_angle': b.field_angle, 'luminous_flux': b.luminous_flux,
                       'color_temperature': b.color_temperature}
-            for key, attribute in (('beam_angle', 'BeamAngle'), ('field_angle', 'FieldAngle'),
-                                   ('luminous_flux', 'LuminousFlux'),
-                                   ('color_temperature', 'ColorTemperature')):
+            for name, attribute in (('beam_angle', 'BeamAngle'), ('field_angle', 'FieldAngle'),
+                                    ('luminous_flux', 'LuminousFlux'),
+                                    ('color_temperature', 'ColorTemperature')):
                 if attribute not in raw:
-                    warnings.append(f'{attribute} not given: the GDTF default {DEFAULT_BEAM[key]:g}')
+                    notes.append(f'{attribute} not given: the GDTF default {DEFAULT_BEAM[name]:g}')
         else:
             values = dict(DEFAULT_BEAM)
+        out.update(values=values, notes=notes)
+        self.lights[key] = out
         try:
             beam_angle, field_angle = values['beam_angle'], values['field_angle']
             if zoom is not None:
-                beam_angle, field_angle = light.zoomed_angles(zoom[1], beam_angle, field_angle)
-            profile, angles, notes = light.choose_profile(values['beam_type'], beam_angle, field_angle)
-            warnings += notes
+                beam_angle, field_angle = light.zoomed_angles(zoom, beam_angle, field_angle)
+            profile, angles, more = light.choose_profile(values['beam_type'], beam_angle, field_angle)
+            notes += more
+            if profile is None:
+                out['error'] = f"BeamType {values['beam_type']} emits no beam"
+                return out
+            built = profiles.make_profile(profile, **angles)
+            out.update(profile=profile, angles=angles, solid_angle=light.check_profile(profile, angles),
+                       beam_angle=profiles.to_float(built.beam_angle()),
+                       field_angle=profiles.to_float(built.field_angle()))
         except profiles.ProfileError as error:
-            self.skipped.append(Skipped(name, uuid, f'beam {chain.label!r}: {error}'))
-            return
-        if profile is None:
-            self.skipped.append(Skipped(name, uuid, f"beam {chain.label!r}: BeamType "
-                                                    f"{values['beam_type']} emits no beam"))
-            return
-        built = profiles.make_profile(profile, **angles)
+            out['error'] = str(error)
+            return out
         flux = float(values['luminous_flux'])
         if not (math.isfinite(flux) and flux >= 0):
-            warnings.append(f'LuminousFlux {flux} is not a flux: 0 lm')
-            flux = 0.0
+            notes.append(f'LuminousFlux {flux} is not a flux: 0 lm')
+            values['luminous_flux'] = 0.0
         cct = float(values['color_temperature'])
         try:
             with np.errstate(all='ignore'):  # a temperature of 1 K overflows: refused below
                 color, note = colour.blackbody_rgb(cct)
         except ValueError as error:
-            warnings.append(f'{error}: 6000 K used')
+            notes.append(f'{error}: 6000 K used')
             cct = 6000.0
             color, note = colour.blackbody_rgb(cct)
+        values['color_temperature'] = cct
         if not np.all(np.isfinite(color)):
-            self.skipped.append(Skipped(name, uuid, f'beam {chain.label!r}: ColorTemperature {cct:g} K '
-                                                    f'has no colour (its blackbody is not finite)'))
-            return
+            out['error'] = f'ColorTemperature {cct:g} K has no colour (its blackbody is not finite)'
         if note:
-            warnings.append(note)
+            notes.append(note)
+        out['color'] = color
+        return out
+
+    def beam(self, node, ft, spec, mode, chain, world, pan, tilt, aim, focus, zoom, gel,
+             fixture_id, warnings):
+        name, uuid = node.name or '', node.uuid or ''
+        found = self.beam_light(ft, chain.beam, None if zoom is None else zoom[1])
+        warnings += found['notes']
+        if found['error'] is not None:
+            self.skipped.append(Skipped(name, uuid, f"beam {chain.label!r}: {found['error']}"))
+            return
+        values, profile, angles = found['values'], found['profile'], dict(found['angles'])
+        flux, cct, color = float(values['luminous_flux']), values['color_temperature'], found['color']
         power = light.power_from_flux(flux)
-        intensity = power / profiles.to_float(built.flux()) * color * gel
+        intensity = power / found['solid_angle'] * color * gel
         with np.errstate(all='ignore'):  # an offset of 1e308 overflows: refused below
             frame = world @ chain.transform(pan, tilt)
         try:
-            light.check_renderable(profile, angles, intensity, frame[:3, 3])
+            light.check_renderable(profile, angles, intensity, frame[:3, 3], found['solid_angle'])
             if not np.all(np.isfinite(frame)):
                 raise profiles.ProfileError(f'beam frame {frame[:3].tolist()} is not finite')
         except profiles.ProfileError as error:
@@ -559,9 +580,7 @@ class _Reader:
         self.beams.append(StageBeam(
             fixture=name, uuid=uuid, fixture_id=fixture_id, gdtf=spec, mode=mode, beam=chain.label,
             beam_type=values['beam_type'], profile=profile, angles=angles,
-            beam_angle=profiles.to_float(built.beam_angle()),
-            field_angle=profiles.to_float(built.field_angle()),
-            flux_lm=flux, power_W=power, cct_K=cct, color=color.tolist(), gel=np.asarray(gel).tolist(),
+            beam_angle=found['beam_angle'], field_angle=found['field_angle'], flux_lm=flux, power_W=power, cct_K=cct, color=color.tolist(), gel=np.asarray(gel).tolist(),
             intensity=intensity.tolist(), position_m=frame[:3, 3].tolist(),
             direction=direction.tolist(), up=r[:, 1].tolist(), aim=aim, pan=float(pan),
             tilt=float(tilt), focus=None if focus is None else list(map(float, focus)),
