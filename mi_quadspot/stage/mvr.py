@@ -99,8 +99,10 @@ def mvr_matrix(rows):
     out = np.eye(4)
     out[:3, :3] = m[:3].T
     out[:3, 3] = m[3] / 1000.0
-    if abs(np.linalg.det(out[:3, :3])) < 1e-9:
-        raise ValueError(f'Matrix {rows} has a singular rotation (u, v, w)')
+    with np.errstate(all='ignore'):  # a determinant beyond float64 is no placement either
+        det = np.linalg.det(out[:3, :3])
+    if not abs(det) >= 1e-9 or not math.isfinite(det):
+        raise ValueError(f'Matrix {rows} has a singular or unbounded rotation (u, v, w)')
     return out
 
 
@@ -228,7 +230,11 @@ def _walk(child_list, parent, out, bad):
                 world = None
                 if text is None:
                     try:
-                        world = parent @ mvr_matrix(node.matrix.matrix)
+                        with np.errstate(all='ignore'):  # 1e308 offsets composed: checked here
+                            world = parent @ mvr_matrix(node.matrix.matrix)
+                        if not np.all(np.isfinite(world)):
+                            raise ValueError(f'Matrix {node.matrix.matrix} composed with its parents '
+                                             f'is not finite')
                     except ValueError as error:
                         text = str(error)
                 # Children of an object whose own placement is unknown cannot be placed either.
