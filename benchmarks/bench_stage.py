@@ -32,9 +32,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
-from common import interleave, summary, fmt_ratio  # noqa: E402
+sys.path.insert(0, str(HERE.parent / 'tests'))
 
-DEFAULT_PLOT = HERE.parent.parent / 'shared' / 'stage' / 'scene_objects.mvr'
+from common import interleave, summary, fmt_ratio  # noqa: E402
+from references import STAGE_DIR  # noqa: E402  the shared files next to the clone or the worktrees
+
+DEFAULT_PLOT = STAGE_DIR / 'scene_objects.mvr'
 
 
 def run(quick=False, log=print, plot_path=None):
@@ -101,7 +104,6 @@ def run_modes(quick=False, log=print, fixtures=150):
     """The listing of a ``fixtures``-fixture plot of one 165-mode GDTF: used modes against all."""
     import tempfile as tmp
     from unittest import mock
-    sys.path.insert(0, str(HERE.parent / 'tests'))
     import stage_files as sf
     from bench_dmx import many_mode_gdtf
     from mi_quadspot.stage import gdtf, mvr
