@@ -103,6 +103,22 @@ def test_a_member_inflating_more_than_the_ratio_bound_is_refused_and_a_small_one
             archive.read_member(z, 'absent')
 
 
+def test_a_gdtf_model_inflating_past_the_ratio_bound_is_skipped_with_a_warning_naming_it(tmp_path):
+    """Reference: archive.MAX_RATIO: the Body's glb model is 4 MiB of zeros (about 1000 times
+    deflated); the fixture keeps its beam and the model is skipped, naming the member."""
+    buffer = io.BytesIO()
+    description = sf.boxed_gdtf().replace('PrimitiveType="Cube"/>', 'PrimitiveType="Undefined" File="Box"/>')
+    with zipfile.ZipFile(buffer, 'w', zipfile.ZIP_DEFLATED) as z:
+        z.writestr('description.xml', description)
+        _zeros_member(z, 'models/gltf/Box.glb', 4 * 2 ** 20)
+    path = sf.write_mvr(tmp_path / 'model.mvr', sf.fixture_xml('Boxed', UUID.format(1), 'Boxed'),
+                        {'Boxed.gdtf': buffer.getvalue()})
+    plot = mvr.read_mvr(path)
+    assert [b.fixture for b in plot.beams] == ['Boxed'] and not plot.skipped
+    assert any("'models/gltf/Box.glb' inflates" in w and 'model skipped' in w for w in plot.warnings), \
+        plot.warnings
+
+
 # ---------------------------------------------------------------------------
 # One bad fixture never loses the plot.
 # ---------------------------------------------------------------------------
@@ -169,6 +185,7 @@ def test_list_and_render_agree_and_a_plot_hung_at_zero_renders_lit(tmp_path):
     than 5% of the image (the old floor at z = 0 lay above their beams)."""
     hung = [(f'Hung{i}', 'Fixed Spot', {'matrix': f'{{1,0,0}}{{0,1,0}}{{0,0,1}}{{{2000 * i},0,0}}'})
             for i in range(3)]
+    hung.append(('Mirrored', 'Fixed Spot', {'matrix': '{-1,0,0}{0,1,0}{0,0,1}{3000,0,0}'}))
     path, plot = bad_beam_plot(tmp_path, hung)
     listing = run_cli('mvr', path, '--list', '--json')
     assert listing.returncode == 0, listing.stderr
@@ -178,6 +195,7 @@ def test_list_and_render_agree_and_a_plot_hung_at_zero_renders_lit(tmp_path):
     result = run_cli('mvr', path, '-o', out, '--spp', 4, '--resolution', '32x24', '-q')
     assert result.returncode == 0, result.stderr
     assert 'the floor is put at z = -5' in result.stderr and 'black' not in result.stderr, result.stderr
+    assert 'warning: Mirrored' in result.stderr and 'mirrored' in result.stderr  # beam warnings with -o
     from mi_quadspot import exr
     image = exr.read_exr(out)[0]
     assert np.all(np.isfinite(image)) and image.min() >= 0
