@@ -76,6 +76,15 @@ def test_job_file_errors_name_the_file_and_the_key(tmp_path):
     assert "look 'a': 'key.field_angle'" in text and 'too large' in text and len(text) < 300, text
 
 
+def test_a_look_value_beyond_float32_is_named_not_rendered_as_inf():
+    """1e39 is finite in float64 but beyond float32's 3.4e38 (numpy.finfo): the job names the look,
+    the key and the value instead of a render error about [inf, inf, inf]; 3e38 still passes."""
+    for value in (1e39, [1.0, -1e39, 1.0]):
+        with pytest.raises(JobError, match=r"look 'a': 'key.intensity' = .*1e\+39.*beyond single precision"):
+            parse_job(job(looks=[{'name': 'a', 'set': {'key.intensity': value}}]))
+    parse_job(job(looks=[{'name': 'a', 'set': {'key.intensity': 3e38}}]))
+
+
 def test_manifest_entries_outside_the_folder_or_of_the_wrong_shape_are_not_trusted(tmp_path):
     """An ``ok`` entry whose files lie outside OUTDIR (absolute or ``../``), or that is not the
     worker's own ``<name>.exr``/``<name>.png``, is not a finished look; entries of the wrong type

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..scene import DEFAULT_VARIANT
+from ..xp import FLOAT32_MAX
 
 __all__ = ['Job', 'Look', 'JobError', 'load_job', 'parse_job', 'ATTRIBUTE_SEPARATOR', 'DEFAULT_SPP',
            'MAX_LOOKS', 'MAX_SPP', 'MAX_NAME_LENGTH']
@@ -344,6 +345,9 @@ def _check_value(value, context):
                        f'(at most about 3.4e38)')
     elif not math.isfinite(value):
         raise JobError(f'{context} = {value!r}: must be finite')
+    elif abs(value) > FLOAT32_MAX:  # else it would reach the scene as inf ('[inf, inf, inf]')
+        raise JobError(f'{context} = {value!r}: beyond single precision; numbers are rendered in '
+                       f'float32 (at most {FLOAT32_MAX:.4g} in magnitude)')
 
 
 def _positive_int(value, name, source, minimum=1, maximum=None):
