@@ -28,7 +28,11 @@ Rules (see also :mod:`.light`):
   listed in ``skipped`` with the reason (with ``default_beam=True`` the last
   three get one default beam instead, with a warning); an unknown mode takes
   the GDTF's first mode, a dangling focus uuid keeps the fixture as placed,
-  both with a warning; a beam of BeamType None or Glow is listed as skipped.
+  both with a warning; a beam of BeamType None or Glow is listed as skipped, and so is one
+  the quadspot could not render in float32 (:func:`.light.check_renderable`), with the value.
+* Bounds (docs/contract.md, "Stage plots"): archive members by size and compression ratio
+  before they are inflated (:mod:`.archive`), nesting by :data:`MAX_NESTING`; only the DMX
+  modes the plot uses are read (:func:`.gdtf.keep_modes`).
 """
 
 import difflib
