@@ -217,7 +217,7 @@ def _slot_filter(slot):
 
 def _cct_rgb(kelvin):
     """Linear sRGB of a blackbody at ``kelvin`` (array), luminance 1, interpolated in mired on a table of
-    :func:`mi_quadspot.stage.light.blackbody_rgb` (1000 K to 40000 K)."""
+    :func:`mi_quadspot.colour.blackbody_rgb` (1000 K to 40000 K)."""
     global _CCT_TABLE
     if _CCT_TABLE is None:
         _CCT_TABLE = np.array([colour.blackbody_rgb(1e6 / m)[0] for m in _MIRED])
