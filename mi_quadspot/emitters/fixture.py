@@ -94,13 +94,95 @@ def check_power(power, by_power, names):
                            f"fixture is set by intensity; its power entry must stay 0")
 
 
-def check_to_world(matrix, where=''):
-    """The emitter-to-world transform (4 x 4, or 4 x 4 x N) finite."""
+#: The narrowest versine ``1 - cos`` of a cone that a render may divide by: far above float32's
+#: smallest normal number (1.2e-38), so that no quotient overflows (a full angle of about 1e-13
+#: degrees).
+NARROWEST_VERSINE = 1e-30
+
+
+def check_representable(where, exact, values, scale_of, largest, labels=None, power=None):
+    """Raise ProfileError unless what a render computes from a profile is finite in float32.
+
+    Parameter ``exact``: the profile (or measured table) built on Python floats from the user's
+    ``values`` (dict name -> float).  ``scale_of(flux)`` gives the W/sr per unit of intensity (the
+    power over the flux, or the distribution's own scale); ``largest`` the largest intensity
+    channel; ``power`` the power (W) where the scale comes from one (NaN elsewhere).  Arrays of
+    them check every fixture of a rig at once, ``labels`` naming each in the message.  Angles
+    valid in float64 can underflow in float32 (a beam of 1e-30 degrees has no versine there):
+    every versine a render divides by must stay above :data:`NARROWEST_VERSINE`; and the axis
+    intensity and the emitted flux must stay within :data:`FLOAT32_MAX`.  Returns → the flux (sr).
+    """
+    given = ', '.join(f'{k} = {v:g}' for k, v in values.items())
+    versines = [profiles.to_float(exact.u_end)] + [
+        float(profiles.angle_to_u(v)) for k, v in values.items() if k.endswith('_angle')]
+    flux = profiles.to_float(exact.flux())
+    if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
+        raise ProfileError(
+            f"{where}{given and f'with {given}: '}single precision cannot render it (flux {flux:.4g} sr): "
+            f"the cone is too narrow for float32, whose versine of a full angle below about 1e-13 "
+            f"degrees is not a normal number")
+    largest = np.maximum(np.atleast_1d(np.asarray(largest, dtype=np.float64)), 0.0)
+    scale = np.broadcast_to(np.asarray(scale_of(flux), dtype=np.float64), largest.shape)
+    axis = scale * largest
+    bad = ~(np.isfinite(axis) & (axis <= FLOAT32_MAX) & (axis * flux <= FLOAT32_MAX))
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        watts = np.broadcast_to(np.asarray(np.nan if power is None else power, dtype=np.float64), largest.shape)[k]
+        if math.isfinite(watts):
+            what = f"power = {watts:g} W over a flux of {flux:.4g} sr gives an axis intensity of {axis[k]:.4g} W/sr"
+        else:
+            what = (f"intensity (up to {largest[k]:g}) times the distribution's scale {scale[k]:.4g} W/sr "
+                    f"gives {axis[k]:.4g} W/sr")
+        where = labels[k] if labels is not None else where
+        raise ProfileError(f"{where}{given and f'with {given}: '}{what}, beyond single precision (at most "
+                           f"{FLOAT32_MAX:.4g}, and {FLOAT32_MAX:.4g} W in all)")
+    return flux
+
+
+def check_sampling_weight(weight, where=''):
+    """Mitsuba's ``sampling_weight`` finite and non-negative (an infinite one renders black, NaN
+    fails inside Mitsuba naming no emitter)."""
+    weight = float(weight)
+    if not (math.isfinite(weight) and 0 <= weight <= FLOAT32_MAX):
+        raise ProfileError(f"{where}sampling_weight = {weight} is not allowed: the relative probability "
+                           f"of sampling this emitter must be finite and non-negative")
+
+
+def check_to_world(matrix, where='', names=None):
+    """The emitter-to-world transform (4 x 4, or 4 x 4 x N for the N fixtures ``names`` of a rig)
+    finite, with an invertible 3 x 3 part (a render maps directions back into the light's frame)."""
     matrix = np.asarray(matrix, dtype=np.float64)
+    columns = matrix.reshape(4, 4, -1)
+    if names is not None:
+        bad = ~np.all(np.isfinite(columns), axis=(0, 1))
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            check_to_world(columns[:, :, k], f"quadrig: fixture '{names[k]}': ")
     if not np.all(np.isfinite(matrix)):
         shown = matrix.reshape(4, 4).tolist() if matrix.size == 16 else 'non-finite entries'
         raise ProfileError(f"{where}to_world = {shown} is not allowed: the emitter-to-world transform "
                            f"must be finite")
+    if names is not None:
+        for k in np.nonzero(_singular(columns))[0][:1]:
+            check_to_world(columns[:, :, k], f"quadrig: fixture '{names[k]}': ")
+        return
+    linear = columns[:3, :3, :]
+    singular = _singular(columns)
+    if np.any(singular):
+        k = int(np.argmax(singular))
+        det = np.linalg.det(linear[:, :, k])
+        shown = matrix.reshape(4, 4).tolist() if matrix.size == 16 else linear[:, :, k].tolist()
+        raise ProfileError(f"{where}to_world = {shown} is not allowed: its 3x3 part is singular "
+                           f"(determinant {det:.3g}), so no light direction can be mapped back; give a "
+                           f"rotation, with a scale if any")
+
+
+def _singular(columns):
+    """Which 4 x 4 x N transforms have a singular 3 x 3 part (relative to their largest entry)."""
+    linear = np.transpose(columns[:3, :3, :], (2, 0, 1))
+    det = np.linalg.det(linear)
+    scale = np.max(np.abs(linear), axis=(1, 2)) ** 3
+    return ~(np.abs(det) > 1e-12 * np.maximum(scale, 1e-300))
 
 
 def check_unknown(keys, known, what):

@@ -23,7 +23,9 @@ from ..names import did_you_mean
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from . import selection
 from .delta import DeltaLight
-from .fixture import Fixture, check_intensity, check_power, check_to_world, gobo_uv
+from .fixture import (Fixture, check_intensity, check_power, check_representable, check_sampling_weight,
+                      check_to_world, gobo_uv)
+from ..xp import FLOAT32_MAX
 from .quadspot import cutoff_band, cutoff_edge
 from .selection.bvh import LightTree
 from .selection.grid import LightGrid
@@ -292,9 +294,10 @@ class QuadRig(DeltaLight):
         if not dr.is_jit_v(mi.Float):
             raise ProfileError(f"quadrig needs a JIT variant (llvm_* or cuda_*), not {mi.variant()!r}; "
                                f"in scalar variants use separate quadspot emitters")
-        if mi.is_spectral:
-            raise ProfileError(f"quadrig supports RGB and monochrome variants, not {mi.variant()!r}; "
-                               f"in spectral variants use separate quadspot emitters")
+        if mi.is_spectral or mi.is_polarized:
+            raise ProfileError(f"quadrig supports the RGB and monochrome variants without polarization, not "
+                               f"{mi.variant()!r}; in spectral and polarized variants use separate quadspot "
+                               f"emitters")
         fixtures, children, textures, table_rows = [], [], {}, []
         for key in props.keys():
             kind = props.type(key)
@@ -407,6 +410,16 @@ class QuadRig(DeltaLight):
                                    f"{n} fixtures ({', '.join(names[:5])}...)")
         kind = self.m_kind_np
         angles = {name: np.array(dr.detach(v), dtype=np.float64) for name, v in self.m_angles.items()}
+        intensity = np.array(dr.detach(self.m_intensity), dtype=np.float64).reshape(-1, n)
+        check_intensity(intensity, names)
+        by_power = np.array(self.m_by_power, dtype=bool).reshape(-1)
+        power = np.zeros(n) if self.m_power is None else np.array(dr.detach(self.m_power), dtype=np.float64)
+        if self.m_power is not None:
+            check_power(power, by_power, names)
+        check_to_world(np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64), 'quadrig: ', names)
+        check_sampling_weight(self.sampling_weight(), f"quadrig '{self.id()}': ")
+        largest = intensity.max(axis=0)
+        emitted = 0.0  # the rig's flux, W: what sample_ray weighs every ray with
         for g, fam in enumerate(self.m_families):
             members = np.nonzero(kind == g)[0]
             for name, values in angles.items():
@@ -414,25 +427,36 @@ class QuadRig(DeltaLight):
                     i = members[np.nonzero(values[members] != 0)[0][0]]
                     raise ProfileError(f"quadrig: fixture '{names[i]}' ({fam.describe()}) "
                                        f"does not take {name}; its entry must stay 0, not {values[i]:g}")
-            if fam.measured is not None:
-                continue
-            checked = set()  # fixtures of equal angles are checked once
+            groups = {}  # fixtures of equal angles are checked once, their intensities together
             for i in members:
-                given = {k: float(angles[k][i]) for k in fam.names}
-                if tuple(given.values()) in checked:
-                    continue
-                checked.add(tuple(given.values()))
+                groups.setdefault(tuple(float(angles[k][i]) for k in fam.names), []).append(i)
+            for key, index in groups.items():
+                given, index = dict(zip(fam.names, key)), np.array(index)
+                where = f"quadrig: fixture '{names[index[0]]}': "
                 try:
-                    profiles.check_parameters(fam.profile, **given)
-                    if fam.texture is not None and not profiles.make_profile(fam.profile, **given).cutoff_angle() < 180:
-                        raise ProfileError("texture: a projected texture (gobo) needs an outer cone narrower "
-                                           "than 180 degrees (set cutoff_angle)")
+                    if fam.measured is None:
+                        profiles.check_parameters(fam.profile, **given)
+                        exact = profiles.make_profile(fam.profile, **given)
+                        if fam.texture is not None and not exact.cutoff_angle() < 180:
+                            raise ProfileError("texture: a projected texture (gobo) needs an outer cone "
+                                               "narrower than 180 degrees (set cutoff_angle)")
+                    else:
+                        exact = fam.measured
                 except ProfileError as error:
-                    raise ProfileError(f"quadrig: fixture '{names[i]}': {error}") from None
-        check_intensity(np.array(dr.detach(self.m_intensity), dtype=np.float64), names)
-        if self.m_power is not None:
-            check_power(np.array(dr.detach(self.m_power), dtype=np.float64), np.array(self.m_by_power, dtype=bool), names)
-        check_to_world(np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64), 'quadrig: ')
+                    raise ProfileError(f"{where}{error}") from None
+                peak = profiles.to_float(exact.intensity_scale)
+
+                def scale_of(flux, index=index, peak=peak):
+                    return np.where(by_power[index], power[index] / flux, peak)
+
+                labels = [f"quadrig: fixture '{names[i]}' ({fam.describe()}) " for i in index]
+                flux = check_representable(labels[0], exact, given, scale_of, largest[index], labels,
+                                           np.where(by_power[index], power[index], np.nan))
+                emitted += float(np.sum(scale_of(flux) * largest[index] * flux))
+        if not emitted <= FLOAT32_MAX:
+            raise ProfileError(f"quadrig '{self.id()}': its fixtures emit {emitted:.4g} W in all, beyond single "
+                               f"precision (at most {FLOAT32_MAX:.4g} W): every emitted ray of the rig "
+                               f"carries the total")
 
     def _derive(self):
         """Detached per-fixture values, the emission distribution, the light tree and the selection (one place)."""
@@ -455,14 +479,19 @@ class QuadRig(DeltaLight):
         scale = peak if self.m_power is None else \
             dr.select(self.m_by_power, dr.detach(self.m_power) / flux, peak)
         lum = luminance(intensity) * scale
+        # The selection needs only relative weights: each fixture's luminance over the rig's
+        # largest, so that no importance I D cos / r^2 overflows float32 near a bright fixture
+        # (an axis intensity of 1e38 W/sr is valid, and its importance at 0.1 m would be inf).
+        lum_np = np.array(lum, dtype=np.float64)
+        relative = lum_np / lum_np.max() if lum_np.max() > 0 else lum_np
         # Detached copies for importance: choices never carry derivatives (p_i is a constant of
         # the estimator I D / r^2 / p_i, whose expectation is the sum over fixtures).
-        self.m_det = {'lum': table(mi.Float(lum), n), 'flux': table(mi.Float(flux), n),
+        self.m_det = {'lum': table(mi.Float(relative), n), 'flux': table(mi.Float(flux), n),
                       'peak': table(mi.Float(peak), n)}
-        radiant_flux = lum * flux
+        radiant_flux = lum_np * np.array(flux, dtype=np.float64)  # W, in float64 (the total may be large)
         # The beam table (beam_cones): Y of the axis intensity, and the outer cone as given.
         self.m_beam_weight = mi.luminance(intensity) * scale if dr.size_v(mi.Spectrum) == 3 else lum
-        dr.eval(radiant_flux, u_end, u_given, self.m_beam_weight)
+        dr.eval(u_end, u_given, self.m_beam_weight)
         for g, fam in enumerate(self.m_families):  # a measured table's Dr.Jit arrays, made before any
             if fam.measured is not None:          # kernel is traced
                 fam.measured._tables(mi.Float(0.0))
@@ -471,7 +500,7 @@ class QuadRig(DeltaLight):
                 fam.precompute(det, self.m_kind == g, 'emit')
             else:
                 fam.built['emit'] = fam.built.get('select')
-        self.m_emission = Power(np.array(radiant_flux, dtype=np.float64))
+        self.m_emission = Power(radiant_flux)
         self.m_total_flux = self.m_emission.total
         m = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4, n)
         positions = m[:3, 3, :].T
@@ -500,7 +529,7 @@ class QuadRig(DeltaLight):
         scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
         similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
         self.m_importance = selection.Importance(self.m_families, tables, similar)
-        self.m_tree = LightTree(self.m_importance, positions, axes, theta_e, np.array(lum, dtype=np.float64))
+        self.m_tree = LightTree(self.m_importance, positions, axes, theta_e, relative)
         self._build_selection()
         # The count too, or the exact loops' bound would be a literal of the kernel.
         self.m_count_opaque = dr.opaque(mi.UInt32, n)

@@ -8,7 +8,8 @@ import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
-from .fixture import (INTENSITY_WHAT, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted, check_to_world,
+from .fixture import (INTENSITY_WHAT, NARROWEST_VERSINE, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted,
+                      check_representable, check_sampling_weight, check_to_world,
                       gobo_uv)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
@@ -54,9 +55,6 @@ def cutoff_edge(open_profile, u_cutoff, u):
     return term, in_band
 
 
-#: Smallest versine (1 - cos of a half angle) a quadspot renders with: float32's smallest normal
-#: number is 1.2e-38, and the profiles square and divide by versines of this size.
-NARROWEST_VERSINE = 1e-30
 #: The parameters a refused update restores (the first part of their traverse keys).
 _RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
 
@@ -363,10 +361,7 @@ class QuadSpot(DeltaLight):
             check_emitted('power', [profiles.to_float(self.m_power)], POWER_WHAT)
         largest = _check_intensity_texture(self.m_intensity)
         check_to_world(np.array(self.m_to_world.matrix, dtype=np.float64))
-        weight = self.sampling_weight()
-        if not (math.isfinite(weight) and weight >= 0):
-            raise ProfileError(f"sampling_weight = {weight} is not allowed: the relative probability "
-                               f"of sampling this emitter must be finite and non-negative")
+        check_sampling_weight(self.sampling_weight())
         # Opaque: a changed angle reaches the next render without recompiling it.
         for value in self.m_angles.values():
             dr.make_opaque(value)
@@ -388,39 +383,15 @@ class QuadSpot(DeltaLight):
         return cached, state
 
     def _check_representable(self, profile, flux, largest, values):
-        """Raise ProfileError unless what a render computes from ``profile`` is finite in the variant's precision.
-
-        Angles valid in float64 can underflow in float32 (a beam of 1e-30
-        degrees has no versine there): every versine a render divides by must
-        stay a normal float32 number (above :data:`NARROWEST_VERSINE`).  And a
-        ``power`` or a measured table finite in float64 can give an axis
-        intensity or a ray weight beyond float32.  Checked in Python floats,
-        from the user's values (no kernel launch: a rig of 3000 fixtures
-        builds 3000 quadspots).
-        """
-        given = ', '.join(f'{k} = {v:g}' for k, v in values.items())
-        where = f"profile '{self.m_profile}'" + (f" with {given}" if given else '')
-        exact = self.m_source.build(values)  # Python floats: the NumPy path
-        versines = [profiles.to_float(exact.u_end)] + [
-            float(profiles.angle_to_u(v)) for k, v in values.items() if k.endswith('_angle')]
-        flux = float(exact.flux())
-        if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
-            raise ProfileError(
-                f"{where}: single precision cannot render it (flux {flux:.4g} sr): the cone is too "
-                f"narrow for float32, whose versine of a full angle below about 1e-13 degrees "
-                f"is not a normal number")
-        scale = _value(self.m_power) / flux if self.m_power is not None else profile.intensity_scale
-        scale = profiles.to_float(scale)
-        axis = scale * max(largest, 0.0)
-        if not (math.isfinite(axis) and axis <= FLOAT32_MAX and axis * flux <= FLOAT32_MAX):
-            if self.m_power is not None:
-                what = (f"power = {profiles.to_float(self.m_power):g} W over a flux of {flux:.4g} sr "
-                        f"gives an axis intensity of {axis:.4g} W/sr")
-            else:
-                what = (f"intensity (up to {largest:g}) times the distribution's scale "
-                        f"{scale:.4g} W/sr gives {axis:.4g} W/sr")
-            raise ProfileError(f"{where}: {what}, beyond single precision (at most "
-                               f"{FLOAT32_MAX:.4g}, and {FLOAT32_MAX:.4g} W in all)")
+        """Raise ProfileError unless what a render computes from ``profile`` is finite in float32
+        (:func:`.fixture.check_representable`), checked in Python floats from the user's values."""
+        where = f"profile '{self.m_profile}' "
+        power = None if self.m_power is None else profiles.to_float(_value(self.m_power))
+        if power is not None:
+            scale_of = lambda flux: power / flux  # noqa: E731
+        else:
+            scale_of = lambda flux: profiles.to_float(profile.intensity_scale)  # noqa: E731
+        check_representable(where, self.m_source.build(values), values, scale_of, largest, power=power)
 
     def _check_texture_cone(self, profile):
         """A projected texture (gobo) needs an outer cone narrower than 180 degrees."""

@@ -119,6 +119,7 @@ def per_family(families, kind, fn, angles, mask=True, index=None):
 
 
 def luminance(spectrum):
-    """Mean over the colour channels: positive wherever any channel is."""
+    """Mean over the colour channels: positive wherever any channel is (each channel scaled before
+    the sum, so that channels up to float32's largest value do not overflow it)."""
     n = len(spectrum)
-    return sum(spectrum[k] for k in range(n)) * (1.0 / n)
+    return sum(spectrum[k] * (1.0 / n) for k in range(n))
