@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import profiles
 from ..names import did_you_mean
-from ..profiles import ANGLE_PARAMETERS, ProfileError
+from ..profiles import ANGLE_PARAMETERS, NARROWEST_VERSINE, ProfileError, check_representable  # noqa: F401 (re-exported)
 from ..xp import FLOAT32_MAX
 
 __all__ = ['Fixture', 'TABLE_KEYS', 'QUADSPOT_PARAMETERS', 'float_value', 'check_emitted', 'check_intensity', 'check_power',
@@ -92,51 +92,6 @@ def check_power(power, by_power, names):
         i = int(np.nonzero(stray)[0][0])
         raise ProfileError(f"quadrig: fixture '{names[i]}': power = {power[i]:g} is not allowed: this "
                            f"fixture is set by intensity; its power entry must stay 0")
-
-
-#: The narrowest versine ``1 - cos`` of a cone that a render may divide by: far above float32's
-#: smallest normal number (1.2e-38), so that no quotient overflows (a full angle of about 1e-13
-#: degrees).
-NARROWEST_VERSINE = 1e-30
-
-
-def check_representable(where, exact, values, scale_of, largest, labels=None, power=None):
-    """Raise ProfileError unless what a render computes from a profile is finite in float32.
-
-    Parameter ``exact``: the profile (or measured table) built on Python floats from the user's
-    ``values`` (dict name -> float).  ``scale_of(flux)`` gives the W/sr per unit of intensity (the
-    power over the flux, or the distribution's own scale); ``largest`` the largest intensity
-    channel; ``power`` the power (W) where the scale comes from one (NaN elsewhere).  Arrays of
-    them check every fixture of a rig at once, ``labels`` naming each in the message.  Angles
-    valid in float64 can underflow in float32 (a beam of 1e-30 degrees has no versine there):
-    every versine a render divides by must stay above :data:`NARROWEST_VERSINE`; and the axis
-    intensity and the emitted flux must stay within :data:`FLOAT32_MAX`.  Returns → the flux (sr).
-    """
-    given = ', '.join(f'{k} = {v:g}' for k, v in values.items())
-    versines = [profiles.to_float(exact.u_end)] + [
-        float(profiles.angle_to_u(v)) for k, v in values.items() if k.endswith('_angle')]
-    flux = profiles.to_float(exact.flux())
-    if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
-        raise ProfileError(
-            f"{where}{given and f'with {given}: '}single precision cannot render it (flux {flux:.4g} sr): "
-            f"the cone is too narrow for float32, whose versine of a full angle below about 1e-13 "
-            f"degrees is not a normal number")
-    largest = np.maximum(np.atleast_1d(np.asarray(largest, dtype=np.float64)), 0.0)
-    scale = np.broadcast_to(np.asarray(scale_of(flux), dtype=np.float64), largest.shape)
-    axis = scale * largest
-    bad = ~(np.isfinite(axis) & (axis <= FLOAT32_MAX) & (axis * flux <= FLOAT32_MAX))
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        watts = np.broadcast_to(np.asarray(np.nan if power is None else power, dtype=np.float64), largest.shape)[k]
-        if math.isfinite(watts):
-            what = f"power = {watts:g} W over a flux of {flux:.4g} sr gives an axis intensity of {axis[k]:.4g} W/sr"
-        else:
-            what = (f"intensity (up to {largest[k]:g}) times the distribution's scale {scale[k]:.4g} W/sr "
-                    f"gives {axis[k]:.4g} W/sr")
-        where = labels[k] if labels is not None else where
-        raise ProfileError(f"{where}{given and f'with {given}: '}{what}, beyond single precision (at most "
-                           f"{FLOAT32_MAX:.4g}, and {FLOAT32_MAX:.4g} W in all)")
-    return flux
 
 
 def check_sampling_weight(weight, where=''):

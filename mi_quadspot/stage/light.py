@@ -140,10 +140,8 @@ def power_from_flux(flux_lm, efficacy=EFFICACY):
     return flux_lm / efficacy
 
 
-#: Smallest versine (1 - cos of a half angle) a beam may have: the quadspot's own bound
-#: (``emitters.quadspot.NARROWEST_VERSINE``, checked equal in the tests), repeated here so that
-#: listing a plot needs no Mitsuba.
-NARROWEST_VERSINE = 1e-30
+#: Smallest versine (1 - cos of a half angle) a beam may have: the quadspot's own bound.
+NARROWEST_VERSINE = profiles.NARROWEST_VERSINE
 
 #: Largest distance (m) of a beam origin from the plot's origin: 100 km. Beyond it float32
 #: world coordinates keep no centimetre (their spacing at 1e5 m is 8 mm) and the scene's
@@ -153,18 +151,10 @@ STAGE_EXTENT = 1e5
 
 def check_profile(profile, angles):
     """The solid-angle flux (sr) of the profile ``profile`` set by ``angles``; ProfileError unless
-    it is valid (:func:`profiles.make_profile`) and every versine the quadspot's kernel divides by
-    stays above :data:`NARROWEST_VERSINE` (the first half of :func:`check_renderable`)."""
-    built = profiles.make_profile(profile, **angles)
-    flux = float(profiles.to_float(built.flux()))
-    versines = [float(profiles.to_float(built.u_end))] + [
-        float(profiles.angle_to_u(v)) for k, v in angles.items() if k.endswith('_angle')]
-    if not (min(versines) > NARROWEST_VERSINE and 0 < flux <= 4 * math.pi * (1 + 1e-6)):
-        shown = ', '.join(f'{k} = {v:g}' for k, v in angles.items())
-        raise profiles.ProfileError(f'{profile} with {shown} degrees is too narrow for single '
-                                    f'precision (flux {flux:.3g} sr; the versine of a half angle must '
-                                    f'stay above {NARROWEST_VERSINE:g})')
-    return flux
+    it is valid (:func:`profiles.make_profile`) and single precision can render its cone
+    (:func:`profiles.check_representable`, the quadspot's own check)."""
+    return profiles.check_representable(f'{profile} ', profiles.make_profile(profile, **angles), angles,
+                                        lambda flux: 0.0, 0.0)
 
 
 def check_renderable(profile, angles, intensity, position, flux=None):
