@@ -21,7 +21,9 @@ The direct part (delta lights: quadspot, quadrig, Mitsuba's point, spot,
 projector, directional) is exact: I D(w) cos / r^2 with one visibility ray per point and
 fixture, so the grid has no noise; --indirect SPP adds the path-traced light
 from the surfaces (and any area or environment emitter) with its standard
-error. Lux = 683 lm/W x the luminance of W/m^2. No --dmx yet (issue: DMX).
+error. Lux = 683 lm/W x the luminance of W/m^2. An MVR plot's beams can be set
+by a DMX snapshot or recording first (--dmx FILE [--at S]; docs/dmx.md):
+  quadspot lux plot.mvr --dmx show.dmx --at 12.5 --json
 """
 
 
@@ -45,9 +47,19 @@ def _load(args):
         set_variant(DEFAULT_VARIANT)
         try:
             plot = read_mvr(str(path))
-            return load_stage(plot, resolution=(16, 12), spp=1)
+            scene = load_stage(plot, resolution=(16, 12), spp=1)
         except (MVRError, ValueError) as error:
             raise CLIError(str(error)) from error
+        if args.dmx:
+            from .mvr import dmx_stage
+            stage, state = dmx_stage(args, plot, scene)
+            try:
+                stage.apply(state, args.at or 0.0)
+            except ValueError as error:
+                raise CLIError(f'--dmx {args.dmx}: {error}') from None
+        return scene
+    if args.dmx or args.at is not None:
+        raise CLIError(f"--dmx/--at: {args.scene!r} is not an MVR plot; DMX drives the patched fixtures of a .mvr")
     try:
         return load_scene(path, DEFAULT_VARIANT, parse_defines(args.define))
     except SceneError as error:
@@ -137,5 +149,8 @@ def add_parser(subparsers):
     p.add_argument('--json', nargs='?', const='-', metavar='FILE',
                    help='the grid and its figures as JSON (stdout, or FILE)')
     p.add_argument('-D', dest='define', action='append', metavar='KEY=VALUE', help='a scene $parameter (XML)')
+    p.add_argument('--dmx', metavar='SNAPSHOT|RECORDING',
+                   help='an MVR plot: set its beams by a DMX snapshot (.json) or recording first')
+    p.add_argument('--at', type=float, metavar='SECONDS', help='with --dmx: the time in the recording (default 0)')
     p.add_argument('-q', '--quiet', action='store_true', help='no summary line on stderr')
     return p

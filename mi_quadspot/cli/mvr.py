@@ -1,13 +1,15 @@
 """``quadspot mvr``: list, render or export an MVR stage plot with its GDTF fixtures."""
 
+import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
 from ..scene import DEFAULT_VARIANT, set_variant
 from ..stage import scene as stage_scene
 from ..stage.mvr import MVRError, read_mvr
-from .common import CLIError, add_subcommand, check_writable, parse_resolution
+from .common import CLIError, add_subcommand, check_writable, json_text, parse_resolution
 from .render import render_to_exr
 
 __all__ = ['add_parser', 'run']
@@ -20,6 +22,13 @@ examples:
   quadspot mvr ../shared/stage/scene_objects.mvr -o out/haze.exr --haze 0.05
   quadspot mvr ../shared/stage/scene_objects.mvr --xml out/theatre/scene.xml
       then: quadspot render out/theatre/scene.xml -o out/theatre.exr
+  quadspot mvr plot.mvr --dmx look.json --list --json
+  quadspot mvr plot.mvr --dmx show.dmx --at 12.5 -o out/cue.exr
+
+--dmx takes a DMX snapshot (.json) or a recording (quadspot dmx record; --at
+picks its time): every beam gets its dimmer, colour, zoom, iris, shutter and
+pan/tilt from the patch (docs/dmx.md); gobos and the attributes the listing
+names are not rendered.
 
 Every fixture gets one light per GDTF Beam geometry of its mode; fixtures
 that cannot emit (no GDTF in the archive, no Beam geometry, malformed matrix)
@@ -32,6 +41,31 @@ def _read(args):
         return read_mvr(args.plot, load_geometry=not args.list, default_beam=args.default_beams)
     except MVRError as error:
         raise CLIError(str(error)) from error
+
+
+def dmx_stage(args, plot, scene=None):
+    """``(DMXStage, state)`` of ``--dmx FILE --at S``; CLIError naming the file otherwise."""
+    from ..dmx import DMXInputError, PatchError, read_dmx
+    from ..dmx.render import DMXStage
+    if args.at is not None and not (math.isfinite(args.at) and args.at >= 0):
+        raise CLIError(f'--at {args.at}: a time in the recording, in seconds from 0')
+    try:
+        source = read_dmx(args.dmx)
+        stage = DMXStage(plot, scene)
+    except (DMXInputError, PatchError) as error:
+        raise CLIError(str(error)) from None
+    return stage, source.state_at(args.at or 0.0)
+
+
+def _dmx_notes(listing, stream):
+    """The DMX warnings and, once per fixture, the attributes not rendered."""
+    for f in listing['fixtures']:
+        if f['unrendered']:
+            stream.write(f"note: {f['fixture']} ({f['uuid']}): not rendered: {', '.join(f['unrendered'])}\n")
+    for what, why in listing['not_rendered'].items():
+        stream.write(f'note: {what}: {why}\n')
+    for w in listing['warnings']:
+        stream.write(f'warning: {w}\n')
 
 
 def _print_listing(plot, stream):
@@ -56,6 +90,9 @@ def _print_listing(plot, stream):
     stream.write(f'{len(plot.beams)} beams from {plot.fixtures} fixtures, {len(plot.skipped)} skipped\n')
 
 
+#: The listing's fields that DMX changes (``quadspot mvr --dmx --list``).
+_AS_RENDERED = ('power_W', 'beam_angle', 'field_angle', 'position_m', 'direction', 'pan', 'tilt')
+
 #: Densest haze ``--haze`` takes (sigma_t, 1/m): stage haze is 0.001-0.1/m, thick fog about 1/m.
 MAX_HAZE = 1000.0
 
@@ -79,6 +116,21 @@ def run(args):
                        f"written next to it)")
     if args.output:
         check_writable(Path(args.output))
+    if args.at is not None and not args.dmx:
+        raise CLIError('--at picks a time of a --dmx recording; give --dmx FILE')
+    if args.list and args.dmx:
+        plot = _read(args)
+        stage, state = dmx_stage(args, plot)
+        listing = stage.listing(state, args.at or 0.0)
+        if args.json:
+            sys.stdout.write(json_text(listing) + '\n')
+            _dmx_notes({**listing, 'fixtures': [], 'not_rendered': {}}, sys.stderr)
+        else:
+            shown = [dataclasses.replace(b, **{k: e[k] for k in _AS_RENDERED}) for b, e in
+                     zip(plot.beams, listing['beams'])]
+            _print_listing(dataclasses.replace(plot, beams=shown), sys.stdout)
+            _dmx_notes(listing, sys.stdout)
+        return 0
     if args.list:
         plot = _read(args)
         if args.json:
@@ -106,9 +158,18 @@ def run(args):
             scene = stage_scene.load_stage(plot, **options)
         except ValueError as error:
             raise CLIError(str(error)) from error
+        extra = {'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)}
+        if args.dmx:
+            stage, state = dmx_stage(args, plot, scene)
+            try:
+                values = stage.apply(state, args.at or 0.0)
+            except ValueError as error:  # ProfileError: an angle the beam's profile cannot take
+                raise CLIError(f'--dmx {args.dmx}: {error}') from None
+            listing = stage.listing(state, args.at or 0.0, values)
+            _dmx_notes({**listing, 'fixtures': [] if args.quiet else listing['fixtures']}, sys.stderr)
+            extra.update(dmx=str(Path(args.dmx).resolve()), dmx_at=float(args.at or 0.0))
         return render_to_exr(scene, args.plot, args.output, args.variant, options, args.spp,
-                             min(args.spp, 16), args.quiet,
-                             {'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)})
+                             min(args.spp, 16), args.quiet, extra)
     return 0
 
 
@@ -134,5 +195,8 @@ def add_parser(subparsers):
                         "quadspot each; auto (default): the rig in JIT RGB variants, else separate")
     p.add_argument('--default-beams', action='store_true',
                    help='give fixtures without a usable GDTF Beam one default beam instead of skipping them')
+    p.add_argument('--dmx', metavar='SNAPSHOT|RECORDING',
+                   help='drive the beams by a DMX snapshot (.json) or recording (docs/dmx.md)')
+    p.add_argument('--at', type=float, metavar='SECONDS', help='with --dmx: the time in the recording (default 0)')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     return p

@@ -468,7 +468,7 @@ class _Reader:
             intensity=intensity.tolist(), position_m=frame[:3, 3].tolist(),
             direction=direction.tolist(), up=r[:, 1].tolist(), aim=aim, pan=float(pan),
             tilt=float(tilt), focus=None if focus is None else list(map(float, focus)),
-            warnings=warnings))
+            warnings=warnings, world=np.array(world, dtype=np.float64), chain=chain))
 
     def read(self):
         root = self.scene.scene

@@ -1,0 +1,231 @@
+"""A stage plot driven by DMX (mi_quadspot.dmx.render): the rendered light against the GDTF and closed forms.
+
+References: the test plot of tests/dmx_files.py, its GDTF values read back
+here from the XML with ``zipfile`` and ``xml.etree`` (PhysicalFrom/To,
+BeamAngle, FieldAngle, LuminousFlux, the geometry chain's Positions); the
+exact direct illuminance of ``mi_quadspot.lux`` (no noise) for ratios and for
+the floor's total flux (a midpoint sum over the floor, lm = lx m^2); rotations
+about z (pan) and x (tilt) written here; Dr.Jit's kernel history.
+"""
+
+import io
+import json
+import math
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+import dmx_files
+from mi_quadspot import cli
+
+mi = pytest.importorskip('mitsuba')
+dr = pytest.importorskip('drjit')
+
+EFFICACY = 683.0  # lm/W (quadspot's W to lm, as the lux grid counts)
+
+
+@pytest.fixture(scope='module')
+def stage(tmp_path_factory):
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.scene import set_variant
+    from mi_quadspot.stage import load_stage, read_mvr
+    path, gdtfs = dmx_files.write_plot(tmp_path_factory.mktemp('dmxrender') / 'plot.mvr')
+    set_variant('llvm_ad_rgb')
+    plot = read_mvr(path)
+    scene = load_stage(plot, resolution=(32, 24), spp=2)
+    return DMXStage(plot, scene), gdtfs, path
+
+
+def xml(gdtfs, spec):
+    return ET.fromstring(zipfile.ZipFile(io.BytesIO(gdtfs[spec])).read('description.xml'))
+
+
+def physical(gdtfs, spec, attribute):
+    f = next(f for f in xml(gdtfs, spec).iter('ChannelFunction') if f.get('Attribute') == attribute)
+    return float(f.get('PhysicalFrom')), float(f.get('PhysicalTo'))
+
+
+def state(**channels):
+    """Universes 1-3, all 0, with ``u<universe>={address: value}`` set; the mover centred (pan/tilt
+    16-bit 0x8000) unless given."""
+    data = {u: np.zeros(512, dtype=np.uint8) for u in (1, 2, 3)}
+    data[1][[0, 2]] = 128
+    for key, values in channels.items():
+        for address, value in values.items():
+            data[int(key[1:])][address - 1] = value
+    return {u: bytes(v) for u, v in data.items()}
+
+
+def floor_lux(stage, region=(-8, -8, 8, 8), spacing=0.1):
+    from mi_quadspot import lux
+    return lux.lux_grid(stage.scene, lux.parse_plane('z=0'), region, spacing).lux
+
+
+def test01_dimmer_half_is_half_the_light(stage):
+    """Mover dimmer 128 against 255 (zoom 255): every floor point's lux scales by PhysicalFrom + 128/255 (PhysicalTo -
+    PhysicalFrom) (GDTF's linear Dimmer), exactly (the lux grid's direct part has no noise)."""
+    s, gdtfs, _ = stage
+    low, high = physical(gdtfs, 'Test@Mover.gdtf', 'Dimmer')
+    s.apply(state(u1={5: 255, 6: 255}))  # zoom 40 degrees: a wide pool
+    full = floor_lux(s, spacing=0.5)
+    s.apply(state(u1={5: 128, 6: 255}))
+    half = floor_lux(s, spacing=0.5)
+    lit = full > 1e-3 * full.max()
+    assert lit.sum() > 20
+    ratio = half[lit] / full[lit]
+    expected = (low + 128 / 255 * (high - low)) / (low + (high - low))
+    assert np.max(np.abs(ratio - expected)) < 1e-5
+
+
+def test02_zoom_keeps_the_floor_flux(stage):
+    """Mover zoom 0 and 255 (10 and 40 degrees): the floor's total flux sum(E) dA equals the GDTF's
+    LuminousFlux within 1% at both, while the axis illuminance changes by more than 8x."""
+    s, gdtfs, _ = stage
+    flux = float(next(xml(gdtfs, 'Test@Mover.gdtf').iter('Beam')).get('LuminousFlux'))
+    totals, peaks = [], []
+    for zoom in (0, 255):
+        v = s.apply(state(u1={5: 255, 6: zoom}))
+        zoom_low, zoom_high = physical(gdtfs, 'Test@Mover.gdtf', 'Zoom')
+        assert v['beam_angle'][0] == pytest.approx(zoom_low + zoom / 255 * (zoom_high - zoom_low), abs=1e-9)
+        grid = floor_lux(s)
+        totals.append(grid.sum() * 0.1 ** 2)
+        peaks.append(grid.max())
+    assert abs(totals[0] / flux - 1) < 0.01 and abs(totals[1] / flux - 1) < 0.01, totals
+    assert peaks[0] / peaks[1] > 8
+
+
+def rz(deg):
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def rx(deg):
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def offsets(gdtfs):
+    """The mover's Yoke, Head and Lens translations (m) from their Position matrices in the XML."""
+    root = xml(gdtfs, 'Test@Mover.gdtf')
+    out = {}
+    for node in root.iter():
+        if node.get('Name') in ('Yoke', 'Head', 'Lens') and node.get('Position'):
+            rows = [[float(x) for x in r.split(',')] for r in node.get('Position').strip('{}').split('}{')]
+            out[node.get('Name')] = np.array([rows[0][3], rows[1][3], rows[2][3]])
+    return out
+
+
+def test03_pan_tilt_moves_the_beam_by_the_gdtf_chain(stage):
+    """Pan 40000/65535, tilt 45000/65535 (16 bit): direction R_z(pan) R_x(tilt) (0, 0, -1) and position
+    p + yoke + R_z(pan) (head + R_x(tilt) lens), the angles from PhysicalFrom/To, rotations written
+    here; the rig's to_world carries the same (its +z column the direction, its last the position)."""
+    s, gdtfs, _ = stage
+    pan_lo, pan_hi = physical(gdtfs, 'Test@Mover.gdtf', 'Pan')
+    tilt_lo, tilt_hi = physical(gdtfs, 'Test@Mover.gdtf', 'Tilt')
+    v = s.apply(state(u1={1: 40000 >> 8, 2: 40000 & 255, 3: 45000 >> 8, 4: 45000 & 255, 5: 255}))
+    pan = pan_lo + 40000 / 65535 * (pan_hi - pan_lo)
+    tilt = tilt_lo + 45000 / 65535 * (tilt_hi - tilt_lo)
+    o = offsets(gdtfs)
+    origin = np.array([0.0, 0.0, 6.0])  # the fixture's MVR Matrix (mm) in dmx_files.fixture_xml
+    expect_d = rz(pan) @ rx(tilt) @ np.array([0, 0, -1.0])
+    expect_p = origin + o['Yoke'] + rz(pan) @ (o['Head'] + rx(tilt) @ o['Lens'])
+    assert np.max(np.abs(v['direction'][0] - expect_d)) < 1e-9
+    assert np.max(np.abs(v['position_m'][0] - expect_p)) < 1e-9
+    m = np.array(s.params['rig.to_world'].matrix)[:, :, 0]
+    assert np.max(np.abs(m[:3, 2] - expect_d)) < 1e-5 and np.max(np.abs(m[:3, 3] - expect_p)) < 1e-5
+
+
+def _frames(s):
+    """Kernel hashes (JIT) of DMX frames: ``frame(u1, u3)`` applies and renders one; ``bare()`` is the rig's
+    own ``params.update()`` of unchanged values (its intensity set to itself), the emitter's part alone."""
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+
+    def run(work):
+        dr.kernel_history()
+        work()
+        return [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT]
+
+    def frame(u1, u3):
+        return run(lambda: (s.apply(state(u1=u1, u3=u3)), dr.eval(mi.render(s.scene, spp=2))))
+
+    def bare():
+        def work():
+            s.params['rig.intensity'] = s.params['rig.intensity'] * 1.0
+            s.params.update()
+        return run(work)
+    return frame, bare
+
+
+A = ({5: 255, 6: 40, 20: 200, 21: 255, 22: 10, 23: 70, 24: 30, 25: 128}, {1: 10, 7: 30, 8: 40, 9: 200})
+B = ({1: 90, 3: 200, 5: 100, 6: 220, 20: 30, 21: 90, 22: 250, 23: 0, 24: 200, 25: 0},
+     {1: 200, 2: 50, 4: 45, 7: 200, 8: 100, 9: 255})
+
+
+def test04_a_second_frame_traces_no_kernel_of_its_own(stage):
+    """Two DMX frames changing every kind of value (dimmer, zoom, pan/tilt, colour, iris, shutter): the
+    second frame's render runs only kernels the first ran, and its update traces no more new kernels than
+    the rig's own update of unchanged values does (Dr.Jit's kernel history; see test05)."""
+    s, _, _ = stage
+    frame, bare = _frames(s)
+    seen = {k['hash'] for k in frame(*A)}
+    second = frame(*B)
+    new = [k for k in second if k['hash'] not in seen]
+    seen |= {k['hash'] for k in second}
+    control = [k for k in bare() if k['hash'] not in seen]
+    assert seen and len(new) <= len(control), ([k['operation_count'] for k in new],
+                                               [k['operation_count'] for k in control])
+    render = max(second, key=lambda k: k['operation_count'])
+    assert render['hash'] in {k['hash'] for k in second if k not in new}
+
+
+@pytest.mark.xfail(strict=True, reason='the quadrig traces one update kernel (281 operations) anew on every '
+                                       'params.update(), whatever the values (found here; emitters/** is '
+                                       'being rewritten by another helper)')
+def test05_a_second_frame_compiles_nothing(stage):
+    """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history)."""
+    s, _, _ = stage
+    frame, _ = _frames(s)
+    first = {k['hash'] for k in frame(*A)}
+    second = {k['hash'] for k in frame(*B)}
+    assert second <= first, len(second - first)
+
+
+def test06_list_json_fields_against_the_gdtf(stage, tmp_path, capsys):
+    """``quadspot mvr --dmx --list --json``: the mover's power (LuminousFlux / 683 x dimmer), zoomed angles
+    (Zoom physical, FieldAngle / BeamAngle kept), its dmx block (universe, address, mode, Pan's DMX and
+    physical value); the spot's gobo slot (Dots: its ChannelSet from 10) and its strobe (warned);
+    rgb of luminance 1 (Rec. 709); unrendered attributes once per fixture; strict JSON."""
+    _, gdtfs, path = stage
+    look = tmp_path / 'look.json'
+    look.write_text(json.dumps({'1': [128, 0, 128, 0, 128, 255], '3': [0, 0, 0, 0, 12, 0, 0, 80, 255, 0]}))
+    assert cli.main(['mvr', str(path), '--dmx', str(look), '--list', '--json']) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out, parse_constant=lambda c: pytest.fail(f'not strict JSON: {c}'))
+    root = xml(gdtfs, 'Test@Mover.gdtf')
+    beam = next(root.iter('Beam'))
+    flux, b0, f0 = (float(beam.get(k)) for k in ('LuminousFlux', 'BeamAngle', 'FieldAngle'))
+    mover = out['beams'][0]
+    assert mover['dimmer'] == pytest.approx(128 / 255, abs=1e-12)
+    assert mover['power_W'] == pytest.approx(flux / EFFICACY * 128 / 255, rel=1e-9)
+    zoom_lo, zoom_hi = physical(gdtfs, 'Test@Mover.gdtf', 'Zoom')
+    assert mover['beam_angle'] == pytest.approx(zoom_hi, rel=1e-6)
+    assert mover['field_angle'] == pytest.approx(zoom_hi * f0 / b0, rel=1e-6)
+    pan_lo, pan_hi = physical(gdtfs, 'Test@Mover.gdtf', 'Pan')
+    dmx = mover['dmx']
+    assert (dmx['universe'], dmx['address'], dmx['mode']) == (1, 1, 'Default')
+    assert dmx['channels']['Pan']['dmx'] == 128 * 256
+    assert dmx['channels']['Pan']['physical'] == pytest.approx(pan_lo + 32768 / 65535 * (pan_hi - pan_lo))
+    assert mover['shutter'] == 'open' and mover['gobo'] is None
+    assert np.dot([0.2126, 0.7152, 0.0722], mover['rgb']) == pytest.approx(1.0, abs=1e-3)
+    spot = out['beams'][2]
+    sets = [s.get('Name') for s in xml(gdtfs, 'Test@Spot.gdtf').iter('ChannelSet')
+            if s.get('DMXFrom') == '10/1']
+    slot = next(s.get('MediaFileName') for s in xml(gdtfs, 'Test@Spot.gdtf').iter('Slot')
+                if s.get('Name') in sets)
+    assert spot['gobo'] is not None and slot in spot['gobo']
+    assert spot['shutter'] == 'strobe' and 'strob' in captured.err
+    spot_fixture = next(f for f in out['fixtures'] if f['fixture'] == 'Spot 1')
+    assert {'Prism1', 'Frost1'} <= set(spot_fixture['unrendered'])
+    assert 'gobo' in out['not_rendered']
