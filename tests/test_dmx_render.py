@@ -229,3 +229,44 @@ def test06_list_json_fields_against_the_gdtf(stage, tmp_path, capsys):
     spot_fixture = next(f for f in out['fixtures'] if f['fixture'] == 'Spot 1')
     assert {'Prism1', 'Frost1'} <= set(spot_fixture['unrendered'])
     assert 'gobo' in out['not_rendered']
+
+
+def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_path):
+    """``quadspot batch {"scene", "dmx", "fps": 25, "from": 0, "to": 0.2}`` on a Dask cluster: frames at 0, 0.04,
+    ... 0.2 s (6), one EXR each, the mover's recorded dimmer ramp (0 to 255 over the show; every other
+    fixture dark) brightening frame after frame, and show.mp4 with 6 frames (read back with imageio-ffmpeg's
+    own ffmpeg); every frame runs the same render kernel, traced once (the manifest's kernel counts)."""
+    import imageio_ffmpeg
+    from distributed import Client, LocalCluster
+
+    from mi_quadspot import exr
+    from mi_quadspot.batch.engine import run_batch
+    from mi_quadspot.batch.job import load_job
+    _, _, path = stage
+    lines = ['# quadspot-dmx 1']
+    for k in range(11):  # every 20 ms: the dimmer at 25.5 k, pan/tilt centred
+        channels = np.zeros(8, dtype=np.uint8)
+        channels[[0, 2]], channels[4], channels[5] = 128, round(25.5 * k), 255
+        lines.append(f'{0.02 * k:.6f} 1 {bytes(channels).hex()}')
+    (tmp_path / 'show.dmx').write_text('\n'.join(lines) + '\n')
+    job_file = tmp_path / 'show.json'
+    job_file.write_text(json.dumps({'scene': str(path), 'dmx': 'show.dmx', 'fps': 25, 'from': 0, 'to': 0.2,
+                                    'spp': 4, 'resolution': [48, 36]}))
+    job = load_job(job_file)
+    assert [look.dmx_t for look in job.looks] == pytest.approx([0, 0.04, 0.08, 0.12, 0.16, 0.2])
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        result = run_batch(job, tmp_path / 'out', client, progress=False)
+    assert result.exit_code == 0, result.manifest
+    looks = result.manifest['looks']
+    means = [float(np.mean(exr.read_exr(tmp_path / 'out' / entry['file'])[0])) for entry in looks]
+    assert len(means) == 6 and means[0] == 0 and all(b > a for a, b in zip(means, means[1:])), means
+    assert all(entry['render_kernel'] == looks[0]['render_kernel'] for entry in looks)
+    # Only the first look rendered traces the render kernel; the others trace at most a few of the rig's
+    # own small update kernels (value dependent, and one on every update: test05), never the render.
+    first = max(looks, key=lambda e: e['kernels_new'])
+    later = [size for e in looks if e is not first for size in e['kernels_new_sizes']]
+    assert max(later, default=0) < first['render_kernel_ops'] / 2, (later, first['render_kernel_ops'])
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / 'out' / 'show.mp4'))
+    assert frames == 6
+    assert (tmp_path / 'out' / 'contact.png').is_file()

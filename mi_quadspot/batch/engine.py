@@ -24,6 +24,10 @@ from .worker import prepare_looks, render_look
 __all__ = ['run_batch', 'BatchResult', 'look_digest', 'LookProgress']
 
 
+#: A DMX show's frames as one video, beside the contact sheet.
+VIDEO = 'show.mp4'
+
+
 @dataclass
 class BatchResult:
     """``manifest`` (the dict written), ``exit_code`` (0 all done, 1 some failed, 130 interrupted), look names by fate."""
@@ -180,6 +184,10 @@ def _run(job, outdir, client, threads, force, progress, on_result, stream):
     tiles = [((outdir / entries[look.name]['png']) if entries[look.name].get('png') else None,
               look.name, look.label) for look in job.looks]
     files.contact_sheet(outdir / files.CONTACT, tiles)
+    if job.dmx and all(entries[look.name].get('png') for look in job.looks):
+        from ..dmx.render import write_mp4
+        files.atomic_write(outdir / VIDEO, lambda p: write_mp4([outdir / entries[look.name]['png']
+                                                                for look in job.looks], p, job.fps))
     result.manifest = manifest()
     files.write_json(outdir / files.MANIFEST, result.manifest)
     result.exit_code = 1 if any(e['status'] != 'ok' for e in entries.values()) else 0

@@ -53,7 +53,7 @@ ATTRIBUTE_SEPARATOR = '@'
 _NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.+-]*')
 _RESERVED = {'contact', 'manifest'}
 
-_JOB_KEYS = {'scene', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks'}
+_JOB_KEYS = {'scene', 'spp', 'passes', 'resolution', 'variant', 'defines', 'looks', 'dmx', 'fps', 'from', 'to'}
 _LOOK_KEYS = {'name', 'set', 'fixtures', 'fade', 'frames', 'sweep', 'lux'}
 
 
@@ -75,9 +75,11 @@ class Look:
     fade: tuple = None
     label: str = ''
     lux: dict = None  # the options of a lux grid beside the image (mi_quadspot.lux.grid.lux_options)
+    dmx_t: float = None  # a frame of the job's DMX show: its time (s), set by mi_quadspot.dmx.render
 
     def to_dict(self):
         return {'name': self.name, 'changes': self.changes, 'fade': list(self.fade) if self.fade else None,
+                'dmx_t': self.dmx_t,
                 'label': self.label, 'lux': self.lux}
 
 
@@ -92,20 +94,24 @@ class Job:
     looks: list
     passes: int = None
     source: str = ''
+    dmx: str = None     # a DMX snapshot or recording driving an MVR plot (one look per frame)
+    fps: float = None
 
     def settings(self):
         """The render settings that make an image (what the scene cache and the skip check key on)."""
-        return {'scene': self.scene, 'spp': self.spp, 'passes': self.passes,
-                'resolution': list(self.resolution) if self.resolution else None,
-                'variant': self.variant, 'defines': self.defines}
+        out = {'scene': self.scene, 'spp': self.spp, 'passes': self.passes,
+               'resolution': list(self.resolution) if self.resolution else None,
+               'variant': self.variant, 'defines': self.defines}
+        return dict(out, dmx=self.dmx, fps=self.fps) if self.dmx else out
 
     def key(self):
         """A digest of :meth:`settings` and the scene file's bytes: one loaded scene per key."""
         digest = hashlib.sha256(json.dumps(self.settings(), sort_keys=True).encode())
-        try:
-            digest.update(Path(self.scene).read_bytes())
-        except OSError:
-            pass
+        for path in (self.scene, self.dmx):
+            try:
+                digest.update(Path(path).read_bytes() if path else b'')
+            except OSError:
+                pass
         return digest.hexdigest()[:16]
 
 
@@ -174,11 +180,53 @@ def parse_job(data, base='.', source='<job>'):
     if not isinstance(defines, dict) or not all(isinstance(k, str) for k in defines):
         raise JobError(f'{source}: "defines" must map scene $parameters to values')
     defines = {k: _define(v, k, source) for k, v in defines.items()}
+    if 'dmx' in data or set(data) & {'fps', 'from', 'to'}:
+        dmx, fps, looks = _dmx_show(data, base, scene, source)
+        return Job(scene=scene, spp=spp, resolution=resolution, variant=variant, defines=defines,
+                   looks=looks, passes=passes, source=source, dmx=dmx, fps=fps)
     looks = data.get('looks')
     if not isinstance(looks, list) or not looks:
         raise JobError(f'{source}: "looks" must be a non-empty list')
     return Job(scene=scene, spp=spp, resolution=resolution, variant=variant, defines=defines,
                looks=expand_looks(looks, source), passes=passes, source=source)
+
+
+def _dmx_show(data, base, scene, source):
+    """``(dmx path, fps, looks)`` of a DMX show job: one look ``frame_<k>`` per frame from ``from`` to ``to``
+    (s; default the recording's start and end) at ``fps`` (default 25), at most :data:`MAX_LOOKS`."""
+    from ..dmx import DMXInputError, read_dmx
+    from ..dmx.inputs import frame_count
+    if 'looks' in data:
+        raise JobError(f'{source}: a DMX show ("dmx") makes its looks, one per frame; "looks" cannot be given too')
+    if not scene.lower().endswith('.mvr'):
+        raise JobError(f'{source}: "dmx" drives the patched fixtures of an MVR plot; "scene" is {scene!r}')
+    dmx = data.get('dmx')
+    if not isinstance(dmx, str) or not dmx:
+        raise JobError(f'{source}: "dmx" must name a DMX snapshot (.json) or recording')
+    dmx = str((Path(base) / dmx).resolve())
+    try:
+        show = read_dmx(dmx)
+    except DMXInputError as error:
+        raise JobError(f'{source}: "dmx": {error}') from None
+    numbers = {}
+    for key, default in (('fps', 25.0), ('from', show.start), ('to', show.start + show.duration)):
+        value = data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise JobError(f'{source}: "{key}" = {_shown(value)}: expected a number of '
+                           f'{"frames per second" if key == "fps" else "seconds"} >= 0')
+        numbers[key] = float(value)
+    fps, start, stop = numbers['fps'], numbers['from'], numbers['to']
+    if not fps > 0 or stop < start:
+        raise JobError(f'{source}: "fps" = {fps:g}, "from" = {start:g}, "to" = {stop:g}: fps must be positive '
+                       f'and "to" not before "from"')
+    count = frame_count(start, stop, fps)
+    if count > MAX_LOOKS:
+        raise JobError(f"{source}: the show from {start:g} s to {stop:g} s at {fps:g} fps is {count:,} frames; "
+                       f"a job renders at most {MAX_LOOKS:,}: split the show into several jobs")
+    width = max(5, len(str(count - 1)))
+    looks = [Look(f'frame_{k:0{width}d}', label=f't = {start + k / fps:.3f} s', dmx_t=start + k / fps)
+             for k in range(count)]
+    return dmx, fps, looks
 
 
 def expand_looks(entries, source='<job>'):

@@ -47,7 +47,13 @@ class _LoadedScene:
         self.description = describe_scene(self.scene, self.params)
         self.touched = set()
         self.hashes = set()   # JIT kernels this process has run for the job (kernel history)
+        self.dmx = _dmx_show(settings, self.scene) if settings.get('dmx') else None
         self.seen_kernels()
+
+    def dmx_values(self, t):
+        """The traverse values of the DMX show's frame at ``t`` (s) (:meth:`DMXStage.rig_values`)."""
+        stage, show = self.dmx
+        return stage.rig_values(stage.values(show.state_at(t), t))
 
     def seen_kernels(self):
         """The JIT kernels run since the last call (kernel history); their hashes join :attr:`hashes`."""
@@ -95,6 +101,18 @@ def _load(settings, resolution):
                       spp=settings['spp'])
 
 
+def _dmx_show(settings, scene):
+    """``(DMXStage, show)``: the MVR plot's beams bound to the job's DMX snapshot or recording."""
+    from ..dmx import read_dmx
+    from ..dmx.render import DMXStage
+    from ..stage import read_mvr
+    stage = DMXStage(read_mvr(settings['scene'], load_geometry=False), scene)
+    if not stage.rig:
+        raise SceneError(f"variant {settings['variant']!r}: a DMX show renders its beams in one quadrig "
+                         f"(a JIT RGB variant such as llvm_ad_rgb)")
+    return stage, read_dmx(settings['dmx'])
+
+
 def _scene(settings, job_key, threads):
     with _LOCK:
         state = _SCENES.get(job_key)
@@ -139,6 +157,9 @@ def prepare_looks(settings, job_key, looks, threads=None):
         state.seen_kernels()  # e.g. the colour matching functions of cct: not a look's
     for entry in looks:
         look = Look(entry['name'], entry['changes'], tuple(entry['fade']) if entry['fade'] else None)
+        if entry.get('dmx_t') is not None:
+            values[look.name] = state.dmx_values(entry['dmx_t'])
+            continue
         if look.fade:
             a, b, t = look.fade
             if a in values and b in values:

@@ -33,7 +33,7 @@ from pathlib import Path
 from .decode import DMXInputError, universe_buffer
 from .patch import UNIVERSE_SIZE
 
-__all__ = ['Snapshot', 'Recording', 'RecordingWriter', 'read_snapshot', 'read_recording', 'read_dmx', 'frames', 'SIGNATURE',
+__all__ = ['Snapshot', 'Recording', 'RecordingWriter', 'read_snapshot', 'read_recording', 'read_dmx', 'frames', 'frame_count', 'SIGNATURE',
            'MAX_UNIVERSE']
 
 SIGNATURE = '# quadspot-dmx 1'
@@ -244,6 +244,10 @@ def frames(source, fps, start=None, stop=None):
         raise DMXInputError(f'fps = {fps!r} must be a positive number')
     start = source.start if start is None else float(start)
     stop = source.start + source.duration if stop is None else float(stop)
-    count = int(math.floor((stop - start) * fps + 1e-9)) + 1
-    return [(start + i / fps, source.state_at(start + i / fps)) for i in range(max(count, 1))]
+    return [(start + i / fps, source.state_at(start + i / fps)) for i in range(frame_count(start, stop, fps))]
+
+
+def frame_count(start, stop, fps):
+    """How many frames :func:`frames` samples from ``start`` to ``stop`` (s) at ``fps``: both ends included."""
+    return max(int(math.floor((stop - start) * fps + 1e-9)) + 1, 1)
 

@@ -225,18 +225,26 @@ class DMXStage:
         v = self.values(state, t)
         p = self.params
         if self.rig:
-            p['rig.intensity'] = mi.Color3f(np.ascontiguousarray(v['intensity'].T, dtype=np.float32))
-            for key in ('beam_angle', 'field_angle'):
-                if f'rig.{key}' in p:
-                    p[f'rig.{key}'] = mi.Float(np.ascontiguousarray(v['render_angles'][key], dtype=np.float32))
-            p['rig.to_world'] = type(p['rig.to_world'])(
-                mi.Matrix4f(np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)))
+            for key, value in self.rig_values(v).items():
+                p[key] = (type(p[key])(mi.Matrix4f(value)) if key.endswith('.to_world') else
+                          mi.Color3f(value) if key.endswith('.intensity') else mi.Float(value))
         else:
             for i, name in enumerate(self.names):
                 self._set_quadspot(name, i, v)
         p.update()
         self.last = v
         return v
+
+    def rig_values(self, v):
+        """The rig's traverse keys and NumPy values (float32) for :meth:`values` ``v``, in the layout of
+        :mod:`mi_quadspot.batch.looks`: ``rig.intensity`` (3, n), ``rig.beam_angle`` and
+        ``rig.field_angle`` (n,) where the rig has them, ``rig.to_world`` (4, 4, n)."""
+        out = {'rig.intensity': np.ascontiguousarray(v['intensity'].T, dtype=np.float32)}
+        for key in ('beam_angle', 'field_angle'):
+            if self.params is None or f'rig.{key}' in self.params:
+                out[f'rig.{key}'] = np.ascontiguousarray(v['render_angles'][key], dtype=np.float32)
+        out['rig.to_world'] = np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)
+        return out
 
     def _spectrum_key(self, name):
         keys = [k for k in self.params.keys() if k.startswith(f'{name}.intensity.')]
