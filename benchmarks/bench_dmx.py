@@ -1,6 +1,6 @@
 """DMX frames to GDTF values: decoding the 72-beam theatre and a 3000-fixture plot.
 
-    .venv/bin/python benchmarks/bench_dmx.py [--quick] [--modes]
+    .venv/bin/python benchmarks/bench_dmx.py [--quick] [--modes] [--render]
 
 Plots: ``scene_objects.mvr`` (72 fixtures, one dimmer each, one universe) and
 a written plot of 3000 fixtures of the four test types of tests/dmx_files.py
@@ -23,7 +23,13 @@ rounds interleaved with :func:`common.interleave`, median [quartiles]):
 
 Also the one-off :func:`read_patch` and :class:`Decoder` build, and with
 ``--modes`` :func:`read_gdtf` of one mode against all modes of a 165-mode
-GDTF. Writes benchmarks/RESULTS_dmx.md.
+GDTF. With ``--render`` (Mitsuba, llvm_ad_rgb): ``applied``, a DMX frame to
+``params.update()`` done (:meth:`mi_quadspot.dmx.render.DMXStage.apply` on
+the loaded rig: decode, program, binding, intensities with the flux kept,
+pan/tilt frames, one update) for both plots, and the frames per second of a
+recorded theatre show rendered by ``quadspot batch`` (one embedded worker)
+against separate ``quadspot mvr --dmx --at`` processes (one run each).
+Writes benchmarks/RESULTS_dmx.md.
 """
 
 import argparse
@@ -183,6 +189,87 @@ def bench_modes(log=print, count=165):
     return out | {'count': count}
 
 
+def bench_render(quick=False, log=print):
+    """DMX frame to params.update() done (theatre and big), and a recorded show by batch against separate calls."""
+    import json
+    import subprocess
+    import numpy
+    import drjit as dr
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.scene import set_variant
+    from mi_quadspot.stage import load_stage, read_mvr
+    set_variant('llvm_ad_rgb')
+    rng = numpy.random.default_rng(2)
+    out = {}
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        big_path, _ = big_plot(folder / 'big.mvr', 300 if quick else 3000)
+        stages = {}
+        for name, path in (('theatre', THEATRE), ('big', big_path)):
+            t0 = time.perf_counter()
+            plot = read_mvr(path, load_geometry=name == 'theatre')
+            stage = DMXStage(plot, load_stage(plot, resolution=(64, 48), spp=1))
+            out[f'bind_{name}_s'] = time.perf_counter() - t0
+            stages[name] = stage
+
+        def case(stage, part):
+            universes = stage.decoder.universes
+
+            def run():
+                # Random dimmers, colours, zoom, pan/tilt: every kind of value changes each frame.
+                state = {u: rng.integers(0, 256, 512, dtype=numpy.uint8) for u in universes}
+                t0 = time.perf_counter()
+                stage.set(state)  # decode, program, binding, intensities, frames, the keys written
+                t1 = time.perf_counter()
+                stage.params.update()
+                dr.sync_thread()
+                t2 = time.perf_counter()
+                return {'set': t1 - t0, 'update': t2 - t1, 'applied': t2 - t0}[part]
+            return run
+        cases = {f'{k} {part}': case(v, part) for k, v in stages.items() for part in ('set', 'update', 'applied')}
+        times = interleave(cases, reps=5 if quick else 15, warmup=2)
+        out['times'] = {k: summary(v) for k, v in times.items()}
+        for k, v in out['times'].items():
+            log(f"{k:16s} {v['median'] * 1e3:8.3f} ms [{v['q1'] * 1e3:.3f}-{v['q3'] * 1e3:.3f}]")
+        # A recorded theatre show: every dimmer a sine of its own phase, 44 states a second.
+        duration, fps = (0.4, 10) if quick else (2.0, 10)
+        universes = stages['theatre'].decoder.universes
+        lines = ['# quadspot-dmx 1']
+        for k in range(int(duration * 44) + 1):
+            t = k / 44
+            for u in universes:
+                values = (127.5 + 127.5 * numpy.sin(2 * numpy.pi * (t / duration + numpy.arange(512) / 72)))
+                lines.append(f'{t:.6f} {u} {bytes(values.astype(numpy.uint8)).hex()}')
+        show = folder / 'show.dmx'
+        show.write_text('\n'.join(lines) + '\n')
+        resolution, spp = (160, 120), 4
+        job = folder / 'show.json'
+        job.write_text(json.dumps({'scene': str(THEATRE), 'dmx': str(show), 'fps': fps, 'from': 0,
+                                   'to': duration, 'spp': spp, 'resolution': list(resolution)}))
+        command = [sys.executable, '-m', 'mi_quadspot']
+        t0 = time.perf_counter()
+        subprocess.run(command + ['batch', str(job), '-o', str(folder / 'out'), '--workers', '1', '-q'], check=True)
+        batch_s = time.perf_counter() - t0
+        frames = len(json.loads((folder / 'out' / 'manifest.json').read_text())['looks'])
+        separate = 2 if quick else 3
+        t0 = time.perf_counter()
+        for k in range(separate):
+            subprocess.run(command + ['mvr', str(THEATRE), '--dmx', str(show), '--at', f'{k / fps:g}', '-o',
+                                      str(folder / f'sep{k}.exr'), '--spp', str(spp), '--resolution',
+                                      f'{resolution[0]}x{resolution[1]}', '-q'], check=True)
+        separate_s = time.perf_counter() - t0
+        out['show'] = {'frames': frames, 'batch_s': batch_s, 'batch_fps': frames / batch_s,
+                       'separate': separate, 'separate_s': separate_s, 'separate_fps': separate / separate_s,
+                       'resolution': resolution, 'spp': spp, 'fps': fps, 'duration': duration,
+                       'mp4': (folder / 'out' / 'show.mp4').is_file()}
+        s = out['show']
+        log(f"show: batch {s['frames']} frames in {s['batch_s']:.1f} s ({s['batch_fps']:.2f} fps), separate "
+            f"{s['separate']} calls in {s['separate_s']:.1f} s ({s['separate_fps']:.2f} fps): "
+            f"{s['batch_fps'] / s['separate_fps']:.1f}x")
+    out['beams'] = {k: v.n for k, v in stages.items()}
+    return out
+
+
 def write_report(results, path):
     t = results['times']
     rows = '\n'.join(f"| {k} | {s['median'] * 1e3:.3f} | {s['q1'] * 1e3:.3f}-{s['q3'] * 1e3:.3f} | "
@@ -212,6 +299,31 @@ One-off: read_patch of the big plot {results['read_patch_big_s']:.2f} s, Decoder
 A GDTF of {m['count']} modes (the iSpiiderX's ten copied, 13.7 MB of XML), read once each (`--modes`):
 the one mode a plot uses {m['one']:.2f} s, all modes {m['all']:.2f} s ({m['all'] / m['one']:.1f} times).
 """
+    if 'render' in results:
+        r = results['render']
+        rows = '\n'.join(f"| {k} | {v['median'] * 1e3:.3f} | {v['q1'] * 1e3:.3f}-{v['q3'] * 1e3:.3f} | "
+                         f"{v['min'] * 1e3:.3f}-{v['max'] * 1e3:.3f} |" for k, v in r['times'].items())
+        s = r['show']
+        text += f"""
+## DMX frame to `params.update()` done (`--render`, llvm_ad_rgb, the beams in one quadrig)
+
+`DMXStage.apply` of a random DMX state in every universe: `set` (decode, program, binding, intensities
+with the flux kept, pan/tilt frames, the rig's four traverse keys written), `update` (the rig's
+`params.update()`, `dr.sync_thread()`: the emitter's validation, light tree and grid) and `applied`
+(both, timed on its own); theatre {r['beams']['theatre']} beams, big {r['beams']['big']} beams; goals 5 ms
+and 50 ms for the whole. Binding once (read, load, bind): theatre
+{r['bind_theatre_s']:.1f} s, big {r['bind_big_s']:.1f} s.
+
+| per frame | median ms | quartiles | range |
+|---|---|---|---|
+{rows}
+
+A recorded theatre show ({s['duration']:g} s, every dimmer moving) at {s['fps']} fps, {s['resolution'][0]}x{s['resolution'][1]},
+{s['spp']} spp: `quadspot batch` (one embedded worker, the scene loaded once, one update per frame)
+{s['frames']} frames in {s['batch_s']:.1f} s = {s['batch_fps']:.2f} frames/s (mp4 written: {s['mp4']}); separate
+`quadspot mvr --dmx --at` processes {s['separate']} frames in {s['separate_s']:.1f} s = {s['separate_fps']:.2f}
+frames/s; batch / separate: {s['batch_fps'] / s['separate_fps']:.1f} (one run each, start-up included).
+"""
     Path(path).write_text(text)
 
 
@@ -219,10 +331,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true')
     parser.add_argument('--modes', action='store_true', help='also time a 165-mode GDTF (about a minute)')
+    parser.add_argument('--render', action='store_true',
+                        help='also DMX to params.update() and a recorded show by batch against separate calls')
     args = parser.parse_args()
     results = run(args.quick)
     if args.modes:
         results['modes'] = bench_modes()
+    if args.render:
+        results['render'] = bench_render(args.quick)
     if not args.quick:
         write_report(results, HERE / 'RESULTS_dmx.md')
 

@@ -219,6 +219,13 @@ class DMXStage:
         Returns → the :meth:`values` set. A refused update (an angle the profile cannot take)
         raises the emitter's ProfileError, naming the fixture; the scene keeps its last frame.
         """
+        v = self.set(state, t)
+        self.params.update()
+        self.last = v
+        return v
+
+    def set(self, state, t=0.0):
+        """:meth:`apply` without the ``params.update()``: the traverse keys written, marked changed."""
         import mitsuba as mi
         if self.params is None:
             raise ValueError('DMXStage.apply: no scene bound (DMXStage(plot, scene))')
@@ -231,8 +238,6 @@ class DMXStage:
         else:
             for i, name in enumerate(self.names):
                 self._set_quadspot(name, i, v)
-        p.update()
-        self.last = v
         return v
 
     def rig_values(self, v):
