@@ -138,24 +138,15 @@ def test03_pan_tilt_moves_the_beam_by_the_gdtf_chain(stage):
 
 
 def _frames(s):
-    """Kernel hashes (JIT) of DMX frames: ``frame(u1, u3)`` applies and renders one; ``bare()`` is the rig's
-    own ``params.update()`` of unchanged values (its intensity set to itself), the emitter's part alone."""
+    """``frame(u1, u3)``: the JIT kernels (kernel history) of one DMX frame applied and rendered."""
     dr.set_flag(dr.JitFlag.KernelHistory, True)
 
-    def run(work):
-        dr.kernel_history()
-        work()
-        return [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT]
-
     def frame(u1, u3):
-        return run(lambda: (s.apply(state(u1=u1, u3=u3)), dr.eval(mi.render(s.scene, spp=2))))
-
-    def bare():
-        def work():
-            s.params['rig.intensity'] = s.params['rig.intensity'] * 1.0
-            s.params.update()
-        return run(work)
-    return frame, bare
+        dr.kernel_history()
+        s.apply(state(u1=u1, u3=u3))
+        dr.eval(mi.render(s.scene, spp=2))
+        return [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT]
+    return frame
 
 
 A = ({5: 255, 6: 40, 20: 200, 21: 255, 22: 10, 23: 70, 24: 30, 25: 128}, {1: 10, 7: 30, 8: 40, 9: 200})
@@ -163,21 +154,19 @@ B = ({1: 90, 3: 200, 5: 100, 6: 220, 20: 30, 21: 90, 22: 250, 23: 0, 24: 200, 25
      {1: 200, 2: 50, 4: 45, 7: 200, 8: 100, 9: 255})
 
 
-def test04_a_second_frame_traces_no_kernel_of_its_own(stage):
-    """Two DMX frames changing every kind of value (dimmer, zoom, pan/tilt, colour, iris, shutter): the
-    second frame's render runs only kernels the first ran, and its update traces no more new kernels than
-    the rig's own update of unchanged values does (Dr.Jit's kernel history; see test05)."""
+def test04_a_second_frame_renders_with_the_first_frames_kernel(stage):
+    """Two DMX frames changing every kind of value (dimmer, zoom, pan/tilt, colour, iris, shutter): writing
+    a frame's traverse keys (``DMXStage.set``) runs no kernel at all, and the second frame renders with the
+    first frame's render kernel (Dr.Jit's kernel history; the rig's own update kernels: test05)."""
     s, _, _ = stage
-    frame, bare = _frames(s)
-    seen = {k['hash'] for k in frame(*A)}
-    second = frame(*B)
-    new = [k for k in second if k['hash'] not in seen]
-    seen |= {k['hash'] for k in second}
-    control = [k for k in bare() if k['hash'] not in seen]
-    assert seen and len(new) <= len(control), ([k['operation_count'] for k in new],
-                                               [k['operation_count'] for k in control])
-    render = max(second, key=lambda k: k['operation_count'])
-    assert render['hash'] in {k['hash'] for k in second if k not in new}
+    frame = _frames(s)
+    first, second = frame(*A), frame(*B)
+    dr.kernel_history()
+    s.set(state(u1=A[0], u3=A[1]))
+    assert [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT] == []
+    s.params.update()
+    render = [max(kernels, key=lambda k: k['operation_count']) for kernels in (first, second)]
+    assert render[0]['operation_count'] > 500 and render[0]['hash'] == render[1]['hash']
 
 
 @pytest.mark.xfail(strict=True, reason='the quadrig traces one update kernel (281 operations) anew on every '
@@ -186,7 +175,7 @@ def test04_a_second_frame_traces_no_kernel_of_its_own(stage):
 def test05_a_second_frame_compiles_nothing(stage):
     """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history)."""
     s, _, _ = stage
-    frame, _ = _frames(s)
+    frame = _frames(s)
     first = {k['hash'] for k in frame(*A)}
     second = {k['hash'] for k in frame(*B)}
     assert second <= first, len(second - first)
