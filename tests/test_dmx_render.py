@@ -259,3 +259,32 @@ def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_pat
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / 'out' / 'show.mp4'))
     assert frames == 6
     assert (tmp_path / 'out' / 'contact.png').is_file()
+
+
+def test08_lux_and_render_commands_take_the_dmx_state(stage, tmp_path, capsys):
+    """``quadspot lux PLOT --dmx`` at dimmer 128 against 255: the grid scales by 128/255 (the GDTF's
+    linear dimmer) at every lit point; ``quadspot mvr --dmx -o`` renders with the state in the EXR header; --at without --dmx,
+    and --dmx on a Mitsuba XML scene, are one-line errors naming the option (exit code 2)."""
+    from mi_quadspot import exr
+    _, _, path = stage
+    peaks = []
+    for dimmer in (255, 128):
+        look = tmp_path / f'look{dimmer}.json'
+        look.write_text(json.dumps({'1': [128, 0, 128, 0, dimmer, 255]}))
+        out = tmp_path / f'lux{dimmer}.json'
+        assert cli.main(['lux', str(path), '--dmx', str(look), '--grid', '0.5', '--region=-3,-3,3,3',
+                         '--json', str(out), '-q']) == 0
+        peaks.append(np.array(json.loads(out.read_text())['lux']))
+    lit = peaks[0] > 1e-3 * peaks[0].max()
+    assert lit.sum() > 20 and np.max(np.abs(peaks[1][lit] / peaks[0][lit] - 128 / 255)) < 1e-5
+    image = tmp_path / 'cue.exr'
+    assert cli.main(['mvr', str(path), '--dmx', str(tmp_path / 'look255.json'), '-o', str(image), '--spp', '1',
+                     '--resolution', '16x12', '-q']) == 0
+    _, header = exr.read_exr(image)
+    assert header['dmx'].endswith('look255.json')
+    assert cli.main(['mvr', str(path), '--list', '--at', '2']) == 2
+    assert '--at' in capsys.readouterr().err
+    xml_scene = tmp_path / 'scene.xml'
+    xml_scene.write_text('<scene version="3.0.0"/>')
+    assert cli.main(['lux', str(xml_scene), '--dmx', str(tmp_path / 'look255.json'), '--json']) == 2
+    assert '--dmx' in capsys.readouterr().err

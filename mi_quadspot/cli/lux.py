@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..scene import DEFAULT_VARIANT, SceneError, load_scene, set_variant
 from .common import CLIError, add_subcommand, check_writable, json_text, parse_defines
+from .mvr import add_dmx_arguments, apply_dmx
 
 __all__ = ['add_parser', 'run']
 
@@ -51,12 +52,7 @@ def _load(args):
         except (MVRError, ValueError) as error:
             raise CLIError(str(error)) from error
         if args.dmx:
-            from .mvr import dmx_stage
-            stage, state = dmx_stage(args, plot, scene)
-            try:
-                stage.apply(state, args.at or 0.0)
-            except ValueError as error:
-                raise CLIError(f'--dmx {args.dmx}: {error}') from None
+            apply_dmx(args, plot, scene)
         return scene
     if args.dmx or args.at is not None:
         raise CLIError(f"--dmx/--at: {args.scene!r} is not an MVR plot; DMX drives the patched fixtures of a .mvr")
@@ -149,8 +145,6 @@ def add_parser(subparsers):
     p.add_argument('--json', nargs='?', const='-', metavar='FILE',
                    help='the grid and its figures as JSON (stdout, or FILE)')
     p.add_argument('-D', dest='define', action='append', metavar='KEY=VALUE', help='a scene $parameter (XML)')
-    p.add_argument('--dmx', metavar='SNAPSHOT|RECORDING',
-                   help='an MVR plot: set its beams by a DMX snapshot (.json) or recording first')
-    p.add_argument('--at', type=float, metavar='SECONDS', help='with --dmx: the time in the recording (default 0)')
+    add_dmx_arguments(p, 'an MVR plot: set its beams first')
     p.add_argument('-q', '--quiet', action='store_true', help='no summary line on stderr')
     return p

@@ -57,6 +57,22 @@ def dmx_stage(args, plot, scene=None):
     return stage, source.state_at(args.at or 0.0)
 
 
+def apply_dmx(args, plot, scene):
+    """``(DMXStage, state, values)``: ``--dmx FILE --at S`` set on the loaded ``scene`` (one update)."""
+    stage, state = dmx_stage(args, plot, scene)
+    try:
+        return stage, state, stage.apply(state, args.at or 0.0)
+    except ValueError as error:  # ProfileError: an angle the beam's profile cannot take
+        raise CLIError(f'--dmx {args.dmx}: {error}') from None
+
+
+def add_dmx_arguments(p, what):
+    """``--dmx`` and ``--at`` of ``quadspot mvr`` and ``quadspot lux``."""
+    p.add_argument('--dmx', metavar='SNAPSHOT|RECORDING',
+                   help=f'{what} by a DMX snapshot (.json) or recording (docs/dmx.md)')
+    p.add_argument('--at', type=float, metavar='SECONDS', help='with --dmx: the time in the recording (default 0)')
+
+
 def _dmx_notes(listing, stream):
     """The DMX warnings and, once per fixture, the attributes not rendered."""
     for f in listing['fixtures']:
@@ -160,11 +176,7 @@ def run(args):
             raise CLIError(str(error)) from error
         extra = {'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)}
         if args.dmx:
-            stage, state = dmx_stage(args, plot, scene)
-            try:
-                values = stage.apply(state, args.at or 0.0)
-            except ValueError as error:  # ProfileError: an angle the beam's profile cannot take
-                raise CLIError(f'--dmx {args.dmx}: {error}') from None
+            stage, state, values = apply_dmx(args, plot, scene)
             listing = stage.listing(state, args.at or 0.0, values)
             _dmx_notes({**listing, 'fixtures': [] if args.quiet else listing['fixtures']}, sys.stderr)
             extra.update(dmx=str(Path(args.dmx).resolve()), dmx_at=float(args.at or 0.0))
@@ -195,8 +207,6 @@ def add_parser(subparsers):
                         "quadspot each; auto (default): the rig in JIT RGB variants, else separate")
     p.add_argument('--default-beams', action='store_true',
                    help='give fixtures without a usable GDTF Beam one default beam instead of skipping them')
-    p.add_argument('--dmx', metavar='SNAPSHOT|RECORDING',
-                   help='drive the beams by a DMX snapshot (.json) or recording (docs/dmx.md)')
-    p.add_argument('--at', type=float, metavar='SECONDS', help='with --dmx: the time in the recording (default 0)')
+    add_dmx_arguments(p, 'drive the beams')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     return p
