@@ -134,6 +134,9 @@ def run(args):
         check_writable(Path(args.output))
     if args.at is not None and not args.dmx:
         raise CLIError('--at picks a time of a --dmx recording; give --dmx FILE')
+    if args.dmx and args.xml:
+        raise CLIError('--dmx with --xml: a Mitsuba scene file holds the beams as placed; render the DMX state '
+                       'with -o OUT.exr')
     if args.list and args.dmx:
         plot = _read(args)
         stage, state = dmx_stage(args, plot)

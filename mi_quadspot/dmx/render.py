@@ -58,6 +58,14 @@ NOT_RENDERED = {
 }
 
 
+def _frame_of(beam):
+    """A beam's frame from its listing (a StageBeam made without its chain): columns x, up, -direction, position."""
+    d, up = np.asarray(beam.direction, float), np.asarray(beam.up, float)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = np.cross(up, -d), up, -d, beam.position_m
+    return m
+
+
 class _Chains:
     """Every beam's geometry chain as padded arrays: ``world @ L_1 R_1 @ L_2 R_2 ...``, R a pan (about
     local z) or tilt (about local x) rotation or the identity (:meth:`BeamChain.transform`, vectorised)."""
@@ -151,8 +159,8 @@ class DMXStage:
         self.n = len(beams)
         self.gel = np.array([b.gel for b in beams], dtype=np.float64).reshape(-1, 3)
         self.chains = _Chains(beams)
-        self.placed = np.array([b.world @ b.chain.transform(b.pan, b.tilt) if b.chain is not None
-                                else np.eye(4) for b in beams]).reshape(-1, 4, 4)
+        self.placed = np.array([(b.world if b.world is not None else np.eye(4)) @ b.chain.transform(b.pan, b.tilt)
+                                if b.chain is not None else _frame_of(b) for b in beams]).reshape(-1, 4, 4)
         # Profile families: (profile, defining angle names) -> beam indices; the other angles fixed.
         self.groups = {}
         for i, b in enumerate(beams):
