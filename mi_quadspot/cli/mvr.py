@@ -52,7 +52,7 @@ def dmx_stage(args, plot, scene=None):
     try:
         source = read_dmx(args.dmx)
         stage = DMXStage(plot, scene)
-    except (DMXInputError, PatchError) as error:
+    except (DMXInputError, PatchError, ValueError) as error:  # ValueError: a spectral variant
         raise CLIError(str(error)) from None
     return stage, source.state_at(args.at or 0.0)
 

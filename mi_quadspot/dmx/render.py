@@ -35,14 +35,14 @@ to_world           ``world @ chain.transform(pan, tilt)`` (the fixture's GDTF
 Not rendered (:data:`NOT_RENDERED`, listed by ``quadspot mvr --dmx --list``):
 gobo wheel slots and their rotation (neither emitter has a texture among its
 traverse keys, so a gobo per frame would mean reloading the scene: the slot's
-image name is listed as ``gobo``); in spectral variants the colour (a
-quadspot's blackbody-times-gel spectrum is scaled by the level, the zoom and
-the iris, its hue kept); and every attribute :mod:`.light` leaves unrendered.
+image name is listed as ``gobo``), and every attribute :mod:`.light` leaves
+unrendered. Spectral variants are refused (a quadspot's blackbody spectrum
+has no traverse key: its intensity cannot change without a reload).
 """
 
 import numpy as np
 
-from .. import colour, profiles
+from .. import profiles
 from ..stage.scene import fixture_dicts
 from .decode import Decoder
 from .light import BeamProgram, StageBinding, fixture_beams
@@ -169,21 +169,19 @@ class DMXStage:
         self.fixed = {k: np.array([float(b.angles.get(k, 0.0)) for b in beams])
                       for k in profiles.ANGLE_PARAMETERS}
         self.names = [f['name'] for f in fixture_dicts(plot)]
-        self.params, self.rig, self.spectral, self._base_spectra = None, False, False, {}
+        self.params, self.rig = None, False
         if scene is not None:
             self._bind(scene)
         self.last = None
 
     def _bind(self, scene):
         import mitsuba as mi
+        if mi.is_spectral:
+            raise ValueError(f'variant {mi.variant()!r}: DMX sets each beam\'s intensity, which a spectral '
+                             f'variant\'s quadspot holds as a blackbody spectrum without a traverse key; '
+                             f'use an RGB variant (llvm_ad_rgb, scalar_rgb)')
         self.params = mi.traverse(scene)
         self.rig = 'rig.to_world' in self.params
-        self.spectral = bool(mi.is_spectral)
-        if not self.rig and self.spectral:
-            beams = self.plot.beams
-            for name, b in zip(self.names, beams):
-                key = self._spectrum_key(name)
-                self._base_spectra[name] = (key, np.array(self.params[key]), colour.luminance(b.intensity))
 
     # -- the values of a frame ------------------------------------------------
     def evaluate(self, state, t=0.0):
@@ -259,12 +257,6 @@ class DMXStage:
         out['rig.to_world'] = np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)
         return out
 
-    def _spectrum_key(self, name):
-        keys = [k for k in self.params.keys() if k.startswith(f'{name}.intensity.')]
-        if not keys:
-            raise KeyError(f"emitter {name!r}: no intensity among its traverse keys")
-        return keys[0]
-
     def _set_quadspot(self, name, i, v):
         import mitsuba as mi
         p = self.params
@@ -276,12 +268,7 @@ class DMXStage:
         p[f'{name}.to_world'] = type(p[f'{name}.to_world'])(mi.ScalarTransform4f(m.tolist()) if
                                                              'Scalar' in type(p[f'{name}.to_world']).__name__
                                                              else mi.Matrix4f(m.astype(np.float32)))
-        if self.spectral:  # the loaded blackbody x gel spectrum, scaled to the new luminance
-            key, base, luminance = self._base_spectra[name]
-            y = colour.luminance(v['intensity'][i])
-            p[key] = type(p[key])(base * (y / luminance if luminance > 0 else 0.0))
-        else:
-            p[f'{name}.intensity.value'] = mi.Color3f(*map(float, v['intensity'][i]))
+        p[f'{name}.intensity.value'] = mi.Color3f(*map(float, v['intensity'][i]))
 
     # -- the listing ----------------------------------------------------------
     def listing(self, state, t=0.0, v=None):
@@ -329,9 +316,7 @@ class DMXStage:
             fixtures.append({'fixture': f.name, 'uuid': f.uuid,
                              'unrendered': values[0].unrendered if values else []})
         return {'beams': beams, 'skipped': [s.listing() for s in self.plot.skipped], 'fixtures': fixtures,
-                'not_rendered': dict(NOT_RENDERED, **({'colour': 'spectral variant: the colour is kept, '
-                                                                  'the level scales its spectrum'}
-                                                     if self.spectral and not self.rig else {})),
+                'not_rendered': dict(NOT_RENDERED),
                 'warnings': notes}
 
 
