@@ -288,3 +288,22 @@ def test08_lux_and_render_commands_take_the_dmx_state(stage, tmp_path, capsys):
     xml_scene.write_text('<scene version="3.0.0"/>')
     assert cli.main(['lux', str(xml_scene), '--dmx', str(tmp_path / 'look255.json'), '--json']) == 2
     assert '--dmx' in capsys.readouterr().err
+
+
+def test09_separate_quadspots_take_the_same_frame_as_the_rig(stage):
+    """The plot loaded as one quadspot per beam (``rig=False``) and as the rig, one DMX frame (dimmer, zoom,
+    pan/tilt, colour, iris) set on both: the exact lux grids agree to float32 precision, each quadspot set
+    through its own public keys (``<id>.intensity.value``, angles, ``to_world``)."""
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.stage import load_stage
+    s, _, _ = stage
+    separate = DMXStage(s.plot, load_stage(s.plot, rig=False, resolution=(8, 6), spp=1), s.decoder.patch)
+    assert s.rig and not separate.rig
+    frame = state(u1={1: 140, 3: 150, 5: 200, 6: 90, 20: 255, 21: 255, 22: 40, 23: 200, 24: 90, 25: 60},
+                  u3={3: 80, 7: 150, 8: 40, 9: 255})
+    grids = []
+    for binding in (s, separate):
+        binding.apply(frame)
+        grids.append(floor_lux(binding, region=(-4, -4, 6, 4), spacing=0.5))
+    assert grids[0].max() > 10
+    assert np.max(np.abs(grids[1] - grids[0])) < 1e-4 * grids[0].max()
