@@ -303,7 +303,7 @@ the one mode a plot uses {m['one']:.2f} s, all modes {m['all']:.2f} s ({m['all']
         r = results['render']
         rows = '\n'.join(f"| {k} | {v['median'] * 1e3:.3f} | {v['q1'] * 1e3:.3f}-{v['q3'] * 1e3:.3f} | "
                          f"{v['min'] * 1e3:.3f}-{v['max'] * 1e3:.3f} |" for k, v in r['times'].items())
-        s = r['show']
+        s, t2 = r['show'], r['times']
         text += f"""
 ## DMX frame to `params.update()` done (`--render`, llvm_ad_rgb, the beams in one quadrig)
 
@@ -323,6 +323,11 @@ A recorded theatre show ({s['duration']:g} s, every dimmer moving) at {s['fps']}
 {s['frames']} frames in {s['batch_s']:.1f} s = {s['batch_fps']:.2f} frames/s (mp4 written: {s['mp4']}); separate
 `quadspot mvr --dmx --at` processes {s['separate']} frames in {s['separate_s']:.1f} s = {s['separate_fps']:.2f}
 frames/s; batch / separate: {s['batch_fps'] / s['separate_fps']:.1f} (one run each, start-up included).
+
+Against the goals (5 ms theatre, 50 ms big): the DMX side (`set`) takes {t2['theatre set']['median'] * 1e3:.1f} ms and
+{t2['big set']['median'] * 1e3:.1f} ms; the rig's `params.update()` (the quadrig rebuilds its validation, light tree
+and light grid in Python on every update, and traces one kernel anew) {t2['theatre update']['median'] * 1e3:.0f} ms and
+{t2['big update']['median'] * 1e3:.0f} ms: the whole frame misses both goals because of the emitter's update.
 """
     Path(path).write_text(text)
 
