@@ -318,8 +318,8 @@ and 50 ms for the whole. Binding once (read, load, bind): theatre
 |---|---|---|---|
 {rows}
 
-A recorded theatre show ({s['duration']:g} s, every dimmer moving) at {s['fps']} fps, {s['resolution'][0]}x{s['resolution'][1]},
-{s['spp']} spp: `quadspot batch` (one embedded worker, the scene loaded once, one update per frame)
+A recorded theatre show ({s['duration']:g} s, every dimmer moving) at {s['fps']} fps,
+{s['resolution'][0]}x{s['resolution'][1]}, {s['spp']} spp: `quadspot batch` (one embedded worker, the scene loaded once, one update per frame)
 {s['frames']} frames in {s['batch_s']:.1f} s = {s['batch_fps']:.2f} frames/s (mp4 written: {s['mp4']}); separate
 `quadspot mvr --dmx --at` processes {s['separate']} frames in {s['separate_s']:.1f} s = {s['separate_fps']:.2f}
 frames/s; batch / separate: {s['batch_fps'] / s['separate_fps']:.1f} (one run each, start-up included).

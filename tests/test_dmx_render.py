@@ -263,8 +263,8 @@ def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_pat
 
 def test08_lux_and_render_commands_take_the_dmx_state(stage, tmp_path, capsys):
     """``quadspot lux PLOT --dmx`` at dimmer 128 against 255: the grid scales by 128/255 (the GDTF's
-    linear dimmer) at every lit point; ``quadspot mvr --dmx -o`` renders with the state in the EXR header; --at without --dmx,
-    and --dmx on a Mitsuba XML scene, are one-line errors naming the option (exit code 2)."""
+    linear dimmer) at every lit point; ``quadspot mvr --dmx -o`` renders with the state in the EXR header;
+    --at without --dmx, and --dmx on a Mitsuba XML scene, are one-line errors naming the option (exit 2)."""
     from mi_quadspot import exr
     _, _, path = stage
     peaks = []

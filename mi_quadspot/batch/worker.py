@@ -8,6 +8,7 @@ angles, intensities and transforms of ``quadspot`` are opaque Dr.Jit
 values).  One look renders at a time per process: the scene is shared.
 """
 
+import json
 import os
 import socket
 import threading

@@ -40,8 +40,10 @@ class StageBeam:
     tilt: float = 0.0
     focus: list = None           # the focus point (m) when there is one
     warnings: list = field(default_factory=list)
-    world: object = field(default=None, compare=False, repr=False)  # the fixture's 4x4 world matrix as aimed (frame = world @ chain.transform(pan, tilt))
-    chain: object = field(default=None, compare=False, repr=False)  # its gdtf.BeamChain: how DMX pan/tilt moves it (mi_quadspot.dmx.render)
+    # The fixture's 4x4 world matrix as aimed and the beam's gdtf.BeamChain: the beam's frame is
+    # world @ chain.transform(pan, tilt) (how mi_quadspot.dmx.render moves it by DMX pan/tilt).
+    world: object = field(default=None, compare=False, repr=False)
+    chain: object = field(default=None, compare=False, repr=False)
 
     def listing(self):
         """The ``--list --json`` entry: the issue's keys and a few more."""
