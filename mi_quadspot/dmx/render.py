@@ -48,7 +48,7 @@ from .decode import Decoder
 from .light import BeamProgram, StageBinding, fixture_beams
 from .patch import read_patch
 
-__all__ = ['DMXStage', 'chain_frames', 'look_at_matrices', 'NOT_RENDERED', 'write_mp4']
+__all__ = ['DMXStage', 'look_at_matrices', 'NOT_RENDERED', 'write_mp4']
 
 #: What a DMX frame may set that the render leaves out (each listed once per plot with its reason).
 NOT_RENDERED = {
@@ -59,7 +59,8 @@ NOT_RENDERED = {
 
 
 def _frame_of(beam):
-    """A beam's frame from its listing (a StageBeam made without its chain): columns x, up, -direction, position."""
+    """A beam's frame from its listing (a StageBeam made without its chain): columns x, up, -direction,
+    position."""
     d, up = np.asarray(beam.direction, float), np.asarray(beam.up, float)
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = np.cross(up, -d), up, -d, beam.position_m
@@ -111,12 +112,6 @@ def _rotations(axis, degrees):
     return m
 
 
-def chain_frames(beams, pan, tilt):
-    """World frames (n, 4, 4) of StageBeams at ``pan``, ``tilt`` (degrees, arrays over the beams)."""
-    chains = _Chains(beams)
-    return chains.frames(np.asarray(pan, float), np.asarray(tilt, float), np.zeros((len(beams), 4, 4)))
-
-
 def look_at_matrices(frame):
     """``(position, direction, up, to_world)`` of beam frames (n, 4, 4), as the stage reader places a
     beam: the nearest rotation (``frames.nearest_rotation``; MVR matrices may scale), the beam along
@@ -159,8 +154,9 @@ class DMXStage:
         self.n = len(beams)
         self.gel = np.array([b.gel for b in beams], dtype=np.float64).reshape(-1, 3)
         self.chains = _Chains(beams)
-        self.placed = np.array([(b.world if b.world is not None else np.eye(4)) @ b.chain.transform(b.pan, b.tilt)
-                                if b.chain is not None else _frame_of(b) for b in beams]).reshape(-1, 4, 4)
+        self.placed = np.array([
+            (b.world if b.world is not None else np.eye(4)) @ b.chain.transform(b.pan, b.tilt)
+            if b.chain is not None else _frame_of(b) for b in beams]).reshape(-1, 4, 4)
         # Profile families: (profile, defining angle names) -> beam indices; the other angles fixed.
         self.groups = {}
         for i, b in enumerate(beams):
@@ -172,7 +168,6 @@ class DMXStage:
         self.params, self.rig = None, False
         if scene is not None:
             self._bind(scene)
-        self.last = None
 
     def _bind(self, scene):
         import mitsuba as mi
@@ -227,7 +222,6 @@ class DMXStage:
         """
         v = self.set(state, t)
         self.params.update()
-        self.last = v
         return v
 
     def set(self, state, t=0.0):
