@@ -307,3 +307,18 @@ def test09_separate_quadspots_take_the_same_frame_as_the_rig(stage):
         grids.append(floor_lux(binding, region=(-4, -4, 6, 4), spacing=0.5))
     assert grids[0].max() > 10
     assert np.max(np.abs(grids[1] - grids[0])) < 1e-4 * grids[0].max()
+
+
+def test10_show_jobs_are_checked_before_anything_renders(stage, tmp_path):
+    """A DMX show job: more frames than batch.job.MAX_LOOKS, ``looks`` beside ``dmx``, an XML scene, a negative
+    fps and a missing file are each one JobError naming the field; the frames of a snapshot default to one."""
+    from mi_quadspot.batch.job import MAX_LOOKS, JobError, parse_job
+    _, _, path = stage
+    (tmp_path / 'look.json').write_text(json.dumps({'1': [255]}))
+    base = {'scene': str(path), 'dmx': 'look.json'}
+    assert len(parse_job(base, base=tmp_path).looks) == 1
+    for change, match in (({'to': MAX_LOOKS / 25 + 1}, 'split the show'), ({'to': 1e308}, 'split the show'),
+                          ({'looks': [{'name': 'a'}]}, '"looks" cannot'), ({'scene': 'x.xml'}, 'MVR plot'),
+                          ({'fps': -1}, '"fps"'), ({'dmx': 'none.dmx'}, 'none.dmx')):
+        with pytest.raises(JobError, match=match):
+            parse_job(dict(base, **change), base=tmp_path)

@@ -219,10 +219,10 @@ def _dmx_show(data, base, scene, source):
     if not fps > 0 or stop < start:
         raise JobError(f'{source}: "fps" = {fps:g}, "from" = {start:g}, "to" = {stop:g}: fps must be positive '
                        f'and "to" not before "from"')
-    count = frame_count(start, stop, fps)
+    count = frame_count(start, stop, fps) if (stop - start) * fps < MAX_LOOKS else math.inf
     if count > MAX_LOOKS:
-        raise JobError(f"{source}: the show from {start:g} s to {stop:g} s at {fps:g} fps is {count:,} frames; "
-                       f"a job renders at most {MAX_LOOKS:,}: split the show into several jobs")
+        raise JobError(f"{source}: the show from {start:g} s to {stop:g} s at {fps:g} fps is more frames than "
+                       f"the {MAX_LOOKS:,} a job renders: split the show into several jobs")
     width = max(5, len(str(count - 1)))
     looks = [Look(f'frame_{k:0{width}d}', label=f't = {start + k / fps:.3f} s', dmx_t=start + k / fps)
              for k in range(count)]
