@@ -186,8 +186,6 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None,
     "worker", "error", "kernels", "kernels_new"}`` (and ``"lux"``): an error while applying
     or rendering the look is returned, not raised, so that the others go on.
     """
-    import drjit as dr
-    import mitsuba as mi
     start = time.perf_counter()
     result = {'status': 'failed', 'file': None, 'png': None, 'worker': worker_identity(), 'error': None,
               'kernels': 0, 'kernels_new': 0}

@@ -1,6 +1,5 @@
 """``quadspot lux``: illuminance grids on a plane of a scene or an MVR stage plot, as a heat map, CSV and JSON."""
 
-import json
 import math
 import sys
 from pathlib import Path

@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import profiles
 from ..names import did_you_mean
-from ..profiles import ANGLE_PARAMETERS, NARROWEST_VERSINE, ProfileError, check_representable  # noqa: F401 (re-exported)
+from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
 __all__ = ['Fixture', 'TABLE_KEYS', 'QUADSPOT_PARAMETERS', 'float_value', 'check_emitted', 'check_intensity', 'check_power',

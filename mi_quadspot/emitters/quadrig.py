@@ -23,8 +23,9 @@ from ..names import did_you_mean
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from . import selection
 from .delta import DeltaLight
-from .fixture import (Fixture, check_intensity, check_power, check_representable, check_sampling_weight,
+from .fixture import (Fixture, check_intensity, check_power, check_sampling_weight,
                       check_to_world, gobo_uv)
+from ..profiles import check_representable
 from ..xp import FLOAT32_MAX
 from .quadspot import cutoff_band, cutoff_edge
 from .selection.bvh import LightTree

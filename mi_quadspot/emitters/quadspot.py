@@ -1,16 +1,14 @@
 """The ``quadspot`` emitter: a thin Mitsuba 3 adapter over an intensity distribution of :mod:`mi_quadspot.profiles` or :mod:`mi_quadspot.measured`."""
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from .. import profiles
 from .delta import DeltaLight
-from .fixture import (INTENSITY_WHAT, NARROWEST_VERSINE, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted,
-                      check_representable, check_sampling_weight, check_to_world,
-                      gobo_uv)
+from .fixture import (INTENSITY_WHAT, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, check_emitted, check_sampling_weight,
+                      check_to_world, gobo_uv)
+from ..profiles import NARROWEST_VERSINE, check_representable  # noqa: F401 (NARROWEST_VERSINE: its old name here)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
 
@@ -384,7 +382,7 @@ class QuadSpot(DeltaLight):
 
     def _check_representable(self, profile, flux, largest, values):
         """Raise ProfileError unless what a render computes from ``profile`` is finite in float32
-        (:func:`.fixture.check_representable`), checked in Python floats from the user's values."""
+        (:func:`mi_quadspot.profiles.check_representable`), checked in Python floats from the user's values."""
         where = f"profile '{self.m_profile}' "
         power = None if self.m_power is None else profiles.to_float(_value(self.m_power))
         if power is not None:

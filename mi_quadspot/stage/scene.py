@@ -33,7 +33,6 @@ import numpy as np
 
 from .. import colour
 from . import geometry as geo
-from . import light
 
 __all__ = ['fixture_dicts', 'scene_dict', 'write_xml', 'load_stage', 'auto_camera', 'lit_points',
            'floor_needed', 'floor_height', 'framed', 'scene_notes', 'MATERIAL_REFLECTANCE',
