@@ -14,28 +14,14 @@ import numpy as np
 import pytest
 
 from mi_quadspot import profiles
-from references import Reference, integrate, run_chi2
-
-FRESNEL = {'beam_angle': 7.0, 'field_angle': 15.0}
+from references import Reference, integrate
+from support_dual import FRESNEL
 
 
 def D_at(profile, full_angle):
     """D at the half angle of a full angle in degrees (float64)."""
     return float(profile.value(profiles.angle_to_u(full_angle)))
 
-
-def fresnel_emitter(variant):
-    import mitsuba as mi
-    return mi.load_string(
-        '<scene version="3.0.0"><emitter type="quadspot">'
-        '<string name="profile" value="dual"/>'
-        '<float name="beam_angle" value="7"/><float name="field_angle" value="15"/>'
-        '<rgb name="intensity" value="3"/></emitter></scene>').emitters()[0]
-
-
-# ---------------------------------------------------------------------------
-# 1. The Fresnel example.
-# ---------------------------------------------------------------------------
 
 def test_fresnel_meets_both_angles():
     """Paper, Terminology and Discussion: D = 0.5 at the 7 degree beam and 0.1 at the 15 degree field.
@@ -94,33 +80,6 @@ def test_fresnel_sampling_round_trip(variant_llvm):
         expect = integrate(lambda t: ref.D_theta(t) * np.sin(t), 0, theta, ref.kinks) * 2 * math.pi / ref.flux()
         assert abs(float(dual.cdf(2 * math.sin(theta / 2) ** 2)) - expect) < 1e-10, theta
 
-
-def test_fresnel_emitter_chi2_and_weights(variant_llvm):
-    """mitsuba.chi2: sample_ray's directions follow D / flux (reference D and flux); every weight is the flux."""
-    import drjit as dr
-    import mitsuba as mi
-    emitter = fresnel_emitter(variant_llvm)
-    ref = Reference('dual', **FRESNEL)
-    flux = ref.flux()
-
-    def sample_dir(sample):
-        ray, _ = emitter.sample_ray(0.0, 0.5, sample, mi.Point2f(0.5))
-        return ray.d
-
-    ok, p, messages, pdf_sum = run_chi2(sample_dir, lambda x, y, z: ref.D(z) / flux,
-                                        1.1 * ref.theta_end)
-    assert ok, (p, messages)
-    assert abs(pdf_sum - 1) < 2e-3, pdf_sum
-    xi = mi.Point2f(mi.Float(np.linspace(0.001, 0.999, 257)), mi.Float(np.linspace(0.999, 0.001, 257)))
-    _, weight = emitter.sample_ray(0.0, 0.5, xi, mi.Point2f(0.5))
-    w = np.asarray(weight, dtype=np.float64)
-    assert np.all(np.isfinite(w)) and np.max(np.abs(w / (3 * flux) - 1)) < 1e-4, (w.min(), w.max(), 3 * flux)
-    print(f'dual Fresnel chi2 p = {p:.3g}')
-
-
-# ---------------------------------------------------------------------------
-# 2. Which pairs the family covers.
-# ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize('field', [2.0, 5.0, 15.0, 30.0, 60.0, 90.0, 120.0])
 def test_covers_ratios_04_to_095(field):

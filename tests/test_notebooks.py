@@ -1,19 +1,56 @@
-"""Execute notebooks/01_profiles.ipynb, 02_stage.ipynb and 05_stage_plot.ipynb and check what they show.
+"""Execute the notebooks and check what they show.
 
-References: the paper's worked example (a 15 degree field angle gives a
-9.8 degree beam angle, Discussion), printed by notebook 01; the number of
-figures each notebook is written to draw.
+References: the paper's worked example (a 15 degree field angle gives a 9.8 degree beam angle,
+Discussion), printed by notebook 01; the values each notebook prints, checked against the
+closed forms and files they come from.
 """
 
 from pathlib import Path
 
 import pytest
 
+from references import ROOT
+from support_measured import SHARED, needs_files
+
+
+@needs_files
+@needs_files
+def test_notebook_executes(monkeypatch):
+    """notebooks/04_measured.ipynb runs top to bottom without an error (nbclient, ~20 s)."""
+    monkeypatch.setenv('MI_QUADSPOT_PHOTOMETRY', str(SHARED))  # the kernel inherits it
+    nbformat = pytest.importorskip('nbformat')
+    nbclient = pytest.importorskip('nbclient')
+    path = ROOT / 'notebooks' / '04_measured.ipynb'
+    notebook = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(notebook, timeout=120, kernel_name='python3',
+                                     resources={'metadata': {'path': str(path.parent)}})
+    client.execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == 'code' for o in cell.get('outputs', [])]
+    assert not [o for o in outputs if o.get('output_type') == 'error']
+    assert any('image/png' in o.get('data', {}) for o in outputs), 'no figure was drawn'
+
+
+def test_notebook(variant_llvm):
+    """notebooks/03_fit_angles.ipynb runs without errors and draws its two figures."""
+    nbformat = pytest.importorskip('nbformat')
+    nbclient = pytest.importorskip('nbclient')
+    folder = Path(__file__).resolve().parents[1] / 'notebooks'
+    notebook = nbformat.read(folder / '03_fit_angles.ipynb', as_version=4)
+    nbclient.NotebookClient(notebook, timeout=240, kernel_name='python3',
+                            resources={'metadata': {'path': str(folder)}}).execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == 'code' for o in cell.get('outputs', [])]
+    images = [o for o in outputs if 'image/png' in o.get('data', {})]
+    errors = [o for o in outputs if o.get('output_type') == 'error']
+    assert not errors and len(images) == 2, (errors, len(images))
+
 
 nbformat = pytest.importorskip('nbformat')
+
+
 nbclient = pytest.importorskip('nbclient')
 
-NOTEBOOKS = Path(__file__).resolve().parent.parent / 'notebooks'
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / 'notebooks'
 
 
 def execute(name):

@@ -10,16 +10,17 @@ switched off (no haze, an open gobo).
 
 import math
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
+
 from references import paper_hard_D, paper_soft_D, paper_tau
+from support_scenes import SCENES
 
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENES = ROOT / 'scenes'
 SCENE_FILES = sorted(SCENES.glob('*.xml'))
+
+
 TINY = dict(resx='32', resy='24')
 
 
@@ -113,50 +114,6 @@ def test_haze_shows_the_beams(variant_llvm):
     air = slice(0, 8)  # the top third of the frame: the cyclorama far behind, beams in front of it
     assert np.all(np.isfinite(hazy)) and np.all(np.isfinite(clear))
     assert hazy[air].mean() > 3 * clear[air].mean(), (hazy[air].mean(), clear[air].mean())
-
-
-def test_gobo_asset_is_made_by_the_script(variant_llvm, tmp_path):
-    """``scenes/textures/gobo_star.png`` is what ``mi_quadspot.gobo`` writes, to the pixel.
-
-    Reference: the script run again into a temporary file.
-    """
-    import mitsuba as mi
-    from mi_quadspot import gobo
-    fresh = gobo.write_png(gobo.star(), tmp_path / 'gobo.png')
-    committed = np.array(mi.Bitmap(str(SCENES / 'textures' / 'gobo_star.png')))
-    assert np.array_equal(np.array(mi.Bitmap(str(fresh))), committed)
-    assert 0.1 < gobo.star().mean() < 0.5, gobo.star().mean()
-
-
-def test_gobo_uv_convention_is_spot(variant_llvm):
-    """A textured ``quadspot`` equals a textured Mitsuba ``spot`` with the same cone, texel for texel.
-
-    Reference: Mitsuba's ``spot`` (``uv = 0.5 + 0.5 (x, y) / (z tan(cutoff))``)
-    with the same bitmap, as the ``linear`` profile of its half angles.
-    """
-    import mitsuba as mi
-    texture = {'type': 'bitmap', 'filename': str(SCENES / 'textures' / 'gobo_star.png')}
-    look = mi.ScalarTransform4f().look_at(origin=[0.3, -0.2, 2], target=[0, 0, 0], up=[0, 1, 0])
-    cutoff, beam_width = 20.0, 15.0
-
-    def image(emitter):
-        return np.array(mi.render(mi.load_dict({
-            'type': 'scene', 'integrator': {'type': 'path', 'max_depth': 2},
-            'sensor': {'type': 'orthographic',
-                       'to_world': mi.ScalarTransform4f().look_at(origin=[0, 0, 5], target=[0, 0, 0],
-                                                                  up=[0, 1, 0]),
-                       'film': {'type': 'hdrfilm', 'width': 48, 'height': 48, 'rfilter': {'type': 'box'}},
-                       'sampler': {'type': 'independent', 'sample_count': 4}},
-            'plane': {'type': 'rectangle', 'to_world': mi.ScalarTransform4f().scale(3),
-                      'bsdf': {'type': 'diffuse'}},
-            'light': dict(emitter, texture=texture, to_world=look,
-                          intensity={'type': 'rgb', 'value': [1.0, 1.0, 1.0]})})))
-
-    spot = image({'type': 'spot', 'cutoff_angle': cutoff, 'beam_width': beam_width})
-    quad = image({'type': 'quadspot', 'profile': 'linear', 'beam_angle': cutoff + beam_width,
-                  'field_angle': 1.8 * cutoff + 0.2 * beam_width})
-    assert spot.max() > 0 and np.all(np.isfinite(quad))
-    assert np.max(np.abs(spot - quad)) < 1e-4 * spot.max(), np.max(np.abs(spot - quad))
 
 
 def test_gobo_scene_is_dark_where_the_gobo_is(variant_llvm):

@@ -1,0 +1,248 @@
+"""quadvolpath: equi-angular sampling toward the beams, validated as a paper's validation section.
+
+References, each independent of the code under test:
+- single scattering from one soft and one hard quadspot in homogeneous isotropic haze against
+  the single-scattering integral along each ray, computed here by Gauss-Legendre quadrature
+  (``references.integrate``) with the profile and tau from the paper's closed forms
+  (``references.Reference``: eqs. 3, 8, 12, 15);
+- Mitsuba's own ``volpath`` on the same scene (a rig and separate quadspots, an area light, HG
+  phase, albedo 0.8, a floor inside the medium; homogeneous and grid media): totals and block
+  means agree within 4.5 standard errors (per-seed spread);
+- the segment selection: sampled frequencies against the evaluated pmf (chi-square), the pmf
+  summing to 1 over the table, and a positive pmf for every fixture whose cone (tested point
+  by point, ``(x - p) . a >= cos |x - p|``) reaches the segment.
+A NaN or negative pixel fails every render test.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from references import Reference, chi2_sf, integrate
+
+
+mi = pytest.importorskip('mitsuba')
+
+
+dr = pytest.importorskip('drjit')
+
+
+SIGMA_T, ALBEDO = 0.2, 0.5
+
+
+def _T():
+    return mi.ScalarTransform4f()
+
+
+def _spot(profile, field_angle, intensity, origin, target):
+    return {'type': 'quadspot', 'profile': profile, 'field_angle': field_angle,
+            'intensity': {'type': 'rgb', 'value': intensity},
+            'to_world': _T().look_at(origin=origin, target=target, up=[0, 1, 0])}
+
+
+def _single_scattering_reference(profile, field_angle, intensity, light, target, o, d):
+    """L = int_0^inf e^{-sigma_t t} sigma_s (1 / 4 pi) I D(rho) / r^2 e^{-sigma_t r} dt (isotropic phase)."""
+    ref = Reference(profile, field_angle=field_angle)
+    light, o, d = (np.asarray(v, np.float64) for v in (light, o, d))
+    axis = np.asarray(target, np.float64) - light
+    axis /= np.linalg.norm(axis)
+
+    def f(t):
+        x = o[:, None] + np.asarray(t).reshape(1, -1) * d[:, None]
+        w = x - light[:, None]
+        r = np.linalg.norm(w, axis=0)
+        rho = axis @ w / r
+        value = np.exp(-SIGMA_T * t.reshape(-1)) * SIGMA_T * ALBEDO / (4 * math.pi) * intensity * \
+            ref.D(rho) / r ** 2 * np.exp(-SIGMA_T * r)
+        return value.reshape(np.shape(t))
+    return integrate(f, 0.0, 120.0, kinks=list(np.linspace(0, 120, 481)))
+
+
+RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below the light
+        ([0.12, -6.0, 1.8], [0.0, 1.0, 0.0]),      # across it off the axis
+        ([-3.0, -4.0, 0.2], [0.6, 0.8, 0.0]),      # diagonally near its foot
+        ([0.0, -0.5, 0.0], [0.0, 0.3, 0.954])]     # up through the beam toward the light's side
+
+
+@pytest.mark.parametrize('profile, field_angle', [('soft', 30.0), ('hard', 20.0)])
+def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle):
+    """Radiance meters along four rays through a quadspot's beam in homogeneous isotropic haze
+    (sigma_t 0.2/m, albedo 0.5, max_depth 2, no surfaces) against the quadrature of the
+    single-scattering integral: within 4.5 standard errors (8 seeds), each below 3%."""
+    light, target, intensity = [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 20.0
+    sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
+                         'medium': {'type': 'ref', 'id': 'haze'},
+                         'sampler': {'type': 'independent', 'sample_count': 4096},
+                         'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
+                                  'pixel_format': 'rgb'}}
+               for i, (o, d) in enumerate(RAYS)}
+    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
+                          'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
+                          'spot': _spot(profile, field_angle, [intensity] * 3, light, target), **sensors})
+    for i, (o, d) in enumerate(RAYS):
+        d = list(np.asarray(d) / np.linalg.norm(d))
+        expected = _single_scattering_reference(profile, field_angle, intensity, light, target, o, d)
+        values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3]
+                           for seed in range(8)])
+        assert np.all(np.isfinite(values)) and np.all(values >= 0), values
+        mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
+        assert expected > 0 and se < 0.03 * expected, (i, expected, se)
+        assert abs(mean - expected) < 4.5 * se, (i, mean, expected, se)
+
+
+def _stage(integrator, spp, grid, width=24, height=16):
+    """Six rig fixtures, two separate quadspots (soft, hard), an area light, a floor with the haze on
+    both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid haze, camera inside."""
+    from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
+    T = _T()
+    rng = np.random.default_rng(3)
+    fixtures = [dict(name=f'f{i}', position=[rng.uniform(-4, 4), rng.uniform(-4, 4), 5.5],
+                     target=[rng.uniform(-3, 3), rng.uniform(-3, 3), 0], field_angle=float(rng.uniform(8, 40)),
+                     profile=['soft', 'hard', 'warn'][i % 3], intensity=[30, 25, 20]) for i in range(6)]
+    if grid:
+        density = np.random.default_rng(5).uniform(0, 1, (8, 8, 8, 1)).astype(np.float32)
+        haze = {'type': 'heterogeneous', 'albedo': 0.8, 'scale': 0.3, 'phase': {'type': 'hg', 'g': 0.4},
+                'sigma_t': {'type': 'gridvolume', 'grid': mi.VolumeGrid(density),
+                            'to_world': T.translate([-10, -10, -1]).scale([20, 20, 12])}}
+    else:
+        haze = {'type': 'homogeneous', 'sigma_t': 0.1, 'albedo': 0.8, 'phase': {'type': 'hg', 'g': 0.4}}
+    ref = {'type': 'ref', 'id': 'haze'}
+    scene = mi.load_dict({
+        'type': 'scene', 'integrator': integrator, 'haze': haze,
+        'sensor': {'type': 'perspective', 'fov': 60, 'medium': ref,
+                   'to_world': T.look_at(origin=[0, -7, 2], target=[0, 0, 1.5], up=[0, 0, 1]),
+                   'sampler': {'type': 'independent', 'sample_count': spp},
+                   'film': {'type': 'hdrfilm', 'width': width, 'height': height, 'rfilter': {'type': 'box'}}},
+        'box': {'type': 'cube', 'to_world': T.translate([0, 0, 5]).scale([10, 10, 6]), 'bsdf': {'type': 'null'},
+                'interior': ref},
+        'floor': {'type': 'rectangle', 'to_world': T.scale([6, 6, 1]), 'bsdf': {'type': 'diffuse'},
+                  'interior': ref, 'exterior': ref},
+        'rig': rig_dict(fixtures),
+        'soft': _spot('soft', 25.0, [60, 50, 30], [2, -2, 5], [1, 0, 0]),
+        'hard': _spot('hard', 15.0, [80, 40, 20], [-2, -2, 5], [0, 0, 0]),
+        'area': {'type': 'rectangle', 'to_world': T.translate([2, 2, 4]).rotate([1, 0, 0], 180).scale(0.5),
+                 'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': [3, 3, 4]}}}})
+    attach_scene(scene)
+    return scene
+
+
+def _renders(scene, seeds, offset):
+    images = np.array([np.array(mi.render(scene, seed=offset + s)) for s in range(seeds)])
+    assert np.all(np.isfinite(images)) and np.all(images >= 0), 'NaN or negative pixel'
+    return images
+
+
+@pytest.mark.parametrize('grid', [False, True], ids=['homogeneous', 'grid'])
+def test_matches_volpath(variant_llvm, grid):
+    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4:
+    the total and the means of 2 x 2 blocks, per channel, within 4.5 combined standard errors."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': 4}, 48, grid), 8, 100)
+    theirs = _renders(_stage({'type': 'volpath', 'max_depth': 4}, 192, grid), 8, 0)
+
+    def blocks(images):  # (seeds, 2, 2, channels) block means, and the total as a fifth block
+        s, h, w, c = images.shape
+        b = images.reshape(s, 2, h // 2, 2, w // 2, c).mean(axis=(2, 4)).reshape(s, 4, c)
+        return np.concatenate([b, images.mean(axis=(1, 2))[:, None]], axis=1)
+    a, b = blocks(ours), blocks(theirs)
+    se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
+    z = np.abs(a.mean(axis=0) - b.mean(axis=0)) / se
+    assert np.all(z < 4.5), z
+    assert np.all(a.mean(axis=0) > 0)
+
+
+def test_segment_pmf(variant_llvm):
+    """BeamTable.select's frequencies equal BeamTable.pmf (chi-square, 200 000 draws per segment),
+    the pmf sums to 1 over the table, and every fixture whose cone reaches the segment (checked
+    at 2001 points) has a positive pmf."""
+    from mi_quadspot.integrators.segments import BeamTable
+    scene = _stage({'type': 'quadvolpath'}, 4, grid=False)
+    table = BeamTable(scene)
+    assert table.count == 8
+    cones = table_cones(table)
+    segments = [([0, -7, 2], [0.05, 1, -0.2], 0.0, 14.0), ([-5, 0, 1], [1, 0.1, 0], 0.0, 10.0),
+                ([1, 1, 0.01], [0, 0, 1], 0.0, 4.0)]
+    n = 200_000
+    for o, d, t_lo, t_hi in segments:
+        d = [float(v) for v in np.asarray(d, np.float64) / np.linalg.norm(d)]
+        O, D = mi.Point3f(*o), mi.Vector3f(*d)
+        pmf = np.array([table.pmf(mi.UInt32(j), O, D, mi.Float(t_lo), mi.Float(t_hi))[0]
+                        for j in range(table.count)])
+        assert abs(pmf.sum() - 1) < 1e-5, pmf
+        ts = np.linspace(t_lo, t_hi, 2001)
+        x = np.asarray(o)[:, None] + ts * np.asarray(d)[:, None]
+        for j, (p, a, c) in enumerate(cones):
+            w = x - p[:, None]
+            if np.any(a @ w >= c * np.linalg.norm(w, axis=0)):
+                assert pmf[j] > 0, (o, j)
+        rng = np.random.default_rng(11)
+        xi_1, xi_2 = mi.Float(rng.random(n)), mi.Float(rng.random(n))
+        o_n = mi.Point3f(*[dr.full(mi.Float, v, n) for v in o])
+        d_n = mi.Vector3f(*[dr.full(mi.Float, v, n) for v in d])
+        j_1, p_1, j_2, p_2 = table.select(o_n, d_n, dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n),
+                                          xi_1, xi_2)
+        for j, p in ((j_1, p_1), (j_2, p_2)):
+            j, p = np.array(j), np.array(p)
+            assert np.allclose(p, pmf[j], rtol=1e-5)
+            counts = np.bincount(j, minlength=table.count)
+            assert np.all(counts[pmf == 0] == 0)
+            expected = pmf[pmf > 0] * n
+            chi2 = float(np.sum((counts[pmf > 0] - expected) ** 2 / expected))
+            dof = int(np.sum(pmf > 0)) - 1
+            assert dof == 0 or chi2_sf(chi2, dof) > 1e-4, (chi2, counts, expected)
+
+
+def table_cones(table):
+    """(position, axis, cos_cutoff) of each fixture, from the emitters' own transforms and profiles."""
+    out = []
+    for emitter in table.emitters:
+        if hasattr(emitter, 'fixtures'):  # a rig: its summary and every fixture's profile
+            from mi_quadspot import profiles
+            for f in emitter.fixtures():
+                prof = profiles.make_profile(f['profile'], field_angle=f['field_angle'])
+                out.append((np.array(f['position']), np.array(f['direction']), 1 - prof.u_end))
+        else:
+            m = np.array(emitter.world_transform().matrix, dtype=np.float64).reshape(4, 4)
+            out.append((m[:3, 3], m[:3, 2] / np.linalg.norm(m[:3, 2]), 1 - emitter.profile().u_end))
+    return out
+
+
+def test_spectral_variant_renders_finite():
+    """llvm_ad_spectral: scenes/haze.xml (four quadspots in homogeneous HG haze) loads with quadvolpath
+    and renders finite, non-negative, not black."""
+    from conftest import _use_variant
+    from pathlib import Path
+    _use_variant('llvm_ad_spectral')
+    try:
+        path = Path(__file__).resolve().parents[2] / 'scenes' / 'haze.xml'
+        scene = mi.load_file(str(path), spp=4, resx=32, resy=18)
+        assert 'QuadVolpath' in str(scene.integrator())
+        image = np.array(mi.render(scene))
+        assert np.all(np.isfinite(image)) and np.all(image >= 0) and image.mean() > 0
+    finally:
+        mi.set_variant('llvm_ad_rgb')
+
+
+def test_errors(variant_llvm):
+    """A bad max_depth is refused naming it; a derivative through quadvolpath, or a scalar variant, is a
+    clear error."""
+    with pytest.raises(Exception, match='max_depth'):
+        mi.load_dict({'type': 'quadvolpath', 'max_depth': -3})
+    from conftest import _use_variant
+    _use_variant('scalar_rgb')
+    try:
+        with pytest.raises(Exception, match="JIT variants.*'volpath'"):
+            mi.load_dict({'type': 'quadvolpath'})
+    finally:
+        mi.set_variant('llvm_ad_rgb')
+    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
+                          'haze': {'type': 'homogeneous', 'sigma_t': 0.2},
+                          'sensor': {'type': 'perspective', 'medium': {'type': 'ref', 'id': 'haze'},
+                                     'film': {'type': 'hdrfilm', 'width': 4, 'height': 4}},
+                          'spot': _spot('soft', 30.0, [5, 5, 5], [0, 0, 3], [0, 0, 0])})
+    params = mi.traverse(scene)
+    dr.enable_grad(params['spot.intensity.value'])
+    params.update()
+    image = mi.render(scene, params=params, spp=2)
+    with pytest.raises(NotImplementedError, match='prbvolpath'):
+        dr.backward(image)
