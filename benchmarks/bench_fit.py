@@ -1,6 +1,6 @@
 """Fitting: wall time and iterations until the synthetic fit of mi_quadspot.fit is within 0.1 degree.
 
-The synthetic problem is the one of the fitting issue (tests/test_fit.py,
+The synthetic problem is the one of the fitting issue (tests/fit/,
 test01_recovery), set up again here: a quadspot over a diffuse plane with
 field angle 30 degrees, intensity 5 and a known aim; the fit starts 15 degrees
 wide, at intensity 3.5 and aimed elsewhere, and fits field angle, intensity

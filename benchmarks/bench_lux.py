@@ -14,7 +14,7 @@ Cases (each on a 0.25 m grid of the floor, z = 0):
   render's relative noise (RMS of the difference of two seeds / sqrt 2,
   over the mean) at ``spp`` gives the spp and the time it needs for 1% and
   for 0.1% (noise ~ 1 / sqrt(spp)); the exact grid's own error is float32
-  rounding (below 2e-5 relative against the closed forms in tests/test_lux.py).
+  rounding (below 2e-5 relative against the closed forms in tests/lux/test_compute.py).
 
 Times are warm (after one untimed round), interleaved, median [quartiles].
 Run ``python benchmarks/bench_lux.py [--quick]``; it writes
@@ -184,7 +184,7 @@ def write_results(results, path, machine):
               'lux; the spp for a target noise scale it by 1 / sqrt(spp), the times linearly in spp. The mean '
               'of the render against the exact grid includes the pixel-area average of a render (the grid '
               'is at points) besides the noise. The exact grid is noise-free: its error is float32 rounding, '
-              'below 2e-5 relative to the closed forms (tests/test_lux.py).', '']
+              'below 2e-5 relative to the closed forms (tests/lux/test_compute.py).', '']
     with open(path, 'w') as handle:
         handle.write('\n'.join(lines))
 

@@ -333,7 +333,7 @@ def _fit_section(f, md):
         md += [f"Not measured: {f.get('reason')}.", '']
         return
     prm = f['params']
-    md += [f"`mi_quadspot.fit.fit_scene` on the synthetic problem of the fitting issue (tests/test_fit.py "
+    md += [f"`mi_quadspot.fit.fit_scene` on the synthetic problem of the fitting issue (tests/fit/ "
            f"test01, set up again in bench_fit.py): a quadspot over a diffuse plane, true field angle "
            f"{prm['true']['field_angle']:g} degrees and intensity {prm['true']['intensity']:g}; the fit starts at "
            f"{prm['start']['field_angle']:g} degrees, intensity {prm['start']['intensity']:g} and another aim, and "

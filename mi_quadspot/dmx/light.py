@@ -6,7 +6,7 @@ giving one :class:`BeamValues` per beam, with warnings (the listing, and the
 reference), and :class:`BeamProgram`, the same rules compiled once per patch
 into index arrays and evaluated on a :class:`~.decode.Frame` for every beam
 of the plot at once (the render loop: 3000 fixtures in milliseconds;
-``tests/test_dmx_light.py`` checks that both agree). Beams are in the order of
+``tests/dmx/test_light.py`` checks that both agree). Beams are in the order of
 the stage reader's :class:`~mi_quadspot.stage.StageBeam` objects.
 
 A beam's channels are those whose geometry lies on the beam's geometry chain

@@ -8,7 +8,7 @@ its Mitsuba scene (:func:`mi_quadspot.stage.load_stage`: the beams in one
 only the emitters' public traverse keys (``<id>.intensity``,
 ``<id>.beam_angle``, ``<id>.field_angle``, ``<id>.to_world``), then calls
 ``params.update()`` once: the values are opaque Dr.Jit arrays, so a new
-frame reruns the compiled kernels (``tests/test_dmx_render.py`` checks the
+frame reruns the compiled kernels (``tests/dmx/test_render.py`` checks the
 kernel history).
 
 What a frame sets, per beam (the rules of :mod:`.light`, the zoom rule of

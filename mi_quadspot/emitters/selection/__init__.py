@@ -145,7 +145,7 @@ class Selection:
     cone (``beam_cones()['cos_cutoff']``) meets the segment, so that the estimate
     ``fixture_intensity(...) / pmf`` is unbiased; the pmfs sum to 1 over the fixtures (or to 0
     where no cone meets the segment, where ``sample_segment`` returns pmf 0); frequencies of
-    ``sample_segment`` equal ``pmf_segment`` (the chi-square test of tests/test_quadrig.py
+    ``sample_segment`` equal ``pmf_segment`` (the chi-square test of tests/emitters/test_quadrig.py
     runs over every strategy that offers it); the choice carries no derivative.
     """
 
