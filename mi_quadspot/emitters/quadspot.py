@@ -616,7 +616,7 @@ class QuadSpot(DeltaLight):
         u_end = profiles.to_float(profile.u_end)
         si = _zeros(mi.SurfaceInteraction3f)
         if mi.is_spectral:
-            value = float(self.m_intensity.mean())
+            value = profiles.to_float(self.m_intensity.mean())
         else:
             color = np.ravel(np.array(self.m_intensity.eval(si), dtype=np.float64))
             value = float(np.dot(color, [0.212671, 0.715160, 0.072169])) if color.size == 3 else float(color[0])

@@ -175,9 +175,9 @@ def test04_a_second_frame_renders_with_the_first_frames_kernel(stage):
     assert render[0]['operation_count'] > 500 and render[0]['hash'] == render[1]['hash']
 
 
-@pytest.mark.xfail(strict=True, reason='the quadrig traces one update kernel (281 operations) anew on every '
-                                       'params.update(), whatever the values (found here; emitters/** is '
-                                       'being rewritten by another helper)')
+@pytest.mark.xfail(strict=False, reason='the quadrig traced one update kernel (281 operations) anew on '
+                                        'params.update() in most runs (load alignments differ); in the CI '
+                                        'order it did not: open in issue 19, not yet a guarantee')
 def test05_a_second_frame_compiles_nothing(stage):
     """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history)."""
     s, _, _ = stage
