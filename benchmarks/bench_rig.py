@@ -149,13 +149,8 @@ def _flat_size(value):
 def first_render(count, res, spp, kinds='mixed'):
     """Load + first render of a rig of ``count`` in a fresh process with an empty kernel cache."""
     with tempfile.TemporaryDirectory(prefix='quadrig-bench-home-') as home:
-        env = dict(os.environ, HOME=home)
-        spec = json.dumps({'count': count, 'res': res, 'spp': spp, 'kinds': kinds})
-        out = subprocess.run([sys.executable, os.path.abspath(__file__), '--first-render', spec],
-                             env=env, capture_output=True, text=True, timeout=600)
-    if out.returncode != 0:
-        raise RuntimeError(f'first-render worker failed for {count} fixtures:\n{out.stderr[-3000:]}')
-    return json.loads(out.stdout.strip().splitlines()[-1])
+        return _worker('--first-render', {'count': count, 'res': res, 'spp': spp, 'kinds': kinds},
+                       dict(os.environ, HOME=home))
 
 
 def _first_render_worker(spec):
@@ -173,11 +168,16 @@ def _first_render_worker(spec):
 def load_attach(count, tree=None):
     """rig_dict + load + attach_scene of a rig of ``count`` in a fresh process (warm kernel cache) of the
     package in folder ``tree`` (default this checkout). Returns → dict of seconds."""
-    env = dict(os.environ, PYTHONPATH=tree or os.path.dirname(HERE))
-    out = subprocess.run([sys.executable, os.path.abspath(__file__), '--load-attach', json.dumps({'count': count})],
+    return _worker('--load-attach', {'count': count}, dict(os.environ, PYTHONPATH=tree or os.path.dirname(HERE)))
+
+
+def _worker(flag, spec, env):
+    """Run this file with ``flag`` and the JSON ``spec`` in a fresh process of environment ``env``;
+    returns → the dict it prints last (the worker's seconds)."""
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), flag, json.dumps(spec)],
                          env=env, capture_output=True, text=True, timeout=600)
     if out.returncode != 0:
-        raise RuntimeError(f'load-attach worker failed for {count} fixtures:\n{out.stderr[-3000:]}')
+        raise RuntimeError(f'{flag[2:]} worker failed for {spec["count"]} fixtures:\n{out.stderr[-3000:]}')
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
