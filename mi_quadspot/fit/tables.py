@@ -123,12 +123,23 @@ def fit_table(theta_deg, intensity, profile, angles=None, cutoff_angle=None, ite
     best, best_rms = None, math.inf
 
     def search(axes):
+        """The usable grid point of least RMS, if less than ``best_rms``: every point's RMS at once
+        (the profiles broadcast over NumPy arrays), then validated from the least up, so that
+        ``check_parameters`` (Python floats) runs on a few points, not on the whole grid."""
         nonlocal best, best_rms
-        for combo in np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(angles)):
-            values = dict(zip(angles, (float(v) for v in combo)))
-            r = usable(values)
-            if r is not None and r < best_rms:
-                best, best_rms = values, r
+        combos = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(angles))
+        with np.errstate(all='ignore'):
+            columns = {name: combos[:, k:k + 1] for k, name in enumerate(angles)}
+            r = np.sqrt(np.sum(_table_rms(profile, columns, u, relative, weights, cutoff_angle), axis=-1))
+        r = np.where(np.isfinite(r), r, np.inf)
+        for k in np.argsort(r, kind='stable'):
+            if not r[k] < best_rms:
+                return
+            values = dict(zip(angles, (float(v) for v in combos[k])))
+            found = usable(values)  # the scalar RMS of a valid point
+            if found is not None and found < best_rms:
+                best, best_rms = values, found
+                return
 
     search(axes)
     if best is None:

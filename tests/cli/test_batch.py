@@ -48,8 +48,11 @@ def test_cli_batch_runs_an_embedded_cluster_and_rejects_bad_jobs(tmp_path):
 
 
 def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
+    # Enough looks that the job cannot finish between the fourth file and the signal (24 once did,
+    # on a warm kernel cache): the rerun below renders the rest.
+    looks = 48
     job = {'scene': str(STAGE), 'spp': 16, 'resolution': [64, 36],
-           'looks': [{'name': 'cue', 'sweep': {'key.field_angle': list(range(14, 38))}}]}
+           'looks': [{'name': 'cue', 'sweep': {'key.field_angle': [14 + 0.25 * k for k in range(looks)]}}]}
     (tmp_path / 'show.json').write_text(json.dumps(job))
     out = tmp_path / 'out'
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
@@ -58,12 +61,13 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     deadline = time.monotonic() + 120
     while not (out / 'cue_03.exr').exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
+    assert proc.poll() is None, f"the batch ended before the signal: {proc.returncode}"
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130, err
     manifest = json.loads((out / 'manifest.json').read_text())
     done = [e for e in manifest['looks'] if e['status'] == 'ok']
-    assert len(manifest['looks']) == 24 and 1 <= len(done) < 24, manifest['counts']
+    assert len(manifest['looks']) == looks and 1 <= len(done) < looks, manifest['counts']
     assert {e['status'] for e in manifest['looks']} <= {'ok', 'cancelled'}
     for entry in done:  # what the manifest calls done is complete on disk
         pixels, header = read_exr(out / entry['file'])
@@ -73,7 +77,7 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     code, _, err = run_cli('batch', tmp_path / 'show.json', '-o', out, '--workers', '2')
     assert code == 0, err
     manifest = json.loads((out / 'manifest.json').read_text())
-    assert manifest['counts'] == {'ok': 24} and f'{len(done)} already done' in err
+    assert manifest['counts'] == {'ok': looks} and f'{len(done)} already done' in err
     assert all((out / name).stat().st_mtime_ns == stamp for name, stamp in stamps.items())
     assert not [p for p in out.iterdir() if '.tmp' in p.name]
 
