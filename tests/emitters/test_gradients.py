@@ -8,7 +8,8 @@ The functional is the mean of the image weighted by a fixed image (a ramp,
 a bump and noise), so every pixel counts. Every profile and way to set it
 (CONFIGS), every exposed parameter (angles, cutoff_angle, intensity.value or
 power, to_world by a translation and by a rotation) and all three
-integrators; within 1%.
+integrators (the paths that move a cutoff's step: every profile with
+``path``, one with each integrator, see EDGE_EVERY_INTEGRATOR); within 1%.
 
 Also: ``params.update()`` reaches the next render without a new kernel
 (Dr.Jit's kernel history), successive to_world updates reach the emitter,
@@ -234,6 +235,14 @@ def edge_paths(config):
     return ['cutoff_angle', 'to_world.translate', 'to_world.rotate']
 
 
+#: The config whose edge group runs with every integrator; the other configs' edge groups run with
+#: ``path`` only. The step's derivative is the emitter's own (the cutoff band of
+#: ``quadspot.cutoff_band``, the same code whatever integrator calls it), so one profile per
+#: integrator shows that each integrator carries it, and ``path`` checks it for every profile,
+#: at a fifth of the suite's time for the whole matrix (the edge renders are 256^2 x 64 spp).
+EDGE_EVERY_INTEGRATOR = 'hard_field_cutoff'
+
+
 def cases():
     """(config, integrator, group, paths): every path of every config, in a smooth and an edge group."""
     out = []
@@ -242,6 +251,8 @@ def cases():
         smooth = [n for n, _ in parameters_of(config) if n not in edge]
         for integrator in INTEGRATORS:
             for group, names in (('smooth', smooth), ('edge', edge)):
+                if group == 'edge' and integrator != 'path' and config_name != EDGE_EVERY_INTEGRATOR:
+                    continue
                 if integrator in POSITION_BLIND:
                     names = [n for n in names if n != 'to_world.translate']
                 if names:
