@@ -22,6 +22,7 @@ LAYERS = [
     {'emitters', 'integrators', 'registry'},
     {'exr', 'scene', 'fit', 'plots', 'lux'},
     {'stage', 'batch', 'dmx'},
+    {'live'},
     {'cli', '__main__', '__init__'},
 ]
 

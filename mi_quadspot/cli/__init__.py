@@ -11,7 +11,7 @@ import contextlib
 import os
 import sys
 
-from . import batch, dmx, fit, ies, info, lux, mvr, plot, render
+from . import batch, dmx, fit, ies, info, live, lux, mvr, plot, render
 from .common import COMMON, CLIError, one_line_error
 
 __all__ = ['main', 'build_parser', 'CLIError', 'one_line_error', 'COMMANDS']
@@ -22,7 +22,7 @@ Bengtsson (WSCG 2004) in Mitsuba 3. All angles are FULL angles in degrees:
 beam angle at 50% of the axis intensity, field angle at 10%."""
 
 #: The command modules, in the order of ``quadspot --help``.
-COMMANDS = (info, render, plot, fit, ies, mvr, lux, batch, dmx)
+COMMANDS = (info, render, plot, fit, ies, mvr, lux, batch, dmx, live)
 
 
 def versions():

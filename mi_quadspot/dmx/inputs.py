@@ -33,7 +33,7 @@ from pathlib import Path
 from .decode import DMXInputError, universe_buffer
 from .patch import UNIVERSE_SIZE
 
-__all__ = ['Snapshot', 'Recording', 'RecordingWriter', 'read_snapshot', 'read_recording', 'read_dmx', 'frames', 'frame_count', 'SIGNATURE',
+__all__ = ['Snapshot', 'Recording', 'RecordingWriter', 'read_snapshot', 'parse_snapshot', 'read_recording', 'read_dmx', 'frames', 'frame_count', 'SIGNATURE',
            'MAX_UNIVERSE']
 
 SIGNATURE = '# quadspot-dmx 1'
@@ -67,20 +67,30 @@ def read_snapshot(path):
     """A :class:`Snapshot` from a JSON file (see the module docstring); DMXInputError names what is wrong."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding='utf-8'))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
         raise DMXInputError(f"'{path}': not a DMX snapshot (JSON): {error}") from error
+    return parse_snapshot(text, f"'{path}'", str(path))
+
+
+def parse_snapshot(text, where='the snapshot', path=None):
+    """A :class:`Snapshot` from JSON ``text`` (str or UTF-8 bytes: a file's, or a ``POST /dmx`` body of
+    ``quadspot live``); DMXInputError starts with ``where`` and names the universe, index and value."""
+    try:
+        data = json.loads(text.decode('utf-8') if isinstance(text, (bytes, bytearray)) else text)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        raise DMXInputError(f"{where}: not a DMX snapshot (JSON): {error}") from error
     if not isinstance(data, dict):
-        raise DMXInputError(f"'{path}': a DMX snapshot is a JSON object of universes, not "
+        raise DMXInputError(f"{where}: a DMX snapshot is a JSON object of universes, not "
                             f"{type(data).__name__}")
     universes = {}
     for key, values in data.items():
-        number = _universe(key, f"'{path}'")
+        number = _universe(key, where)
         if not isinstance(values, list):
-            raise DMXInputError(f"'{path}': universe {key}: a list of channel values 0-255, not "
+            raise DMXInputError(f"{where}: universe {key}: a list of channel values 0-255, not "
                                 f"{type(values).__name__}")
-        universes[number] = universe_buffer(values, f"'{path}': universe {key}")
-    return Snapshot(universes, str(path))
+        universes[number] = universe_buffer(values, f"{where}: universe {key}")
+    return Snapshot(universes, path)
 
 
 class Recording:
