@@ -20,6 +20,13 @@ if [ -z "$(find_llvm)" ]; then
     apt_install libllvm19
 fi
 
+# quadspot live's browser test (tests/live) drives Debian's own Chromium with its chromedriver
+# (Selenium is given both paths: nothing is downloaded).
+if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+    echo "setup: installing chromium and chromium-driver (the browser test of quadspot live)" >&2
+    apt_install chromium chromium-driver
+fi
+
 python="${PYTHON:-python3}"
 if ! "$python" -c 'import venv, ensurepip' 2>/dev/null; then
     echo "setup: installing python3-venv" >&2

@@ -1,0 +1,121 @@
+"""The progressive renderer of ``quadspot live`` (mi_quadspot.live.progressive) and its DMX inbox.
+
+References: ``mi.render`` of the same scene with the same seeds, averaged
+here (the running mean must be that average, and a DMX change must restart
+it); the sACN packets of the ``sacn`` package sent over 127.0.0.1 (the last
+one sent is the state the inbox must hold after a flood).
+"""
+
+import socket
+import time
+
+import dmx_files
+import numpy as np
+import pytest
+
+from mi_quadspot.live.progressive import Inbox
+
+mi = pytest.importorskip('mitsuba')
+
+
+def universe(**channels):
+    """Universe 1 of the test plot: the mover's pan/tilt centred (16-bit 0x8000), ``{address: value}`` set."""
+    data = np.zeros(512, dtype=np.uint8)
+    data[[0, 2]] = 128
+    for address, value in channels.items():
+        data[int(address[1:]) - 1] = value
+    return bytes(data)
+
+
+def test01_inbox_counts_a_change_once_and_keeps_the_latest():
+    """The same state offered again is no change (a console resends its state); 1000 different states
+    before one take leave the last one, and one take."""
+    inbox = Inbox()
+    assert inbox.put({1: universe(a5=10)}) and not inbox.put({1: universe(a5=10)})
+    assert inbox.take()[0][1] == universe(a5=10) and inbox.take() is None
+    t0 = time.monotonic()
+    for k in range(1000):
+        inbox.put({1: universe(a5=k % 256, a6=k // 256)})
+    state, since = inbox.take()
+    assert state[1] == universe(a5=999 % 256, a6=999 // 256) and since >= t0
+    assert inbox.take() is None and inbox.changes == 1001 and inbox.offers == 1002
+
+
+def test02_a_flood_of_sacn_coalesces_to_the_last_state():
+    """3000 sACN packets sent as fast as the loopback takes them into a NetworkSource, then, 0.2 s later,
+    the console's next frame: the inbox holds that last frame's values (what the kernel's socket buffer
+    could not hold is lost there, never queued by us), every packet read is counted accepted or dropped,
+    and one take returns the state."""
+    from mi_quadspot.live.sources import NetworkSource
+    inbox = Inbox()
+    source = NetworkSource('sacn', [1], inbox, port=0).start()
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
+            for k in range(3000):
+                out.sendto(dmx_files.sacn_bytes(1, [k % 256, k // 256], sequence=k % 256),
+                           ('127.0.0.1', source.port))
+            time.sleep(0.2)
+            out.sendto(dmx_files.sacn_bytes(1, [7, 77, 177], sequence=(3000 + 20) % 256), ('127.0.0.1', source.port))
+        last = bytes([7, 77, 177]) + bytes(509)
+        deadline = time.monotonic() + 5.0
+        while inbox.state().get(1) != last and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert inbox.state().get(1) == last
+        counts = source.counts()
+        assert counts['received'] <= 3001 and counts['accepted'] + source.dropped() == counts['received']
+        assert inbox.take()[0][1] == last and inbox.take() is None
+    finally:
+        source.close()
+
+
+@pytest.fixture(scope='module')
+def rig(tmp_path_factory):
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.scene import set_variant
+    from mi_quadspot.stage import load_stage, read_mvr
+    path, _ = dmx_files.write_plot(tmp_path_factory.mktemp('live') / 'plot.mvr')
+    set_variant('llvm_ad_rgb')
+    plot = read_mvr(path)
+    scene = load_stage(plot, resolution=(32, 24), spp=2)  # the settings of tests/dmx/test_render.py
+    return scene, DMXStage(plot, scene)
+
+
+def test03_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
+    """Three passes of 2 spp: the frame is the mean of ``mi.render(spp=2, seed=0, 1, 2)`` (rendered here
+    after, the scene unchanged) with 6 spp; a new DMX state (dimmer 255 -> 128) restarts it: the next frame
+    is ``mi.render(seed=3)`` alone, 2 spp, with its latency and the fixture table's dimmer 128/255."""
+    from mi_quadspot.live.progressive import Progressive
+    scene, stage = rig
+    inbox = Inbox({1: universe(a5=255, a6=255)})
+    live = Progressive(scene, stage, inbox, spp=2, max_spp=6)
+    for _ in range(3):
+        assert live.step()
+    frame = live.frame
+    passes = [np.array(mi.render(scene, spp=2, seed=s), dtype=np.float64)[..., :3] for s in range(3)]
+    reference = np.mean(passes, axis=0)
+    assert frame.spp == 6 and frame.number == 3 and frame.dmx_frames == 1
+    assert reference.max() > 0
+    assert np.max(np.abs(frame.image - reference)) < 1e-5 * reference.max()
+    assert not live.step(wait=0.01) and live.frame.number == 3   # max_spp reached: it waits
+    inbox.put({1: universe(a5=128, a6=255)})
+    assert live.step()
+    again = np.array(mi.render(scene, spp=2, seed=3), dtype=np.float64)[..., :3]
+    assert live.frame.spp == 2 and live.frame.dmx_frames == 2 and live.latency_ms is not None
+    assert np.max(np.abs(live.frame.image - again)) < 1e-5 * again.max()
+    mover = next(f for f in live.fixtures if f['name'] == 'Mover 1')
+    assert mover['dimmer'] == pytest.approx(128 / 255, abs=1e-4)
+
+
+def test04_a_kernel_compiled_after_the_warm_up_is_counted(rig):
+    """A kernel this process never ran (a random constant baked into it), evaluated in the render thread
+    between two passes, shows as one recompile: the count is Dr.Jit's kernel history, not a guess."""
+    import drjit as dr
+    from mi_quadspot.live.progressive import Progressive
+    scene, stage = rig
+    live = Progressive(scene, stage, Inbox({1: universe(a5=255)}), spp=2, max_spp=64)
+    live.step()
+    live.step()
+    before = live.recompiles
+    dr.eval(dr.arange(mi.Float, 13) * float(np.random.default_rng().random()) + 0.5)
+    live.step()
+    assert live.recompiles == before + 1 and live.warmup_compiles >= 0
