@@ -23,11 +23,12 @@ Once ``max_spp`` samples per pixel are reached it waits for the next change
 (no work without a reason). Work never queues: the thread renders one pass at a
 time and takes only the latest state.
 
-Recompilations are counted from Dr.Jit's kernel history: a JIT kernel that
-the in-memory cache did not hold (``cache_hit`` false: traced and compiled;
-``cache_disk`` true: loaded from the on-disk cache, still a kernel this
-process had not run) after the first published frame (the warm-up) is a
-recompile.
+Recompilations are counted from Dr.Jit's kernel history after the first
+published frame (the warm-up): :attr:`Progressive.recompiles` the JIT kernels
+whose cache missed (``cache_hit`` false: traced and compiled by LLVM),
+:attr:`Progressive.new_kernels` those and the kernels loaded from the on-disk
+cache (``cache_disk``: new to this process, traced anew; a machine without
+that cache compiles them).
 """
 
 import threading
@@ -131,11 +132,15 @@ def fixture_table(stage, state, values):
              'rgb': [round(float(c), 4) for c in e['rgb']]} for name, e in zip(names, beams)]
 
 
-def _compiled(history):
-    """How many of Dr.Jit's kernel-history entries are JIT kernels the in-memory cache did not hold."""
+def _new_kernels(history):
+    """``(compiled, new)`` of Dr.Jit's kernel-history entries: JIT kernels whose cache missed (traced and
+    compiled by LLVM), and those the in-memory cache did not hold (the compiled ones and those loaded
+    from the on-disk cache: kernels this process had not run, which a machine without that cache
+    compiles)."""
     import drjit as dr
-    return sum(1 for k in history if k['type'] == dr.KernelType.JIT and
-               (not k.get('cache_hit', True) or k.get('cache_disk', False)))
+    jit = [k for k in history if k['type'] == dr.KernelType.JIT]
+    compiled = sum(1 for k in jit if not k.get('cache_hit', True))
+    return compiled, compiled + sum(1 for k in jit if k.get('cache_hit', True) and k.get('cache_disk', False))
 
 
 class Progressive:
@@ -160,7 +165,7 @@ class Progressive:
         self.scene, self.stage, self.spp, self.max_spp, self.clock = scene, stage, spp, max_spp, clock
         self.inbox = inbox if inbox is not None else Inbox()
         self.frame, self.error, self.fixtures = None, None, []
-        self.frames = self.dmx_frames = self.recompiles = self.warmup_compiles = 0
+        self.frames = self.dmx_frames = self.recompiles = self.new_kernels = self.warmup_compiles = 0
         self.seed = 0
         self.latency_ms = None
         self.listeners = []
@@ -193,11 +198,12 @@ class Progressive:
         image = mi.render(self.scene, spp=self.spp, seed=self.seed)
         self.seed += 1
         value = np.array(image, dtype=np.float64)[..., :3]
-        compiled = _compiled(dr.kernel_history())
+        compiled, new = _new_kernels(dr.kernel_history())
         if self.frames == 0:
-            self.warmup_compiles += compiled
+            self.warmup_compiles += new
         else:
             self.recompiles += compiled
+            self.new_kernels += new
         self._sum = value * self.spp if self._sum is None or self._count == 0 else self._sum + value * self.spp
         self._count += self.spp
         now = self.clock()

@@ -133,7 +133,8 @@ class LiveServer:
     def state(self):
         """``{"frame", "spp", "dmx_frames", "dropped_packets", "latency_ms", "recompiles", "fixtures"}`` (the
         issue's keys) and ``fps``, ``samples_per_s``, ``resolution``, ``exposure``, ``packets`` (received),
-        ``source``, ``warmup_compiles``, ``max_spp``, ``error``."""
+        ``source``, ``new_kernels`` (the recompiles and the kernels loaded from Dr.Jit's disk cache after the
+        warm-up), ``warmup_compiles``, ``max_spp``, ``error``."""
         r, frame = self.renderer, self.renderer.frame
         fps, samples = r.rates()
         counts = self.source.counts() if self.source is not None else {}
@@ -142,7 +143,7 @@ class LiveServer:
                 'dmx_frames': r.dmx_frames,
                 'dropped_packets': self.source.dropped() if self.source is not None else 0,
                 'latency_ms': None if r.latency_ms is None else round(r.latency_ms, 2),
-                'recompiles': r.recompiles, 'fixtures': r.fixtures,
+                'recompiles': r.recompiles, 'new_kernels': r.new_kernels, 'fixtures': r.fixtures,
                 'fps': None if fps is None else round(fps, 3),
                 'samples_per_s': None if samples is None else round(samples),
                 'resolution': shape, 'exposure': self.exposure, 'packets': counts.get('received', 0),

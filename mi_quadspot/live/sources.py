@@ -9,6 +9,7 @@ socket buffer, never in a queue of ours. :class:`ReplaySource` plays a
 recording (``quadspot dmx record``) in real time, once or looping.
 """
 
+import select
 import threading
 import time
 
@@ -57,7 +58,9 @@ class NetworkSource(_Threaded):
     def run(self):
         merger = self.receiver.merger
         while not self._stop.is_set():
-            self.receiver.poll(POLL_S)
+            # Receiver.poll(t) reads until t has passed; select first, so a packet is passed on at once.
+            if select.select([self.receiver.socket], [], [], POLL_S)[0]:
+                self.receiver.poll(0.0)
             changed = merger.take_changed()
             if changed:
                 self.inbox.put({u: merger.state[u] for u in changed})

@@ -107,15 +107,16 @@ def test03_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
 
 
 def test04_a_kernel_compiled_after_the_warm_up_is_counted(rig):
-    """A kernel this process never ran (a random constant baked into it), evaluated in the render thread
-    between two passes, shows as one recompile: the count is Dr.Jit's kernel history, not a guess."""
+    """A kernel this process never ran (a random constant baked into it: no cache holds it), evaluated in
+    the render thread between two passes, shows as one recompile and one new kernel: the count is Dr.Jit's
+    kernel history, not a guess."""
     import drjit as dr
     from mi_quadspot.live.progressive import Progressive
     scene, stage = rig
     live = Progressive(scene, stage, Inbox({1: universe(a5=255)}), spp=2, max_spp=64)
     live.step()
     live.step()
-    before = live.recompiles
+    before = live.recompiles, live.new_kernels
     dr.eval(dr.arange(mi.Float, 13) * float(np.random.default_rng().random()) + 0.5)
     live.step()
-    assert live.recompiles == before + 1 and live.warmup_compiles >= 0
+    assert (live.recompiles, live.new_kernels) == (before[0] + 1, before[1] + 1)

@@ -1,0 +1,213 @@
+"""``quadspot live`` on the 72-beam theatre: DMX packet to first frame, frames/s, samples/s against ``quadspot render``.
+
+    .venv/bin/python benchmarks/bench_live.py [--quick] [--resolution 480x270] [--haze 0.05]
+
+Plot: ``scene_objects.mvr`` (72 fixtures, one dimmer each, one universe),
+loaded as ``quadspot live`` loads it (``load_stage``, the beams in one
+``quadrig``, llvm_ad_rgb), at 480x270, 1 spp per pass, without haze and with
+``--haze`` (sigma_t 0.05/m, ``quadvolpath``). Per configuration:
+
+* ``latency``: a random universe 1 sent as one sACN packet over 127.0.0.1 to
+  a running :class:`mi_quadspot.live.sources.NetworkSource` and
+  :class:`mi_quadspot.live.Progressive` thread (what ``quadspot live --sacn 1``
+  runs), timed from just before ``sendto`` to the publication of the first
+  frame rendered after the state was applied (its ``dmx_frames`` counts it).
+  The packets come at random phases of the pass in flight (a random pause
+  before each), so the figure includes the wait for that pass to end. Also
+  the renderer's own ``latency_ms`` (from the packet's arrival in the inbox).
+* ``frames/s``, ``samples/s``: rounds of ``PASSES`` steps of the progressive
+  state machine (take, render one pass with a new seed, accumulate, publish,
+  read the kernel history) against, interleaved, ``quadspot render``'s own
+  loop (:func:`mi_quadspot.scene.render_passes` of ``PASSES`` spp in
+  ``PASSES`` passes) on the same scene: the ratio per round, median
+  [quartiles]; goal within 10%.
+* ``recompiles``: the renderer's count of JIT kernels the in-memory cache did
+  not hold, after its first frame, over all the DMX changes above (goal 0).
+
+The machine is shared (2 cores, other sessions' tests running): the load
+average and the busy processes are written with the figures. ``cuda_ad_rgb``
+is not measured (no GPU here). Writes benchmarks/RESULTS_live.md.
+"""
+
+import argparse
+import json
+import random
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / 'tests'))
+
+from common import fmt_ratio, interleave, machine_info, other_processes, summary  # noqa: E402
+from references import STAGE_DIR  # noqa: E402
+
+THEATRE = STAGE_DIR / 'scene_objects.mvr'
+
+#: Passes per timed round of frames/s.
+PASSES = 4
+
+
+def load(resolution, haze):
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.scene import set_variant
+    from mi_quadspot.stage import load_stage, read_mvr
+    set_variant('llvm_ad_rgb')
+    plot = read_mvr(THEATRE)
+    scene = load_stage(plot, resolution=resolution, spp=1, haze=haze)
+    return scene, DMXStage(plot, scene)
+
+
+def latencies(scene, stage, changes, rng):
+    """Packet-to-frame seconds and the renderer's own latency (ms) of ``changes`` random universes, and
+    the renderer (its recompiles, warm-up compiles)."""
+    import dmx_files
+    from mi_quadspot.live import Inbox, NetworkSource, Progressive
+    inbox = Inbox()
+    live = Progressive(scene, stage, inbox, spp=1, max_spp=1 << 20)
+    published = []
+    arrived = threading.Condition()
+
+    def listener(frame):
+        with arrived:
+            published.append((time.monotonic(), frame.dmx_frames, live.latency_ms))
+            arrived.notify_all()
+    live.listeners.append(listener)
+    source = NetworkSource('sacn', [1], inbox, port=0).start()
+    live.start()
+    out, seconds, own = socket.socket(socket.AF_INET, socket.SOCK_DGRAM), [], []
+    try:
+        with arrived:
+            arrived.wait_for(lambda: published, 600)   # the first frame (compiles, or the disk cache)
+        for k in range(changes):
+            time.sleep(rng.uniform(0.05, 0.6))           # a random phase of the pass in flight
+            with arrived:
+                applied = live.dmx_frames
+            data = [rng.randrange(256) for _ in range(512)]
+            t0 = time.monotonic()
+            out.sendto(dmx_files.sacn_bytes(1, data, sequence=k % 255 + 1), ('127.0.0.1', source.port))
+            with arrived:
+                ok = arrived.wait_for(lambda: published[-1][1] > applied, 60)
+                assert ok, 'no frame showed the change within 60 s'
+                t1, _, ms = next(p for p in published if p[0] >= t0 and p[1] > applied)
+            seconds.append(t1 - t0)
+            own.append(ms)
+    finally:
+        out.close()
+        live.stop()
+        source.close()
+    return seconds, own, live
+
+
+def throughput(scene, stage, rounds):
+    """Interleaved rounds: PASSES progressive steps against quadspot render's loop of PASSES passes."""
+    import numpy as np
+    from mi_quadspot.live import Inbox, Progressive
+    from mi_quadspot.scene import render_passes
+    live = Progressive(scene, stage, Inbox({1: bytes(np.full(512, 255, dtype=np.uint8))}), spp=1,
+                       max_spp=1 << 20)
+    live.step()
+
+    def progressive():
+        t0 = time.perf_counter()
+        for _ in range(PASSES):
+            live.step()
+        return time.perf_counter() - t0
+
+    def render():
+        t0 = time.perf_counter()
+        render_passes(scene, PASSES, PASSES)
+        return time.perf_counter() - t0
+    return interleave({'live': progressive, 'render': render}, rounds), live
+
+
+def run_config(name, resolution, haze, changes, rounds, rng):
+    t0 = time.perf_counter()
+    scene, stage = load(resolution, haze)
+    load_s = time.perf_counter() - t0
+    seconds, own, live = latencies(scene, stage, changes, rng)
+    times, steady = throughput(scene, stage, rounds)
+    pixels = resolution[0] * resolution[1]
+    per_round = {k: [PASSES / t for t in v] for k, v in times.items()}
+    return {'name': name, 'haze': haze, 'load_s': load_s, 'latency_s': summary(seconds),
+            'own_latency_ms': summary(own), 'changes': changes,
+            'fps': {k: summary(v) for k, v in per_round.items()},
+            'samples_per_s': {k: summary([f * pixels for f in v]) for k, v in per_round.items()},
+            'ratio_live_render': summary([a / b for a, b in zip(times['render'], times['live'])]),
+            'recompiles': live.recompiles + steady.recompiles, 'new_kernels': live.new_kernels + steady.new_kernels,
+            'warmup_compiles': live.warmup_compiles,
+            'frames': live.frames}
+
+
+def fmt_s(s, scale=1e3, digits=0):
+    return f"{s['median'] * scale:.{digits}f} [{s['q1'] * scale:.{digits}f}-{s['q3'] * scale:.{digits}f}]"
+
+
+def write_report(results, path):
+    m = results['machine']
+    rows = []
+    for r in results['configs']:
+        rows.append(f"| {r['name']} | {fmt_s(r['latency_s'])} | {fmt_s(r['own_latency_ms'], 1)} | "
+                    f"{fmt_s(r['fps']['live'], 1, 2)} | {fmt_s(r['fps']['render'], 1, 2)} | "
+                    f"{r['samples_per_s']['live']['median'] / 1e3:.0f} k | {fmt_ratio(r['ratio_live_render'], 3)} | "
+                    f"{r['recompiles']} ({r['new_kernels']}) | {r['warmup_compiles']} |")
+    w, h = results['resolution']
+    text = f"""# quadspot live (benchmarks/bench_live.py)
+
+Plot: the 72-beam theatre (scene_objects.mvr, one quadrig), {w}x{h}, 1 spp per pass, llvm_ad_rgb,
+{results['changes']} DMX changes (a random universe 1, one sACN packet over 127.0.0.1, at a random
+phase of the pass in flight) and {results['rounds']} interleaved rounds of {PASSES} passes per configuration.
+Machine: {m['cpu']}, {m['cores']} cores, Dr.Jit {m['drjit']} ({m['threads']} threads), Mitsuba {m['mitsuba']},
+{m['date']}. **Shared machine**: load average {' '.join(m['loadavg_start'])} at the start; other busy
+processes then: {results['busy'] or 'none above 5% of a core'}.
+
+| configuration | packet -> first frame ms | inbox -> frame ms | live frames/s | render frames/s | live samples/s | render / live time | recompiles (new kernels) after warm-up | warm-up new kernels |
+|---|---|---|---|---|---|---|---|---|
+{chr(10).join(rows)}
+
+Median [quartiles]. "packet -> first frame": from just before the sACN packet's ``sendto`` to the
+publication of the first frame rendered after its state was applied (``DMXStage.apply``: one
+``params.update()``); it includes the wait for the pass in flight. "render / live time": per round,
+``quadspot render``'s loop (``render_passes``) time over the progressive steps' time for the same
+passes (1.00: the same speed; the goal is within 10%, 0.91 or more). "recompiles": JIT kernels whose
+cache missed after the first frame (LLVM compiled them); "new kernels": those and the kernels loaded
+from Dr.Jit's on-disk cache (traced anew: a machine without that cache compiles them).
+
+Goals (issue 20): under 150 ms from packet to frame without haze on 2 cores; samples/s within 10%
+of ``quadspot render``; 0 recompiles after warm-up. `cuda_ad_rgb`: unmeasured (no GPU on this
+machine).
+"""
+    path.write_text(text)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--quick', action='store_true', help='5 changes, 3 rounds, no haze')
+    parser.add_argument('--resolution', default='480x270')
+    parser.add_argument('--haze', type=float, default=0.05)
+    parser.add_argument('--changes', type=int, default=15)
+    parser.add_argument('--rounds', type=int, default=5)
+    args = parser.parse_args()
+    resolution = tuple(int(x) for x in args.resolution.lower().split('x'))
+    changes, rounds = (5, 3) if args.quick else (args.changes, args.rounds)
+    rng = random.Random(20)
+    configs = [('no haze', None)] + ([] if args.quick else [(f'haze {args.haze:g}/m', args.haze)])
+    results = {'resolution': resolution, 'changes': changes, 'rounds': rounds, 'configs': []}
+    import mitsuba as mi
+    mi.set_variant('llvm_ad_rgb')
+    results['machine'] = machine_info()
+    results['busy'] = ', '.join(f'{c} ({p}%)' for c, p in other_processes(1.0))
+    for name, haze in configs:
+        r = run_config(name, resolution, haze, changes, rounds, rng)
+        results['configs'].append(r)
+        print(json.dumps({k: r[k] for k in ('name', 'latency_s', 'ratio_live_render', 'recompiles')}), flush=True)
+    write_report(results, HERE / 'RESULTS_live.md')
+    print((HERE / 'RESULTS_live.md').read_text())
+
+
+if __name__ == '__main__':
+    main()
