@@ -105,8 +105,8 @@ class ReplaySource(_Threaded):
                 self.inbox.put(self.show.state_at(t))
             if not self.loop or length <= 0:
                 return
-            # the last state holds until the show's end; a show shorter than a DMX frame loops at 44 Hz
-            rest = max(length, 1 / 44) - (self.clock() - began)
+            # the last line is the show's end: its state holds one DMX frame (1/44 s) before the loop
+            rest = length + 1 / 44 - (self.clock() - began)
             if rest > 0 and self._stop.wait(rest):
                 return
 

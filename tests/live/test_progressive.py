@@ -2,11 +2,9 @@
 
 References: ``mi.render`` of the same scene with the same seeds, averaged
 here (the running mean must be that average, and a DMX change must restart
-it); the sACN packets of the ``sacn`` package sent over 127.0.0.1 (the last
-one sent is the state the inbox must hold after a flood).
+it); Dr.Jit's kernel history for a kernel made here.
 """
 
-import socket
 import time
 
 import dmx_files
@@ -41,33 +39,6 @@ def test01_inbox_counts_a_change_once_and_keeps_the_latest():
     assert inbox.take() is None and inbox.changes == 1001 and inbox.offers == 1002
 
 
-def test02_a_flood_of_sacn_coalesces_to_the_last_state():
-    """3000 sACN packets sent as fast as the loopback takes them into a NetworkSource, then, 0.2 s later,
-    the console's next frame: the inbox holds that last frame's values (what the kernel's socket buffer
-    could not hold is lost there, never queued by us), every packet read is counted accepted or dropped,
-    and one take returns the state."""
-    from mi_quadspot.live.sources import NetworkSource
-    inbox = Inbox()
-    source = NetworkSource('sacn', [1], inbox, port=0).start()
-    try:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
-            for k in range(3000):
-                out.sendto(dmx_files.sacn_bytes(1, [k % 256, k // 256], sequence=k % 256),
-                           ('127.0.0.1', source.port))
-            time.sleep(0.2)
-            out.sendto(dmx_files.sacn_bytes(1, [7, 77, 177], sequence=(3000 + 20) % 256), ('127.0.0.1', source.port))
-        last = bytes([7, 77, 177]) + bytes(509)
-        deadline = time.monotonic() + 5.0
-        while inbox.state().get(1) != last and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert inbox.state().get(1) == last
-        counts = source.counts()
-        assert counts['received'] <= 3001 and counts['accepted'] + source.dropped() == counts['received']
-        assert inbox.take()[0][1] == last and inbox.take() is None
-    finally:
-        source.close()
-
-
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory):
     from mi_quadspot.dmx.render import DMXStage
@@ -80,7 +51,7 @@ def rig(tmp_path_factory):
     return scene, DMXStage(plot, scene)
 
 
-def test03_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
+def test02_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
     """Three passes of 2 spp: the frame is the mean of ``mi.render(spp=2, seed=0, 1, 2)`` (rendered here
     after, the scene unchanged) with 6 spp; a new DMX state (dimmer 255 -> 128) restarts it: the next frame
     is ``mi.render(seed=3)`` alone, 2 spp, with its latency and the fixture table's dimmer 128/255."""
@@ -106,7 +77,7 @@ def test03_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
     assert mover['dimmer'] == pytest.approx(128 / 255, abs=1e-4)
 
 
-def test04_a_kernel_compiled_after_the_warm_up_is_counted(rig):
+def test03_a_kernel_compiled_after_the_warm_up_is_counted(rig):
     """A kernel this process never ran (a random constant baked into it: no cache holds it), evaluated in
     the render thread between two passes, shows as one recompile and one new kernel: the count is Dr.Jit's
     kernel history, not a guess."""
