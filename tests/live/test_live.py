@@ -133,6 +133,35 @@ def mover_values(dimmer):
     return [128, 0, 128, 0, dimmer, 255]
 
 
+@pytest.mark.parametrize('argv, words', [
+    (['--loop'], '--loop repeats a --replay show'),
+    (['--port', '70000'], '--port 70000: must be 0-65535'),
+    (['--bind', 'localhost:80'], "--bind 'localhost:80': an IPv4 address"),
+    (['--resolution', '0x10'], "--resolution '0x10'"),
+    (['--spp-per-pass', '8', '--max-spp', '4'], '--max-spp 4: must be at least --spp-per-pass (8)'),
+    (['--haze', '-1'], '--haze -1.0'),
+    (['--exposure', '40'], '--exposure 40.0: a number of stops from -20 to 20'),
+    (['--sacn', '0'], "--sacn '0': 0 is outside 1-63999"),
+])
+def test00_bad_options_are_one_line_errors(tmp_path, capsys, argv, words):
+    """Each bad option: exit code 2 and one line ``quadspot: error:`` naming the option, the value and what
+    is allowed, before anything loads (no server, no Mitsuba scene)."""
+    from mi_quadspot import cli
+    plot, _ = dmx_files.write_plot(tmp_path / 'plot.mvr')
+    assert cli.main(['live', str(plot)] + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('quadspot: error:') and words in err[0], err
+
+
+def test00_a_mitsuba_scene_takes_no_dmx(tmp_path, capsys):
+    """``quadspot live SCENE.xml --sacn 1``: an XML scene has no patch; the error says to give the plot."""
+    from mi_quadspot import cli
+    scene = tmp_path / 'scene.xml'
+    scene.write_text('<scene version="3.0.0"/>')
+    assert cli.main(['live', str(scene), '--sacn', '1']) == 2
+    assert 'has no DMX patch; give the .mvr plot' in capsys.readouterr().err
+
+
 def test01_serves_the_page_and_says_where(live):
     """``/`` is the package's index.html byte for byte, ``/static/live.js`` its script; the start line names
     the URL and that it is bound to 127.0.0.1 only."""

@@ -53,9 +53,11 @@ def rig(tmp_path_factory):
 
 def test02_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
     """Three passes of 2 spp: the frame is the mean of ``mi.render(spp=2, seed=0, 1, 2)`` (rendered here
-    after, the scene unchanged) with 6 spp; a new DMX state (dimmer 255 -> 128) restarts it: the next frame
+    after, the scene unchanged) with 6 spp, and what ``quadspot render``'s loop (``render_passes``, 6 spp in
+    3 passes) gives; a new DMX state (dimmer 255 -> 128) restarts it: the next frame
     is ``mi.render(seed=3)`` alone, 2 spp, with its latency and the fixture table's dimmer 128/255."""
     from mi_quadspot.live.progressive import Progressive
+    from mi_quadspot.scene import render_passes
     scene, stage = rig
     inbox = Inbox({1: universe(a5=255, a6=255)})
     live = Progressive(scene, stage, inbox, spp=2, max_spp=6)
@@ -67,6 +69,8 @@ def test02_the_mean_is_the_average_of_the_passes_and_a_change_restarts_it(rig):
     assert frame.spp == 6 and frame.number == 3 and frame.dmx_frames == 1
     assert reference.max() > 0
     assert np.max(np.abs(frame.image - reference)) < 1e-5 * reference.max()
+    render, done, _ = render_passes(scene, 6, 3)   # quadspot render's and quadspot mvr -o's own loop
+    assert done == 6 and np.max(np.abs(frame.image - render[..., :3])) < 1e-5 * reference.max()
     assert not live.step(wait=0.01) and live.frame.number == 3   # max_spp reached: it waits
     inbox.put({1: universe(a5=128, a6=255)})
     assert live.step()
