@@ -141,7 +141,7 @@ def source_of(args, inbox):
 
 def binding_note(bind):
     if ipaddress.IPv4Address(bind).is_loopback:
-        return f'bound to {bind}: only this machine can open it (--bind 0.0.0.0 serves the network)'
+        return f'bound to {bind}: only this machine can open it; --bind 0.0.0.0 serves the network'
     return (f'bound to {bind}: reachable from the network, without a password; every page that can reach it '
             f'can send DMX with POST /dmx')
 
@@ -154,9 +154,7 @@ def run(args):
     renderer = Progressive(scene, stage, inbox, spp=args.spp_per_pass, max_spp=args.max_spp)
     source = source_of(args, inbox)
     try:
-        renderer.start()
-        server = LiveServer(renderer, source, args.exposure, args.bind)
-        return asyncio.run(_serve(server, args, source))
+        return asyncio.run(_serve(LiveServer(renderer, source, args.exposure, args.bind), args, source))
     finally:
         ended = renderer.stop()
         if source is not None:
@@ -169,14 +167,16 @@ def run(args):
 
 
 async def _serve(server, args, source):
-    """Serve until SIGINT or SIGTERM; the listening socket and the WebSockets closed on the way out."""
+    """Bind, start the render thread and serve until SIGINT or SIGTERM; the listening socket and the
+    WebSockets closed on the way out."""
     try:
         port = await server.start(args.bind, args.port)
     except OSError as error:
         raise CLIError(str(error)) from None
+    server.renderer.start()
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
-    signals = [s for s in (signal.SIGINT, signal.SIGTERM)]
+    signals = (signal.SIGINT, signal.SIGTERM)
     for s in signals:
         loop.add_signal_handler(s, stop.set)
     try:

@@ -150,7 +150,7 @@ class Progressive:
     :class:`~mi_quadspot.dmx.render.DMXStage` bound to it, or None: a scene
     without DMX), ``inbox`` (:class:`Inbox`), ``spp`` (samples per pixel of a
     pass), ``max_spp`` (the mean's samples per pixel after which it waits for
-    a change), ``channels`` (the film's first channels kept: RGB).
+    a change).
 
     :meth:`step` runs one pass in the calling thread (what the tests drive);
     :meth:`start` / :meth:`stop` run steps in a thread of their own.

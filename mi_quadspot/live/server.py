@@ -233,7 +233,10 @@ class LiveServer:
                 response = await handler(request)
             except web.HTTPException as error:
                 if error.status >= 400:
-                    return self._error(error.status, error.reason)
+                    response = self._error(error.status, error.reason)
+                    if 'Allow' in error.headers:  # 405 names the methods the path takes
+                        response.headers['Allow'] = error.headers['Allow']
+                    return response
                 raise
             except Exception as error:  # noqa: BLE001  a handler's failure is a 500, never the server's end
                 return self._error(500, f'{type(error).__name__}: {error}')

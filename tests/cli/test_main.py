@@ -82,11 +82,11 @@ def test_errors_in_a_real_process_and_debug(tmp_path):
 def test_every_command_is_registered():
     """Every command module is wired in directly: a broken one fails the import, it is never dropped.
 
-    Reference: the eight commands the README documents.
+    Reference: the ten commands the README documents.
     """
     parser = cli.build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'lux', 'batch', 'dmx'}, set(commands)
+    assert set(commands) == {'info', 'render', 'plot', 'fit', 'ies', 'mvr', 'lux', 'batch', 'dmx', 'live'}, set(commands)
 
 
 def test_version_names_every_component_of_a_bug_report(capsys):

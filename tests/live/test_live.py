@@ -250,7 +250,8 @@ def test05_post_dmx_sets_the_state_and_refuses_bad_snapshots(live, tmp_path):
                                    ('{"1": [' + '0,' * MAX_BODY + '0]}', json_type, 413)):
         status, _, body = live.request('POST', '/dmx', payload, headers)
         assert status == code and 'error' in json.loads(body), (payload[:20], status, body[:200])
-    assert live.request('GET', '/dmx')[0] == 405
+    status, headers, _ = live.request('GET', '/dmx')
+    assert status == 405 and 'POST' in headers['Allow']
     assert live.state()['frame'] > 0
 
 
