@@ -14,7 +14,10 @@ loaded as ``quadspot live`` loads it (``load_stage``, the beams in one
   frame rendered after the state was applied (its ``dmx_frames`` counts it).
   The packets come at random phases of the pass in flight (a random pause
   before each), so the figure includes the wait for that pass to end. Also
-  the renderer's own ``latency_ms`` (from the packet's arrival in the inbox).
+  the renderer's own ``latency_ms`` (from the packet's arrival in the inbox),
+  and ``page``: to a WebSocket client of the running
+  :class:`mi_quadspot.live.LiveServer` receiving the pushed state of that
+  frame and reading its ``/frame.png`` (what the page does).
 * ``frames/s``, ``samples/s``: rounds of ``PASSES`` steps of the progressive
   state machine (take, render one pass with a new seed, accumulate, publish,
   read the kernel history) against, interleaved, ``quadspot render``'s own
@@ -30,6 +33,7 @@ is not measured (no GPU here). Writes benchmarks/RESULTS_live.md.
 """
 
 import argparse
+import asyncio
 import json
 import random
 import socket
@@ -63,10 +67,16 @@ def load(resolution, haze):
 
 
 def latencies(scene, stage, changes, rng):
-    """Packet-to-frame seconds and the renderer's own latency (ms) of ``changes`` random universes, and
-    the renderer (its recompiles, warm-up compiles)."""
+    """Per change of ``changes`` random universes: packet-to-frame seconds, the renderer's own latency (ms),
+    and packet-to-page seconds (the WebSocket push of the first frame showing it, and that frame's
+    /frame.png read by the client); and the renderer (its recompiles, warm-up compiles)."""
+    return asyncio.run(_latencies(scene, stage, changes, rng))
+
+
+async def _latencies(scene, stage, changes, rng):
+    import aiohttp
     import dmx_files
-    from mi_quadspot.live import Inbox, NetworkSource, Progressive
+    from mi_quadspot.live import Inbox, LiveServer, NetworkSource, Progressive
     inbox = Inbox()
     live = Progressive(scene, stage, inbox, spp=1, max_spp=1 << 20)
     published = []
@@ -74,33 +84,41 @@ def latencies(scene, stage, changes, rng):
 
     def listener(frame):
         with arrived:
-            published.append((time.monotonic(), frame.dmx_frames, live.latency_ms))
-            arrived.notify_all()
+            published.append((time.monotonic(), frame.dmx_frames, frame.latency_ms))
     live.listeners.append(listener)
     source = NetworkSource('sacn', [1], inbox, port=0).start()
+    server = LiveServer(live, source)
+    port = await server.start('127.0.0.1', 0)
     live.start()
-    out, seconds, own = socket.socket(socket.AF_INET, socket.SOCK_DGRAM), [], []
+    out, seconds, own, page = socket.socket(socket.AF_INET, socket.SOCK_DGRAM), [], [], []
     try:
-        with arrived:
-            arrived.wait_for(lambda: published, 600)   # the first frame (compiles, or the disk cache)
-        for k in range(changes):
-            time.sleep(rng.uniform(0.05, 0.6))           # a random phase of the pass in flight
-            with arrived:
-                applied = live.dmx_frames
-            data = [rng.randrange(256) for _ in range(512)]
-            t0 = time.monotonic()
-            out.sendto(dmx_files.sacn_bytes(1, data, sequence=k % 255 + 1), ('127.0.0.1', source.port))
-            with arrived:
-                ok = arrived.wait_for(lambda: published[-1][1] > applied, 60)
-                assert ok, 'no frame showed the change within 60 s'
-                t1, _, ms = next(p for p in published if p[0] >= t0 and p[1] > applied)
-            seconds.append(t1 - t0)
-            own.append(ms)
+        async with aiohttp.ClientSession() as session, session.ws_connect(f'http://127.0.0.1:{port}/ws') as ws:
+            async def pushed(check, seconds=600):
+                while True:
+                    state = json.loads((await ws.receive(timeout=seconds)).data)
+                    if check(state):
+                        return state
+            await pushed(lambda s: s.get('frame', 0) > 0)   # the first frame (compiles, or the disk cache)
+            for k in range(changes):
+                await asyncio.sleep(rng.uniform(0.05, 0.6))   # a random phase of the pass in flight
+                applied = live.frame.dmx_frames
+                data = [rng.randrange(256) for _ in range(512)]
+                t0 = time.monotonic()
+                out.sendto(dmx_files.sacn_bytes(1, data, sequence=k % 255 + 1), ('127.0.0.1', source.port))
+                state = await pushed(lambda s: s.get('dmx_frames', 0) > applied, 60)
+                async with session.get(f'http://127.0.0.1:{port}/frame.png?frame={state["frame"]}') as r:
+                    await r.read()
+                page.append(time.monotonic() - t0)
+                with arrived:
+                    t1, _, ms = next(p for p in published if p[0] >= t0 and p[1] > applied)
+                seconds.append(t1 - t0)
+                own.append(ms)
     finally:
         out.close()
+        await server.close()
         live.stop()
         source.close()
-    return seconds, own, live
+    return seconds, own, page, live
 
 
 def throughput(scene, stage, rounds):
@@ -129,12 +147,12 @@ def run_config(name, resolution, haze, changes, rounds, rng):
     t0 = time.perf_counter()
     scene, stage = load(resolution, haze)
     load_s = time.perf_counter() - t0
-    seconds, own, live = latencies(scene, stage, changes, rng)
+    seconds, own, page, live = latencies(scene, stage, changes, rng)
     times, steady = throughput(scene, stage, rounds)
     pixels = resolution[0] * resolution[1]
     per_round = {k: [PASSES / t for t in v] for k, v in times.items()}
     return {'name': name, 'haze': haze, 'load_s': load_s, 'latency_s': summary(seconds),
-            'own_latency_ms': summary(own), 'changes': changes,
+            'own_latency_ms': summary(own), 'page_latency_s': summary(page), 'changes': changes,
             'fps': {k: summary(v) for k, v in per_round.items()},
             'samples_per_s': {k: summary([f * pixels for f in v]) for k, v in per_round.items()},
             'ratio_live_render': summary([a / b for a, b in zip(times['render'], times['live'])]),
@@ -152,6 +170,7 @@ def write_report(results, path):
     rows = []
     for r in results['configs']:
         rows.append(f"| {r['name']} | {fmt_s(r['latency_s'])} | {fmt_s(r['own_latency_ms'], 1)} | "
+                    f"{fmt_s(r['page_latency_s'])} | "
                     f"{fmt_s(r['fps']['live'], 1, 2)} | {fmt_s(r['fps']['render'], 1, 2)} | "
                     f"{r['samples_per_s']['live']['median'] / 1e3:.0f} k | {fmt_ratio(r['ratio_live_render'], 3)} | "
                     f"{r['recompiles']} ({r['new_kernels']}) | {r['warmup_compiles']} |")
@@ -160,18 +179,20 @@ def write_report(results, path):
 
 Plot: the 72-beam theatre (scene_objects.mvr, one quadrig), {w}x{h}, 1 spp per pass, llvm_ad_rgb,
 {results['changes']} DMX changes (a random universe 1, one sACN packet over 127.0.0.1, at a random
-phase of the pass in flight) and {results['rounds']} interleaved rounds of {PASSES} passes per configuration.
+phase of the pass in flight, a WebSocket client connected as the page is) and {results['rounds']} interleaved rounds of {PASSES} passes per configuration.
 Machine: {m['cpu']}, {m['cores']} cores, Dr.Jit {m['drjit']} ({m['threads']} threads), Mitsuba {m['mitsuba']},
 {m['date']}. **Shared machine**: load average {' '.join(m['loadavg_start'])} at the start; other busy
 processes then: {results['busy'] or 'none above 5% of a core'}.
 
-| configuration | packet -> first frame ms | inbox -> frame ms | live frames/s | render frames/s | live samples/s | render / live time | recompiles (new kernels) after warm-up | warm-up new kernels |
-|---|---|---|---|---|---|---|---|---|
+| configuration | packet -> first frame ms | inbox -> frame ms | packet -> page ms | live frames/s | render frames/s | live samples/s | render / live time | recompiles (new kernels) after warm-up | warm-up new kernels |
+|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
 
 Median [quartiles]. "packet -> first frame": from just before the sACN packet's ``sendto`` to the
 publication of the first frame rendered after its state was applied (``DMXStage.apply``: one
-``params.update()``); it includes the wait for the pass in flight. "render / live time": per round,
+``params.update()``); it includes the wait for the pass in flight. "packet -> page": to the page's
+WebSocket receiving that frame's state (pushes at most 25 a second) and its ``/frame.png`` read (what
+the page does next). "render / live time": per round,
 ``quadspot render``'s loop (``render_passes``) time over the progressive steps' time for the same
 passes (1.00: the same speed; the goal is within 10%, 0.91 or more). "recompiles": JIT kernels whose
 cache missed after the first frame (LLVM compiled them); "new kernels": those and the kernels loaded

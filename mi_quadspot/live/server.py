@@ -134,16 +134,20 @@ class LiveServer:
         """``{"frame", "spp", "dmx_frames", "dropped_packets", "latency_ms", "recompiles", "fixtures"}`` (the
         issue's keys) and ``fps``, ``samples_per_s``, ``resolution``, ``exposure``, ``packets`` (received),
         ``source``, ``new_kernels`` (the recompiles and the kernels loaded from Dr.Jit's disk cache after the
-        warm-up), ``warmup_compiles``, ``max_spp``, ``error``."""
+        warm-up), ``warmup_compiles``, ``max_spp``, ``error``. ``frame``, ``spp``, ``dmx_frames``,
+        ``latency_ms`` and ``fixtures`` are the published frame's own (a state applied but not yet
+        rendered does not show); the table follows its frame by one publication (it is computed after
+        the image)."""
         r, frame = self.renderer, self.renderer.frame
         fps, samples = r.rates()
         counts = self.source.counts() if self.source is not None else {}
         shape = None if frame is None else [int(frame.image.shape[1]), int(frame.image.shape[0])]
+        latency = None if frame is None or frame.latency_ms is None else round(frame.latency_ms, 2)
         return {'frame': 0 if frame is None else frame.number, 'spp': 0 if frame is None else frame.spp,
-                'dmx_frames': r.dmx_frames,
+                'dmx_frames': 0 if frame is None else frame.dmx_frames,
                 'dropped_packets': self.source.dropped() if self.source is not None else 0,
-                'latency_ms': None if r.latency_ms is None else round(r.latency_ms, 2),
-                'recompiles': r.recompiles, 'new_kernels': r.new_kernels, 'fixtures': r.fixtures,
+                'latency_ms': latency, 'recompiles': r.recompiles, 'new_kernels': r.new_kernels,
+                'fixtures': [] if frame is None else frame.fixtures,
                 'fps': None if fps is None else round(fps, 3),
                 'samples_per_s': None if samples is None else round(samples),
                 'resolution': shape, 'exposure': self.exposure, 'packets': counts.get('received', 0),
