@@ -172,7 +172,6 @@ class LiveServer:
         from aiohttp import web
         self.loop = asyncio.get_running_loop()
         self._tick = asyncio.Event()
-        self.renderer.listeners.append(self._from_render)
         self.runner = web.AppRunner(self.app(), access_log=None, handle_signals=False)
         await self.runner.setup()
         site = web.TCPSite(self.runner, host, port)
@@ -182,6 +181,7 @@ class LiveServer:
             await self.runner.cleanup()
             raise OSError(f'cannot serve on {host}:{port}: {error.strerror or error}') from error
         self.port = self.runner.addresses[0][1]
+        self.renderer.listeners.append(self._from_render)
         return self.port
 
     async def close(self):

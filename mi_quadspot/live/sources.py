@@ -73,13 +73,22 @@ class NetworkSource(_Threaded):
         return sum(counts[r] for r in REASONS)
 
     def describe(self):
-        low, high = self.universes[0], self.universes[-1]
-        span = str(low) if low == high else f'{low}-{high}' if high - low + 1 == len(self.universes) else \
-            ','.join(map(str, self.universes))
-        return f'{"sACN" if self.kind == "sacn" else "Art-Net"} universes {span} on {self.bind}:{self.port}'
+        where = f'on {self.bind}:{self.port}'
+        if self.kind == 'sacn':
+            return f'sACN universes {_span(self.universes)} {where}'
+        return (f'Art-Net Port-Addresses {_span([u - 1 for u in self.universes])} '
+                f'(universes {_span(self.universes)}) {where}')
 
     def release(self):
         self.receiver.close()
+
+
+def _span(numbers):
+    """``1``, ``1-4`` or ``1,3,5`` of sorted universe numbers."""
+    low, high = numbers[0], numbers[-1]
+    if low == high:
+        return str(low)
+    return f'{low}-{high}' if high - low + 1 == len(numbers) else ','.join(map(str, numbers))
 
 
 class ReplaySource(_Threaded):

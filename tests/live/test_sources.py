@@ -72,3 +72,25 @@ def test02_a_replayed_show_reaches_the_inbox_in_time_and_loops():
         assert seen[:5] == [10, 20, 30, 10, 20], seen
     finally:
         source.close()
+
+
+def test03_artnet_port_address_3_is_universe_4():
+    """StupidArtnet's sender on Port-Address 3 over 127.0.0.1: the inbox holds universe 4 (Port-Address + 1,
+    as MVR counts) with its values, and the source names Art-Net and the universes."""
+    from stupidArtnet import StupidArtnet
+
+    from mi_quadspot.live.sources import NetworkSource
+    inbox = Inbox()
+    source = NetworkSource('artnet', [4], inbox, port=0).start()
+    sender = StupidArtnet('127.0.0.1', 3, 512, port=source.port)
+    try:
+        sender.set([42] * 512)
+        sender.show()
+        deadline = time.monotonic() + 5.0
+        while 4 not in inbox.state() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert inbox.state()[4] == bytes([42] * 512)
+        assert source.describe() == f'Art-Net Port-Addresses 3 (universes 4) on 127.0.0.1:{source.port}'
+    finally:
+        sender.close()
+        source.close()
