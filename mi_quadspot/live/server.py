@@ -25,7 +25,9 @@
 A malformed request is a 4xx with a JSON ``{"error": ...}``; an unexpected
 error in a handler a 500, never the end of the server. Bound to a loopback
 address, requests must name it (or ``localhost``) in their Host header (403
-otherwise: a DNS-rebinding page cannot read the view). The render thread
+otherwise: a DNS-rebinding page cannot read the view); a ``POST`` or a
+WebSocket whose Origin header names another site is a 403 (WebSockets have
+no CORS: another site's page could otherwise open ``/ws``). The render thread
 wakes the event loop through one pending callback at most; images are
 encoded in one worker thread, once per frame and exposure.
 """
@@ -98,6 +100,14 @@ def encode_exr(image, metadata):
         return Path(name).read_bytes()
     finally:
         os.unlink(name)
+
+
+def _netloc(origin):
+    """``host:port`` of an Origin header (lower case; '' when it is none)."""
+    try:
+        return urlsplit(origin).netloc.lower()
+    except ValueError:
+        return ''
 
 
 def _loopback(host):
@@ -233,6 +243,11 @@ class LiveServer:
                     host = ''
                 if not _loopback(host):
                     return self._error(403, f'Host {request.host!r}: this view serves {self.bind} only')
+            origin = request.headers.get('Origin')
+            if (origin is not None and (request.method != 'GET' or request.path == '/ws')
+                    and _netloc(origin) != (request.host or '').lower()):
+                return self._error(403, f'Origin {origin!r}: POST /dmx and /ws take requests of this view\'s '
+                                        f'own page only')
             try:
                 response = await handler(request)
             except web.HTTPException as error:

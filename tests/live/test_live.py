@@ -271,13 +271,23 @@ def test06_no_url_reaches_a_file_outside_the_page(live, path):
 
 def test07_malformed_requests_are_4xx_and_the_server_lives_on(live):
     """A bad exposure is a 400 naming the allowed range; another Host than the loopback a 403 (DNS
-    rebinding); bytes that are no HTTP a 400; a WebSocket message that is no ``{"exposure": EV}`` an error
+    rebinding); a POST /dmx or a WebSocket from another site's page (its Origin) a 403, from the view's own
+    page a 200; bytes that are no HTTP a 400; a WebSocket message that is no ``{"exposure": EV}`` an error
     message, the socket kept; then /state.json still answers."""
     for query in ('abc', 'nan', '1e9', '-inf', ''):
         status, _, body = live.request('GET', f'/frame.png?exposure={query}')
         assert status == 400 and '-20 to 20' in json.loads(body)['error'], query
     status, _, _ = live.request('GET', '/state.json', headers={'Host': 'attacker.example:80'})
     assert status == 403
+    evil = {'Origin': 'http://attacker.example', 'Content-Type': 'application/json'}
+    status, _, _ = live.request('POST', '/dmx', '{"1": [255]}', evil)
+    assert status == 403
+    status, _, _ = live.request('GET', '/ws', headers={'Origin': 'http://attacker.example', 'Upgrade': 'websocket',
+                                                      'Connection': 'Upgrade', 'Sec-WebSocket-Version': '13',
+                                                      'Sec-WebSocket-Key': 'dGhlIHNhbXBsZSBub25jZQ=='})
+    assert status == 403
+    own = {'Origin': f'http://127.0.0.1:{live.port}', 'Content-Type': 'application/json'}
+    assert live.request('POST', '/dmx', json.dumps({'1': mover_values(128)}), own)[0] == 200
     with socket.create_connection(('127.0.0.1', live.port), timeout=10) as raw:
         raw.sendall(b'\x16\x03\x01\x02\x00garbage\r\n\r\n')
         assert re.match(rb'HTTP/1\.[01] 400 ', raw.recv(64))
