@@ -203,7 +203,27 @@ def test03_sacn_dimmer_brightens_the_frame(live):
     assert state['dmx_frames'] == applied and state['spp'] >= 8
 
 
-def test04_frame_exr_is_the_linear_image_of_frame_png(live):
+def test04_a_flood_of_sacn_never_queues_work(live):
+    """2000 sACN packets, each a different dimmer, as fast as the loopback takes them, then the console's
+    next frame (dimmer 255): the view shows dimmer 1 within 10 s having applied fewer than 200 states (a
+    queue would render 2000 passes first), and has read at most the 2001 packets sent."""
+    before = live.state()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
+        for k in range(2000):
+            live.sequence = live.sequence % 255 + 1
+            out.sendto(dmx_files.sacn_bytes(1, mover_values(k % 200), sequence=live.sequence),
+                       ('127.0.0.1', live.dmx_port))
+    time.sleep(0.2)
+    sent = time.monotonic()
+    live.send(mover_values(255))
+    after = live.wait(lambda s: mover(s)['dimmer'] == 1.0 and s['spp'] >= 2, 30, 'dimmer 255 after the flood')
+    shown = time.monotonic() - sent
+    applied = after['dmx_frames'] - before['dmx_frames']
+    assert applied < 200 and shown < 10, (applied, shown)  # a queue of 2000 states: 2000 passes first
+    assert after['packets'] - before['packets'] <= 2001 and after['frame'] > before['frame']
+
+
+def test05_frame_exr_is_the_linear_image_of_frame_png(live):
     """``/frame.exr`` read with OpenEXR: finite, non-negative, and its sRGB encoding (IEC 61966-2-1, written
     here) at exposure +1 EV equals ``/frame.png?exposure=1`` of the same frame within one 8-bit step."""
     import io
@@ -227,7 +247,7 @@ def test04_frame_exr_is_the_linear_image_of_frame_png(live):
     assert np.max(np.abs(png - srgb)) <= 1.0
 
 
-def test05_post_dmx_sets_the_state_and_refuses_bad_snapshots(live, tmp_path):
+def test06_post_dmx_sets_the_state_and_refuses_bad_snapshots(live, tmp_path):
     """``POST /dmx`` with a snapshot sets the dimmer (the table shows 128/255); a bad value gets the
     snapshot reader's error for the same JSON in a file (400); not JSON 400; another content type 415;
     a body over the limit 413; ``GET /dmx`` 405; the server answers on after each."""
@@ -260,7 +280,7 @@ def test05_post_dmx_sets_the_state_and_refuses_bad_snapshots(live, tmp_path):
                                   '/static//etc/passwd', '/static/%2fetc%2fpasswd', '/etc/passwd',
                                   '/static/index.html%00.js', '/static/', '/static/.', '/static/live.js/..',
                                   'http://127.0.0.1/../../etc/passwd'])
-def test06_no_url_reaches_a_file_outside_the_page(live, path):
+def test07_no_url_reaches_a_file_outside_the_page(live, path):
     """Traversal (``..``, ``%2e%2e``, encoded slashes), absolute paths, NUL: a 4xx, and never a byte of the
     package's Python files or of /etc/passwd."""
     status, _, body = live.request('GET', path)
@@ -269,7 +289,7 @@ def test06_no_url_reaches_a_file_outside_the_page(live, path):
     assert not any(s in body for s in secret) and b'root:' not in body
 
 
-def test07_malformed_requests_are_4xx_and_the_server_lives_on(live):
+def test08_malformed_requests_are_4xx_and_the_server_lives_on(live):
     """A bad exposure is a 400 naming the allowed range; another Host than the loopback a 403 (DNS
     rebinding); a POST /dmx or a WebSocket from another site's page (its Origin) a 403, from the view's own
     page a 200; bytes that are no HTTP a 400; a WebSocket message that is no ``{"exposure": EV}`` an error
@@ -349,7 +369,7 @@ return row ? row.querySelector('.dimmer').textContent : '';
 @pytest.mark.skipif(not (shutil.which('chromium') or os.path.exists('/usr/bin/chromium'))
                     or not os.path.exists('/usr/bin/chromedriver'),
                     reason='Debian chromium and chromium-driver are not installed (scripts/setup.sh installs them)')
-def test08_the_page_in_chromium_follows_sacn(live):
+def test09_the_page_in_chromium_follows_sacn(live):
     """Headless Chromium opens the page; sACN takes the mover from dimmer 0 to 255; within 20 s, pushed
     over the WebSocket (the page has no polling loop), the page's image brightens (its pixels read through
     a canvas) and its table shows dimmer 1.000."""
@@ -385,7 +405,7 @@ def test08_the_page_in_chromium_follows_sacn(live):
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def test09_ctrl_c_exits_0_and_frees_the_ports(live):
+def test10_ctrl_c_exits_0_and_frees_the_ports(live):
     """SIGINT: exit code 0 within 30 s; nothing listens on the HTTP port any more (a connection is refused)
     and a new server can listen on it (SO_REUSEADDR, as servers bind: closed connections may sit in
     TIME_WAIT), and the sACN (UDP) port can be bound again."""
