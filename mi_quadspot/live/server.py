@@ -231,7 +231,7 @@ class LiveServer:
         return web.json_response({'error': text}, status=status, headers=_HEADERS)
 
     def _middleware(self):
-        """The Host check and the errors as JSON 4xx/500."""
+        """The Host and Origin checks, and the errors as JSON 4xx/500."""
         from aiohttp import web
 
         @web.middleware
