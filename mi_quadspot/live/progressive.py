@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..colour import luminance
+
 __all__ = ['Inbox', 'Progressive', 'LiveFrame', 'fixture_table']
 
 
@@ -116,8 +118,10 @@ class LiveFrame:
 def fixture_table(stage, state, values):
     """``[{"name", "dimmer", "pan", "tilt", "zoom", "rgb"}]`` per beam of ``stage`` (a DMXStage) for the
     applied ``values``: the dimmer (0-1), pan/tilt (degrees), zoom (the zoomed beam angle, degrees) and
-    colour (RGB of luminance 1) of ``quadspot mvr --dmx --list``; ``name`` is the fixture's, with the beam's
-    when the fixture has several."""
+    colour of ``quadspot mvr --dmx --list``; ``name`` is the fixture's, with the beam's when the fixture has
+    several. ``rgb`` is the colour the beam emits: the listing's ``rgb`` (the source, DMX colour mixing
+    included) times its ``gel``, scaled to luminance 1 (a console's deep gel shows as that colour, not
+    as the lamp's white)."""
     beams = stage.listing(state, 0.0, values)['beams']
     names = [e['fixture'] for e in beams]
     for key in ('beam', 'index'):  # a fixture's beams told apart by their names, then by their order
@@ -129,7 +133,17 @@ def fixture_table(stage, state, values):
                 names[i] += f" {beams[i]['beam']}" if key == 'beam' else f' {k}'
     return [{'name': name, 'dimmer': round(float(e['dimmer']), 4), 'pan': round(float(e['pan']), 2),
              'tilt': round(float(e['tilt']), 2), 'zoom': round(float(e['beam_angle']), 2),
-             'rgb': [round(float(c), 4) for c in e['rgb']]} for name, e in zip(names, beams)]
+             'rgb': [round(float(c), 4) for c in _emitted_colour(e)]} for name, e in zip(names, beams)]
+
+
+def _emitted_colour(beam):
+    """A listed beam's ``rgb`` through its ``gel`` (when it has one), luminance 1 (Rec. 709 Y, as the
+    listing's); black stays black."""
+    rgb = np.asarray(beam['rgb'], dtype=np.float64)
+    if beam.get('gel') is not None:
+        rgb = rgb * np.asarray(beam['gel'], dtype=np.float64)
+    y = luminance(rgb)
+    return rgb / y if y > 0 else rgb
 
 
 def _new_kernels(history):

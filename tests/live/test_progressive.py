@@ -95,3 +95,32 @@ def test03_a_kernel_compiled_after_the_warm_up_is_counted(rig):
     dr.eval(dr.arange(mi.Float, 13) * float(np.random.default_rng().random()) + 0.5)
     live.step()
     assert (live.recompiles, live.new_kernels) == (before[0] + 1, before[1] + 1)
+
+
+def test04_the_fixture_table_shows_the_colour_the_beam_emits():
+    """The theatre's lamps are gelled orange in the plot (MVR ``Color`` 0.6, 0.376): each row's ``rgb`` is
+    the colour of the axis intensity the rig renders with (its ``rig.intensity`` column, read back from the
+    scene's traverse keys), scaled to luminance 1, not the lamp's own white.
+    Reference: Mitsuba's traverse of the loaded scene after ``DMXStage.apply``."""
+    from stage_files import SHARED_STAGE
+    from mi_quadspot.colour import luminance
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.live.progressive import fixture_table
+    from mi_quadspot.scene import set_variant
+    from mi_quadspot.stage import load_stage, read_mvr
+    path = SHARED_STAGE / 'scene_objects.mvr'
+    if not path.exists():
+        pytest.skip(f'{path} is absent (the shared stage-plot test files)')
+    set_variant('llvm_ad_rgb')
+    plot = read_mvr(path)
+    stage = DMXStage(plot, load_stage(plot, resolution=(16, 12), spp=1))
+    state = {1: bytes([255] * 512)}
+    values = stage.apply(state)
+    emitted = np.array(stage.params['rig.intensity'], dtype=np.float64)
+    emitted = emitted.T if emitted.shape[0] == 3 else emitted  # (n, 3)
+    rows = fixture_table(stage, state, values)
+    assert len(rows) == len(emitted) == 72
+    for row, column in zip(rows, emitted):
+        expected = column / luminance(column)
+        assert np.max(np.abs(np.array(row['rgb']) - expected)) < 1e-3, (row, expected)
+    assert rows[0]['rgb'][0] > 2 * rows[0]['rgb'][1] > 0, rows[0]  # orange: the gel, not 6000 K white
