@@ -36,12 +36,12 @@ from common import fmt_ratio, interleave, machine_info, ratio, summary  # noqa: 
 REF_FACTOR = 16
 
 
-def hazy_rig(count, res, spp, integrator, kinds=None, haze=True):
+def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **options):
     import mitsuba as mi
     from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     T = mi.ScalarTransform4f()
     ref = {'type': 'ref', 'id': 'haze'}
-    scene = {'type': 'scene', 'integrator': {'type': integrator, 'max_depth': 2},
+    scene = {'type': 'scene', 'integrator': {'type': integrator, 'max_depth': 2, **options},
              'sensor': {'type': 'perspective', 'fov': 75.0,
                         'to_world': T.look_at(origin=[0, -17, 4], target=[0, 0, 2.5], up=[0, 0, 1]),
                         'film': {'type': 'hdrfilm', 'width': res[0], 'height': res[1],
@@ -49,6 +49,8 @@ def hazy_rig(count, res, spp, integrator, kinds=None, haze=True):
                         'sampler': {'type': 'independent', 'sample_count': spp}},
              'floor': {'type': 'rectangle', 'to_world': T.scale([10, 10, 1]), 'bsdf': {'type': 'diffuse'}},
              'rig': rig_dict(rig_rows(count, kinds=kinds))}
+    if not floor:
+        del scene['floor']
     if haze:
         scene['haze'] = {'type': 'homogeneous', 'sigma_t': 0.03, 'albedo': 0.9, 'phase': {'type': 'hg', 'g': 0.4}}
         scene['sensor']['medium'] = ref
@@ -133,7 +135,73 @@ def run(args, log):
                'quadvolpath/path': ratio(times, 'quadvolpath', 'path')}
     log(f"no haze: time quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, "
         f"/ path {fmt_ratio(no_haze['quadvolpath/path'])}")
-    return rows, no_haze, res, spp
+    mem = memory(counts, res, spp, log)
+    return rows, no_haze, mem, res, spp
+
+
+def breakdown(count, kinds, res, spp, reps, log):
+    """Where quadvolpath's noise and time go on the hazy rig: the squared error of the haze alone
+    (no floor) and of the floor alone (no haze) against each one's reference, for both
+    integrators, and the time of quadvolpath with 1 and 8 equi-angular candidates per segment."""
+    out = {}
+    for part, opts in (('full', {}), ('haze only', dict(floor=False)), ('floor only', dict(haze=False))):
+        reference, _ = render(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds, **opts),
+                              spp * REF_FACTOR, seed=1000)
+        for integrator in ('quadvolpath', 'volpath'):
+            image, _ = render(hazy_rig(count, res, spp, integrator, kinds, **opts), spp, seed=7)
+            out[(part, integrator)] = float(np.mean((image - reference) ** 2))
+        out[(part, 'mean')] = float(reference.mean())
+    scenes = {f'q{c}': hazy_rig(count, res, spp, 'quadvolpath', kinds, candidates=c) for c in (1, 8)}
+    scenes['v'] = hazy_rig(count, res, spp, 'volpath', kinds)
+    times = interleave({k: (lambda s=s: render(s, spp, seed=5)[1]) for k, s in scenes.items()}, reps)
+    out['time q1/v'], out['time q8/v'] = ratio(times, 'q1', 'v'), ratio(times, 'q8', 'v')
+    log(f"breakdown {count} fixtures: " + '; '.join(
+        f"{k}: {fmt_ratio(v) if isinstance(v, dict) else f'{v:.4g}'}" for k, v in out.items()))
+    return out
+
+
+_MEMORY_CHILD = """
+import resource, sys
+sys.path[:0] = {paths!r}
+import mitsuba as mi
+mi.set_variant('llvm_ad_rgb')
+import mi_quadspot
+from bench_haze import hazy_rig
+from bench_rig import render
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+scene = hazy_rig({count}, {res!r}, {spp}, {integrator!r})
+loaded = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+render(scene, {spp})
+print(before, loaded, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def peak_memory(count, res, spp, integrator):
+    """Peak resident memory (MiB) of a fresh process that loads the hazy rig and renders it once,
+    and the growth of the peak during the render (MiB): its own process, so nothing else counts."""
+    import subprocess
+    code = _MEMORY_CHILD.format(paths=[HERE, os.path.dirname(HERE)], count=count, res=tuple(res), spp=spp,
+                                integrator=integrator)
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True, timeout=900)
+    before, loaded, peak = (int(v) / 1024 for v in out.stdout.split()[-3:])
+    return peak, peak - loaded
+
+
+def memory(counts, res, spp, log):
+    """Peak memory of both integrators on the hazy rig at each count, and the beam table's kernel arrays."""
+    from mi_quadspot.integrators.segments import BeamTable
+    out = []
+    for count in counts:
+        row = {'count': count}
+        for integrator in ('quadvolpath', 'volpath'):
+            row[integrator] = peak_memory(count, res, spp, integrator)
+        table = BeamTable(hazy_rig(count, (8, 8), 1, 'quadvolpath'))
+        row['table_bytes'] = 4 * table.count * (3 + 3 + 1 + 1 + 2) + table.tree.nbytes()
+        log(f"memory {count} fixtures: quadvolpath peak {row['quadvolpath'][0]:.0f} MiB (render +"
+            f"{row['quadvolpath'][1]:.0f}), volpath {row['volpath'][0]:.0f} MiB (+{row['volpath'][1]:.0f}); "
+            f"beam table and tree {row['table_bytes'] / 1024:.0f} KiB")
+        out.append(row)
+    return out
 
 
 def _machine():
@@ -141,7 +209,7 @@ def _machine():
     return info if isinstance(info, str) else ', '.join(f'{k} {v}' for k, v in info.items())
 
 
-def write(rows, no_haze, res, spp, args, path):
+def write(rows, no_haze, mem, res, spp, args, path):
     lines = ['# quadvolpath against volpath in haze (benchmarks/bench_haze.py)', '',
              f"Run: `python benchmarks/bench_haze.py{' --quick' if args.quick else ''}"
              f"{' --full' if args.full else ''}`, {time.strftime('%Y-%m-%d %H:%M')}; "
@@ -156,7 +224,15 @@ def write(rows, no_haze, res, spp, args, path):
                      f"{fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | {r['equal_time']:.3f} |")
     lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "
               f"quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, quadvolpath / path "
-              f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '']
+              f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '',
+              f'Peak memory (resident set of a fresh process that loads the hazy rig and renders it once at '
+              f'{res[0]} x {res[1]}, {spp} spp; in brackets the growth during the render) and the kernel arrays '
+              "of quadvolpath's beam table and light tree:", '',
+              '| fixtures | quadvolpath MiB | volpath MiB | beam table + tree |', '|---|---|---|---|']
+    for m in mem:
+        lines.append(f"| {m['count']} | {m['quadvolpath'][0]:.0f} (+{m['quadvolpath'][1]:.0f}) | "
+                     f"{m['volpath'][0]:.0f} (+{m['volpath'][1]:.0f}) | {m['table_bytes'] / 1024:.0f} KiB |")
+    lines.append('')
     with open(path, 'w') as f:
         f.write('\n'.join(lines) + '\n')
 
@@ -165,12 +241,18 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--quick', action='store_true', help='smaller images and fewer rounds (a shared CPU)')
     parser.add_argument('--full', action='store_true', help='also 3000 fixtures')
+    parser.add_argument('--breakdown', action='store_true', help='only the noise and time breakdown')
     args = parser.parse_args()
     import mitsuba as mi
     mi.set_variant('llvm_ad_rgb')
     import mi_quadspot  # noqa: F401  (registers the plugins)
-    rows, no_haze, res, spp = run(args, lambda s: print(s, flush=True))
-    write(rows, no_haze, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
+    if args.breakdown:
+        narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
+        for count, kinds in ((300, None), (60, narrow)):
+            breakdown(count, kinds, (80, 60), 8, 3, lambda s: print(s, flush=True))
+        return
+    rows, no_haze, mem, res, spp = run(args, lambda s: print(s, flush=True))
+    write(rows, no_haze, mem, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
 
 
 if __name__ == '__main__':

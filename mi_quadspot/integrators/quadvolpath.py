@@ -314,8 +314,7 @@ class QuadVolpath:
                 # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
                 # costs a pass over the table.
                 lit = new_segment & (depth + 1 < self.max_depth)
-                k_ea, pmf_ea, k_new, pmf_new = table.select(
-                    ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), sampler.next_1d(lit), lit)
+                k_ea, pmf_ea, k_new, pmf_new = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit)
                 k_ff[new_segment] = k_new
                 pmf_ff[new_segment] = dr.select(lit, pmf_new, 0.0)
                 act_ea = lit & (pmf_ea > 0)

@@ -9,9 +9,10 @@ with ``[t_a, t_b]`` the segment clipped to the fixture's outer cone (:func:`.con
 cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the equi-angular
 integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
 value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
-point of the segment always weighs more than 0. ``pmf_j = w_j / sum_k w_k``, sampled by
-weighted reservoir sampling in one pass over the N fixtures (exact pmf, cost of order N per
-segment).
+point of the segment always weighs more than 0. The fixture is chosen by a walk of a light tree
+over the cones (:mod:`.beamtree`: about ``2 log2(N / 8) + 8`` weights per segment, not N), which
+follows ``w_j`` where a cluster of fixtures is reached and the tree's node weights above it,
+with its exact pmf, positive wherever ``w_j`` is.
 
 The table is read from the scene's emitters through :mod:`.beams` only (the adapter of the
 emitters' beam table, BEAMS_PROTOCOL.md).
@@ -22,6 +23,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import beams, cones, equiangular
+from .beamtree import BeamTree
 
 __all__ = ['BeamTable']
 
@@ -54,11 +56,13 @@ class BeamTable:
         column = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
         self.position = _opaque(mi.Point3f, column['position'])
         self.axis = _opaque(mi.Vector3f, column['axis'])
-        self.cos_cutoff = _opaque(mi.Float, cones.widen(column['cos_cutoff']))
-        self.weight = _opaque(mi.Float, np.maximum(column['weight'], 0.0))
+        column['cos_cutoff'] = cones.widen(column['cos_cutoff'])
+        column['weight'] = np.maximum(column['weight'], 0.0)
+        self.cos_cutoff = _opaque(mi.Float, column['cos_cutoff'])
+        self.weight = _opaque(mi.Float, column['weight'])
         self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))
         self.local = _opaque(mi.UInt32, np.concatenate([np.arange(n) for n in sizes]).astype(np.uint32))
-        self.count_opaque = dr.opaque(mi.UInt32, self.count)
+        self.tree = BeamTree(self, column, _opaque)
 
     def interval(self, j, o, d, t_lo, t_hi, active=True):
         """``(delta, D, t_a, t_b)`` of fixture ``j`` on the segment: its closest approach and the
@@ -76,53 +80,16 @@ class BeamTable:
         w = dr.gather(mi.Float, self.weight, j, active) * equiangular.integral(delta, distance, t_a, t_b)
         return dr.select(active, w, 0.0)
 
-    @dr.syntax
-    def total(self, o, d, t_lo, t_hi, active=True):
-        """``sum_j w_j`` over the table."""
-        active = mi.Bool(active)
-        total = mi.Float(0.0)
-        j = mi.UInt32(0)
-        while active & (j < self.count_opaque):
-            total += self.segment_weight(j, o, d, t_lo, t_hi, active)
-            j += 1
-        return total
-
     def pmf(self, j, o, d, t_lo, t_hi, active=True):
-        """The probability that :meth:`select` returns fixture ``j`` for this segment."""
-        total = self.total(o, d, t_lo, t_hi, active)
-        w = self.segment_weight(j, o, d, t_lo, t_hi, active)
-        return dr.select(total > 0, w / dr.select(total > 0, total, 1.0), 0.0)
+        """The probability that :meth:`select` returns fixture ``j`` for this segment (:meth:`.BeamTree.pmf`)."""
+        return self.tree.pmf(j, o, d, t_lo, t_hi, active)
 
-    @dr.syntax
-    def select(self, o, d, t_lo, t_hi, xi_1, xi_2, active=True):
-        """Two fixtures for the segment, independently, seeded by ``xi_1`` and ``xi_2`` in [0, 1):
-        ``(j_1, pmf_1, j_2, pmf_2)``; pmf 0 (and index 0) where no fixture reaches the segment.
-
-        One pass over the table: two weighted reservoirs (Chao 1982), fixture ``j`` replacing the
-        kept one with probability ``w_j / sum_{k <= j} w_k``, each draw from a per-lane PCG32
-        stream seeded by ``xi``, so that fixture ``j`` is kept with probability ``w_j / W``."""
-        active = mi.Bool(active)
-        rng_1, rng_2 = mi.PCG32(), mi.PCG32()
-        lane = dr.arange(mi.UInt64, dr.width(xi_1))
-        rng_1.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi_1))), lane)
-        rng_2.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi_2))), lane + dr.width(xi_1))
-        total = mi.Float(0.0)
-        j = mi.UInt32(0)
-        j_1, w_1 = mi.UInt32(0), mi.Float(0.0)
-        j_2, w_2 = mi.UInt32(0), mi.Float(0.0)
-        while active & (j < self.count_opaque):
-            w = self.segment_weight(j, o, d, t_lo, t_hi, active)
-            total += w
-            positive = w > 0
-            take_1 = positive & (rng_1.next_float32() * total < w)
-            take_2 = positive & (rng_2.next_float32() * total < w)
-            j_1[take_1] = j
-            w_1[take_1] = w
-            j_2[take_2] = j
-            w_2[take_2] = w
-            j += 1
-        inv_total = dr.select(total > 0, dr.rcp(total), 0.0)
-        return j_1, w_1 * inv_total, j_2, w_2 * inv_total
+    def select(self, o, d, t_lo, t_hi, xi, active=True):
+        """Two fixtures for the segment from ``xi`` in [0, 1): ``(j_1, pmf_1, j_2, pmf_2)``, each
+        with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): one walk of
+        the light tree, two reservoirs in its cluster (:meth:`.BeamTree.sample`)."""
+        (j_1, pmf_1), (j_2, pmf_2) = self.tree.sample(o, d, t_lo, t_hi, xi, active, draws=2)
+        return j_1, pmf_1, j_2, pmf_2
 
     def intensity(self, j, p, time, wavelengths, active):
         """``(value, to_light, dist)``: fixture ``j``'s unoccluded ``I(w) / r^2`` at ``p``, from its emitter."""

@@ -151,45 +151,125 @@ def test_matches_volpath(variant_llvm, grid):
     assert np.all(a.mean(axis=0) > 0)
 
 
+def _check_segment_pmf(table, cones, segments, n, lost=False):
+    """pmf summing to 1 (``lost = False``; else to at most 1, the rest the walk's probability of
+    no fixture, drawn as pmf 0), positive for every fixture whose cone reaches a segment (2001
+    points checked one by one), and the frequencies of both of select's draws against pmf
+    (chi-square, the draws with pmf 0 as one more outcome)."""
+    count = table.count
+    for o, d, t_lo, t_hi in segments:
+        d = [float(v) for v in np.asarray(d, np.float64) / np.linalg.norm(d)]
+        o_c = mi.Point3f(*[dr.full(mi.Float, v, count) for v in o])
+        d_c = mi.Vector3f(*[dr.full(mi.Float, v, count) for v in d])
+        pmf = np.array(table.pmf(dr.arange(mi.UInt32, count), o_c, d_c, dr.full(mi.Float, t_lo, count),
+                                 dr.full(mi.Float, t_hi, count)), dtype=np.float64)
+        assert np.all(np.isfinite(pmf)) and np.all(pmf >= 0), pmf
+        ts = np.linspace(t_lo, t_hi, 2001)
+        x = np.asarray(o)[:, None] + ts * np.asarray(d)[:, None]
+        crossed = np.array([np.any(a @ (x - p[:, None]) >= c * np.linalg.norm(x - p[:, None], axis=0))
+                            for p, a, c in cones])
+        assert crossed.any(), (o, d)
+        assert (abs(pmf.sum() - 1) < 1e-5) if not lost else (0.2 < pmf.sum() < 1 + 1e-5), pmf.sum()
+        assert np.all(pmf[crossed] > 0), (o, np.flatnonzero(crossed & (pmf == 0)))
+        rng = np.random.default_rng(11)
+        xi = mi.Float(rng.random(n))
+        o_n = mi.Point3f(*[dr.full(mi.Float, v, n) for v in o])
+        d_n = mi.Vector3f(*[dr.full(mi.Float, v, n) for v in d])
+        j_1, p_1, j_2, p_2 = table.select(o_n, d_n, dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n), xi)
+        for j, p in ((j_1, p_1), (j_2, p_2)):
+            j, p = np.array(j), np.array(p)
+            drawn = p > 0
+            assert np.allclose(p[drawn], pmf[j[drawn]], rtol=1e-5)
+            counts = np.bincount(j[drawn], minlength=count)
+            assert np.all(counts[pmf == 0] == 0)
+            # Chi-square over the fixtures expected 5 times or more, the rest pooled in one bin,
+            # and the draws of no fixture.
+            expected = pmf * n
+            big = expected >= 5
+            obs = np.append(counts[big], [counts[~big].sum(), np.sum(~drawn)])
+            exp = np.append(expected[big], [expected[~big].sum(), max(n - expected.sum(), 0.0)])
+            keep = exp > 0
+            chi2 = float(np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep]))
+            dof = int(keep.sum()) - 1
+            assert dof == 0 or chi2_sf(chi2, dof) > 1e-4, (chi2, dof)
+
+
 def test_segment_pmf(variant_llvm):
     """BeamTable.select's frequencies equal BeamTable.pmf (chi-square, 200 000 draws per segment),
     the pmf sums to 1 over the table, and every fixture whose cone reaches the segment (checked
-    at 2001 points) has a positive pmf."""
+    at 2001 points) has a positive pmf: 8 fixtures (one cluster, chosen exactly)."""
     from mi_quadspot.integrators.segments import BeamTable
     scene = _stage({'type': 'quadvolpath'}, 4, grid=False)
     table = BeamTable(scene)
     assert table.count == 8
-    cones = table_cones(table)
     segments = [([0, -7, 2], [0.05, 1, -0.2], 0.0, 14.0), ([-5, 0, 1], [1, 0.1, 0], 0.0, 10.0),
                 ([1, 1, 0.01], [0, 0, 1], 0.0, 4.0)]
-    n = 200_000
-    for o, d, t_lo, t_hi in segments:
-        d = [float(v) for v in np.asarray(d, np.float64) / np.linalg.norm(d)]
-        O, D = mi.Point3f(*o), mi.Vector3f(*d)
-        pmf = np.array([table.pmf(mi.UInt32(j), O, D, mi.Float(t_lo), mi.Float(t_hi))[0]
-                        for j in range(table.count)])
-        assert abs(pmf.sum() - 1) < 1e-5, pmf
-        ts = np.linspace(t_lo, t_hi, 2001)
-        x = np.asarray(o)[:, None] + ts * np.asarray(d)[:, None]
-        for j, (p, a, c) in enumerate(cones):
-            w = x - p[:, None]
-            if np.any(a @ w >= c * np.linalg.norm(w, axis=0)):
-                assert pmf[j] > 0, (o, j)
-        rng = np.random.default_rng(11)
-        xi_1, xi_2 = mi.Float(rng.random(n)), mi.Float(rng.random(n))
-        o_n = mi.Point3f(*[dr.full(mi.Float, v, n) for v in o])
-        d_n = mi.Vector3f(*[dr.full(mi.Float, v, n) for v in d])
-        j_1, p_1, j_2, p_2 = table.select(o_n, d_n, dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n),
-                                          xi_1, xi_2)
-        for j, p in ((j_1, p_1), (j_2, p_2)):
-            j, p = np.array(j), np.array(p)
-            assert np.allclose(p, pmf[j], rtol=1e-5)
-            counts = np.bincount(j, minlength=table.count)
-            assert np.all(counts[pmf == 0] == 0)
-            expected = pmf[pmf > 0] * n
-            chi2 = float(np.sum((counts[pmf > 0] - expected) ** 2 / expected))
-            dof = int(np.sum(pmf > 0)) - 1
-            assert dof == 0 or chi2_sf(chi2, dof) > 1e-4, (chi2, counts, expected)
+    _check_segment_pmf(table, table_cones(table), segments, 200_000)
+
+
+def _big_rig(count):
+    """``count`` rig fixtures of 2 to 40 degrees (soft, hard) 4-9 m over a 20 x 20 m floor, aimed at it."""
+    from mi_quadspot.emitters.quadrig import rig_dict
+    rng = np.random.default_rng(7)
+    fixtures = [dict(name=f'f{i}', position=rng.uniform([-10, -10, 4], [10, 10, 9]).tolist(),
+                     target=rng.uniform([-10, -10, 0], [10, 10, 0]).tolist(),
+                     field_angle=float(rng.choice([2.0, 5.0, 12.0, 25.0, 40.0])), profile=['soft', 'hard'][i % 2],
+                     intensity=float(rng.uniform(20, 150))) for i in range(count)]
+    return mi.load_dict({'type': 'scene', 'rig': rig_dict(fixtures)})
+
+
+def test_segment_tree_pmf(variant_llvm):
+    """The light tree's walk over 200 fixtures (several levels above the clusters): frequencies
+    of select against pmf (chi-square, 400 000 draws), pmfs summing to at most 1 and positive for every
+    fixture whose cone (tested point by point) the segment meets, on a camera ray across the
+    stage, a ray along the floor and a short segment inside a beam."""
+    from mi_quadspot.integrators.beamtree import CLUSTER
+    from mi_quadspot.integrators.segments import BeamTable
+    table = BeamTable(_big_rig(200))
+    assert table.count == 200 and table.count > 8 * CLUSTER  # three levels or more above the clusters
+    segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
+                ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
+    _check_segment_pmf(table, table_cones(table), segments, 400_000, lost=True)
+
+
+def test_segment_tree_bounds(variant_llvm):
+    """Each tree node's bounding cone (beamtree.node_cones) holds every point of the cones of its
+    fixtures: 40 random points in each fixture's cone (up to 30 m), tested against all its
+    ancestors by the definition (x - apex) . axis >= cos_cutoff |x - apex|."""
+    from mi_quadspot.integrators import cones as cone_math
+    from mi_quadspot.integrators.beamtree import node_cones
+    from mi_quadspot.emitters.selection.bvh import build_light_tree
+    rng = np.random.default_rng(5)
+    n = 300
+    positions = rng.uniform([-10, -10, 4], [10, 10, 9], (n, 3))
+    axes = rng.normal(size=(n, 3)) + [0, 0, -2.5]
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    cos_cutoff = cone_math.widen(np.cos(np.radians(rng.uniform(1.0, 60.0, n))))
+    tree = build_light_tree(positions, axes, np.arccos(cos_cutoff), rng.uniform(1, 100, n))
+    bound = node_cones(tree)
+    checked = 0
+    for i in range(n):
+        # Points in fixture i's cone: directions uniform in the cone's solid angle, distances to 30 m.
+        a = axes[i]
+        u = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        u /= np.linalg.norm(u)
+        v = np.cross(a, u)
+        cos_t = 1 - rng.random(40) * (1 - cos_cutoff[i])
+        phi = rng.uniform(0, 2 * math.pi, 40)
+        sin_t = np.sqrt(1 - cos_t ** 2)
+        w = cos_t[:, None] * a + sin_t[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        x = positions[i] + rng.uniform(0, 30, 40)[:, None] * w
+        node = tree['leaf_of'][i]
+        while True:
+            c = bound['cos_cutoff'][node]
+            if c > -1:
+                r = x - bound['apex'][node]
+                assert np.all(r @ tree['axis'][node] >= c * np.linalg.norm(r, axis=1)), (i, node)
+                checked += 1
+            if node == 0:
+                break
+            node = tree['parent'][node]
+    assert checked > n * 3, checked
 
 
 def table_cones(table):

@@ -1,0 +1,199 @@
+"""The segment query of the beam table: a light tree over the beams' cones, walked per ray segment.
+
+:class:`.segments.BeamTable` chooses a fixture for a medium segment ``[t_lo, t_hi]`` of the ray
+``o + t d`` with probability ``w_j / sum_k w_k`` (its weight ``w_j``: axis intensity times the
+equi-angular integral of ``1 / r^2`` over the segment clipped to its cone). Summing over all N
+fixtures costs N evaluations per segment; this tree costs about ``2 log2(N / CLUSTER) + CLUSTER``.
+
+The tree is the rig selection's light BVH (:func:`mi_quadspot.emitters.selection.bvh.build_light_tree`:
+a box of apexes and a cone of beam directions per node, pbrt-v4's ``LightBounds``), built over
+every fixture of the table. Per node it keeps
+
+- a **bounding cone**: half angle ``theta = theta_o + theta_e`` (the spread of the axes plus the
+  widest outer cone) around the node's axis, its apex moved back along the axis by
+  ``R / sin(theta)`` from the centre ``c`` of the apex box (half diagonal ``R``), so that it holds
+  the ball of radius ``R`` around ``c`` and, being a convex cone, every fixture cone with its apex
+  in that ball and its directions within ``theta`` of the axis; ``theta >= 90`` degrees: no
+  clipping (:func:`.cones.clip`'s convention). A segment that meets a fixture's cone meets its
+  node's, at every level, so the node's weight below is positive there;
+- a **weight** of the node on the segment (an estimate of its fixtures' sum, not a bound; it
+  steers the walk and enters the pmf, never the estimate's mean):
+  ``phi * equiangular.integral(delta_c, D, t_a, t_b)``, ``phi`` the sum of the axis intensities,
+  ``[t_a, t_b]`` the segment clipped to the bounding cone, ``delta_c`` the closest approach to
+  ``c`` and ``D = max(D_c - R, R / 2)`` (the nearest apex possible, but not closer than a typical
+  one: the mean of 1 / D over a disc of radius R is 2 / R); exact for a one-fixture node.
+
+The walk (:meth:`BeamTree.sample`) goes from the root to a node of at most :data:`CLUSTER`
+fixtures, taking each child with probability ``w_child / (w_left + w_right)``, and chooses in
+that cluster exactly by the fixtures' own weights (weighted reservoir sampling). The pmf of a
+fixture is the product of the walk's probabilities and its share in its cluster;
+:meth:`BeamTree.pmf` evaluates it by walking to the cluster that holds it. It is positive for
+every fixture whose (widened) cone meets the segment, so ``f_j / pmf_j`` is unbiased. The pmfs
+sum to 1 or less: a walk may end in a cluster whose cones all miss the segment (the node
+weights are estimates), and then returns pmf 0 (no sample, as pbrt-v4's ``BVHLightSampler``
+does where a leaf's light has importance 0); with at most ``CLUSTER`` fixtures (one cluster)
+they sum to 1.
+"""
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from ..emitters.selection.bvh import build_light_tree
+from . import cones, equiangular
+
+__all__ = ['CLUSTER', 'node_cones', 'BeamTree']
+
+#: The walk stops at a node of at most this many fixtures and chooses among them exactly. On a
+#: random rig of 200 fixtures (2-40 degrees), 4000 camera-like segments, the pmfs summed to 0.69
+#: on average with 8 (the rest: walks into a cluster whose cones all miss the segment, where
+#: the node weights overestimate), 0.85 with 16 and 0.92 with 32.
+CLUSTER = 16
+
+
+def node_cones(tree):
+    """Per node of ``tree`` (:func:`build_light_tree`'s dict): ``apex`` (M x 3), ``cos_cutoff``
+    (M,; -1: no clipping), ``center`` (M x 3) and ``radius`` (M,) of the bounding cone of the
+    module docstring, widened (:func:`.cones.widen`, the radius by 1e-3 relative and 1 mm) so that
+    float32 rounding never cuts off a fixture's cone."""
+    center = 0.5 * (tree['bmin'] + tree['bmax'])
+    radius = 0.5 * np.linalg.norm(tree['bmax'] - tree['bmin'], axis=1) * (1 + 1e-3) + 1e-3
+    theta_o = np.arccos(np.clip(tree['cos_o'], -1.0, 1.0))
+    theta_e = np.where(tree['cos_e'] < -1.5, math.pi, np.arccos(np.clip(tree['cos_e'], -1.0, 1.0)))
+    cos_cutoff = cones.widen(np.cos(np.minimum(theta_o + theta_e, math.pi)))
+    sin_cutoff = np.sqrt(np.maximum(1.0 - cos_cutoff ** 2, 0.0))
+    narrow = cos_cutoff > 1e-3  # below 90 degrees: a convex cone, clipped
+    back = np.where(narrow, radius / np.where(narrow, sin_cutoff, 1.0), 0.0)
+    apex = center - back[:, None] * tree['axis']
+    return {'apex': apex, 'cos_cutoff': np.where(narrow, cos_cutoff, -1.0), 'center': center, 'radius': radius}
+
+
+class BeamTree:
+    """The light tree over a :class:`.segments.BeamTable`'s fixtures, and its walk per segment.
+
+    Parameter ``table`` (the BeamTable: its ``segment_weight`` weighs a cluster's fixtures),
+    ``column`` (its NumPy columns: ``position``, ``axis``, ``cos_cutoff`` widened, ``weight``),
+    ``opaque`` (the BeamTable's maker of opaque kernel arrays from NumPy columns).
+    """
+
+    def __init__(self, table, column, opaque):
+        self.table = table
+        theta_e = np.arccos(np.clip(column['cos_cutoff'], -1.0, 1.0))
+        tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'])
+        bound = node_cones(tree)
+        self.nodes = len(tree['phi'])
+        self.depth = int(tree['depth'])
+        self.apex = opaque(mi.Point3f, bound['apex'])
+        self.axis = opaque(mi.Vector3f, tree['axis'])
+        self.cos_cutoff = opaque(mi.Float, bound['cos_cutoff'])
+        self.center = opaque(mi.Point3f, bound['center'])
+        self.radius = opaque(mi.Float, bound['radius'])
+        self.phi = opaque(mi.Float, tree['phi'])
+        self.left = opaque(mi.UInt32, tree['left'].astype(np.uint32))
+        self.right = opaque(mi.UInt32, tree['right'].astype(np.uint32))
+        self.first = opaque(mi.UInt32, tree['first'].astype(np.uint32))
+        self.count = opaque(mi.UInt32, tree['count'].astype(np.uint32))
+        self.order = opaque(mi.UInt32, tree['order'].astype(np.uint32))  # fixtures, each node's contiguous
+        rank = np.empty(len(tree['order']), np.uint32)
+        rank[tree['order']] = np.arange(len(tree['order']), dtype=np.uint32)
+        self.rank = opaque(mi.UInt32, rank)  # fixture -> its place in ``order``
+
+    def nbytes(self):
+        """Bytes of the tree's kernel arrays (32-bit entries)."""
+        return 4 * (self.nodes * (3 + 3 + 1 + 3 + 1 + 1 + 4) + 2 * dr.width(self.order))
+
+    def node_weight(self, node, o, d, t_lo, t_hi, active):
+        """The weight of tree node ``node`` on the segment (module docstring); 0 where the
+        segment misses its bounding cone."""
+        apex = dr.gather(mi.Point3f, self.apex, node, active)
+        axis = dr.gather(mi.Vector3f, self.axis, node, active)
+        cos_cutoff = dr.gather(mi.Float, self.cos_cutoff, node, active)
+        center = dr.gather(mi.Point3f, self.center, node, active)
+        radius = dr.gather(mi.Float, self.radius, node, active)
+        t_a, t_b = cones.clip(o, d, t_lo, t_hi, apex, axis, cos_cutoff)
+        delta, distance = equiangular.closest_approach(o, d, center)
+        distance = dr.maximum(distance - radius, 0.5 * radius)  # (radius > 0: never below 1e-3 / 2)
+        w = dr.gather(mi.Float, self.phi, node, active) * equiangular.integral(delta, distance, t_a, t_b)
+        return dr.select(active, w, 0.0)
+
+    def _split(self, node, o, d, t_lo, t_hi, active):
+        """``(left, right, probability of left)`` at an inner node; active lanes with both
+        children at 0 get probability 0 for either (both are dropped)."""
+        left = dr.gather(mi.UInt32, self.left, node, active)
+        right = dr.gather(mi.UInt32, self.right, node, active)
+        w_left = self.node_weight(left, o, d, t_lo, t_hi, active)
+        w_right = self.node_weight(right, o, d, t_lo, t_hi, active)
+        total = w_left + w_right
+        return left, right, w_left / dr.select(total > 0, total, 1.0), total > 0
+
+    def _inner(self, node, active):
+        return active & (dr.gather(mi.UInt32, self.count, node, active) > CLUSTER)
+
+    @dr.syntax
+    def sample(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
+        """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
+        pmf 0 where the walk found no cone that meets the segment. One walk; in its cluster
+        ``draws`` independent weighted reservoirs (Chao 1982), so that each draw alone has the pmf
+        :meth:`pmf` (the draws are correlated through the walk, which leaves each estimate
+        unbiased). Each step's variate from a per-lane PCG32 stream seeded by ``xi`` (rescaling
+        one variate would lose its bits along the walk)."""
+        active = mi.Bool(active)
+        rng = mi.PCG32()
+        rng.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi))), dr.arange(mi.UInt64, dr.width(xi)))
+        node = mi.UInt32(0)
+        pmf = mi.Float(1.0)
+        walking = self._inner(node, active)
+        while walking:
+            left, right, p_left, alive = self._split(node, o, d, t_lo, t_hi, walking)
+            go_left = rng.next_float32() < p_left
+            pmf[walking] = pmf * dr.select(alive, dr.select(go_left, p_left, 1.0 - p_left), 0.0)
+            node[walking] = dr.select(go_left, left, right)
+            walking &= alive
+            walking = self._inner(node, walking)
+        active &= pmf > 0
+        first = dr.gather(mi.UInt32, self.first, node, active)
+        end = first + dr.gather(mi.UInt32, self.count, node, active)
+        k = mi.UInt32(first)
+        total = mi.Float(0.0)
+        chosen = [mi.UInt32(0) for _ in range(draws)]
+        w_chosen = [mi.Float(0.0) for _ in range(draws)]
+        while active & (k < end):
+            j = dr.gather(mi.UInt32, self.order, k, active)
+            w = self.table.segment_weight(j, o, d, t_lo, t_hi, active)
+            total += w
+            for n in range(draws):
+                take = (w > 0) & (rng.next_float32() * total < w)
+                chosen[n] = dr.select(take, j, chosen[n])
+                w_chosen[n] = dr.select(take, w, w_chosen[n])
+            k += 1
+        valid = active & (total > 0)
+        scale = dr.select(valid, pmf / dr.select(valid, total, 1.0), 0.0)
+        return [(chosen[n], w_chosen[n] * scale) for n in range(draws)]
+
+    @dr.syntax
+    def pmf(self, j, o, d, t_lo, t_hi, active=True):
+        """The probability that :meth:`sample` returns fixture ``j`` for the segment."""
+        active = mi.Bool(active)
+        rank = dr.gather(mi.UInt32, self.rank, j, active)
+        node = mi.UInt32(0)
+        pmf = mi.Float(1.0)
+        walking = self._inner(node, active)
+        while walking:
+            left, right, p_left, alive = self._split(node, o, d, t_lo, t_hi, walking)
+            in_left = rank < dr.gather(mi.UInt32, self.first, left, walking) + \
+                dr.gather(mi.UInt32, self.count, left, walking)
+            pmf[walking] = pmf * dr.select(alive, dr.select(in_left, p_left, 1.0 - p_left), 0.0)
+            node[walking] = dr.select(in_left, left, right)
+            walking &= alive
+            walking = self._inner(node, walking)
+        first = dr.gather(mi.UInt32, self.first, node, active)
+        end = first + dr.gather(mi.UInt32, self.count, node, active)
+        k = mi.UInt32(first)
+        total = mi.Float(0.0)
+        while active & (k < end):
+            total += self.table.segment_weight(dr.gather(mi.UInt32, self.order, k, active), o, d, t_lo, t_hi, active)
+            k += 1
+        w = self.table.segment_weight(j, o, d, t_lo, t_hi, active)
+        return dr.select(active & (total > 0), pmf * w / dr.select(total > 0, total, 1.0), 0.0)
