@@ -160,6 +160,25 @@ def breakdown(count, kinds, res, spp, reps, log):
     return out
 
 
+#: quadvolpath's options compared by --variants, against the defaults.
+VARIANTS = ({}, {'beam_samples': 2}, {'beam_samples': 4}, {'candidates': 1}, {'candidates': 16})
+
+
+def variants(count, kinds, res, spp, reps, log):
+    """quadvolpath with each of VARIANTS against its defaults on the hazy rig: relative RMSE (mean over
+    3 seeds) against one reference, interleaved time ratio and the equal-time RMSE ratio."""
+    reference, _ = render(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds), spp * REF_FACTOR, seed=1000)
+    scenes = {str(o): hazy_rig(count, res, spp, 'quadvolpath', kinds, **o) for o in VARIANTS}
+    errors = {k: float(np.mean([rel_rmse(render(sc, spp, seed=20 + i)[0], reference) for i in range(3)]))
+              for k, sc in scenes.items()}
+    times = interleave({k: (lambda sc=sc: render(sc, spp, seed=5)[1]) for k, sc in scenes.items()}, reps)
+    base = str({})
+    for k in scenes:
+        t = ratio(times, k, base)
+        log(f"variants {count} fixtures{' (narrow)' if kinds else ''} {k}: rmse {errors[k]:.4f}, time / defaults "
+            f"{fmt_ratio(t)}, equal-time rmse / defaults {errors[k] / errors[base] * math.sqrt(t['median']):.3f}")
+
+
 _MEMORY_CHILD = """
 import resource, sys
 sys.path[:0] = {paths!r}
@@ -242,10 +261,16 @@ def main():
     parser.add_argument('--quick', action='store_true', help='smaller images and fewer rounds (a shared CPU)')
     parser.add_argument('--full', action='store_true', help='also 3000 fixtures')
     parser.add_argument('--breakdown', action='store_true', help='only the noise and time breakdown')
+    parser.add_argument('--variants', action='store_true', help="only quadvolpath's options against its defaults")
     args = parser.parse_args()
     import mitsuba as mi
     mi.set_variant('llvm_ad_rgb')
     import mi_quadspot  # noqa: F401  (registers the plugins)
+    if args.variants:
+        narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
+        for count, kinds in ((300, None), (60, narrow)):
+            variants(count, kinds, (120, 90), 8, 3, lambda s: print(s, flush=True))
+        return
     if args.breakdown:
         narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
         for count, kinds in ((300, None), (60, narrow)):

@@ -3,7 +3,8 @@
 :class:`.segments.BeamTable` chooses a fixture for a medium segment ``[t_lo, t_hi]`` of the ray
 ``o + t d`` with probability ``w_j / sum_k w_k`` (its weight ``w_j``: axis intensity times the
 equi-angular integral of ``1 / r^2`` over the segment clipped to its cone). Summing over all N
-fixtures costs N evaluations per segment; this tree costs about ``2 log2(N / CLUSTER) + CLUSTER``.
+fixtures costs N evaluations per segment; this tree costs about ``2 log2(N / CLUSTER) + CLUSTER``
+and follows the exact pmf less well (the second moments in :data:`CLUSTER`).
 
 The tree is the rig selection's light BVH (:func:`mi_quadspot.emitters.selection.bvh.build_light_tree`:
 a box of apexes and a cone of beam directions per node, pbrt-v4's ``LightBounds``), built over
@@ -46,11 +47,16 @@ from . import cones, equiangular
 
 __all__ = ['CLUSTER', 'node_cones', 'BeamTree']
 
-#: The walk stops at a node of at most this many fixtures and chooses among them exactly. On a
-#: random rig of 200 fixtures (2-40 degrees), 4000 camera-like segments, the pmfs summed to 0.69
-#: on average with 8 (the rest: walks into a cluster whose cones all miss the segment, where
-#: the node weights overestimate), 0.85 with 16 and 0.92 with 32.
-CLUSTER = 16
+#: The walk stops at a node of at most this many fixtures and chooses among them exactly (a
+#: table of at most this many is chosen from exactly, by one pass). Measured on the hazy random
+#: rig of benchmarks/bench_haze.py (fixtures aimed at random points of the floor, the hard case
+#: for a tree), 2000 camera segments: the second moment of ``w_j / pmf_j`` over that of the exact
+#: pmf (1: as good as exact) and the mean sum of the pmfs (the rest: walks into a cluster whose
+#: cones all miss the segment, where the node weights overestimate) were
+#: 300 fixtures: 3.08 and 0.74 with 16, 2.19 and 0.87 with 32, 1.62 and 0.95 with 64;
+#: 3000 fixtures: 3.82 and 0.70 with 16, 2.93 and 0.77 with 32, 2.40 and 0.86 with 64.
+#: (``D = max(D_c - R, R / 5)``, ``R``, ``2 R`` instead of ``R / 2`` were no better at 32.)
+CLUSTER = 64
 
 
 def node_cones(tree):

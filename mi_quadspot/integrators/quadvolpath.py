@@ -4,15 +4,18 @@ Mitsuba's ``volpath`` (and its Python cousin ``prbvolpath``, the model of this l
 scattering distances by free flight, blind to where the beams are. Here, on each medium
 segment of a camera or path ray (from a vertex to the next surface or out of the medium):
 
-1. a fixture ``k`` of the scene's ``quadspot``/``quadrig`` emitters is chosen with the exact
-   pmf ``P_k`` of :class:`.segments.BeamTable` (its ``I / r^2`` integrated over the segment
-   clipped to its cone), and a second one, ``k'``, the same way for step 3;
-2. equi-angular sampling (Kulla and Fajardo 2012, :mod:`.equiangular`) picks a distance ``t``
-   inside the part of the segment in ``k``'s cone, and the single-scattering estimate
-   ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow / (P_k p_ea(t))`` is added, weighed by
-   the balance heuristic ``p_ea / (p_ea + q)`` against free flight (its density ``q`` below);
+1. fixtures of the scene's ``quadspot``/``quadrig`` emitters are chosen by one walk of the
+   beams' light tree (:class:`.segments.BeamTable`, :mod:`.beamtree`), each with its exact pmf
+   ``P_k`` (which follows its ``I / r^2`` integrated over the segment clipped to its cone):
+   ``M = beam_samples`` of them for step 2 and one, ``k'``, for step 3;
+2. for each of the ``M``, equi-angular sampling (Kulla and Fajardo 2012, :mod:`.equiangular`)
+   picks a distance ``t`` inside the part of the segment in ``k``'s cone, and the
+   single-scattering estimate ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow / (P_k p_ea(t))``
+   is added, divided by ``M`` and weighed by the balance heuristic ``M p_ea / (M p_ea + q)``
+   against free flight (its density ``q`` below);
 3. free-flight sampling goes on as in ``volpath``; at a real collision ``t`` the beams' next
-   event is fixture ``k'`` (probability ``P_k'``), weighed ``q / (p_ea + q)``.
+   event is fixture ``k'`` (probability ``P_k'``), weighed ``q / (M p_ea + q)``. Both
+   techniques choose the fixture with the same ``P_k``, which cancels from the weights.
 
 ``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the channel that free flight samples: the
 exact free-flight density in a homogeneous medium; in a heterogeneous one a deterministic
@@ -35,7 +38,12 @@ import mitsuba as mi
 from . import equiangular
 from .segments import BeamTable
 
-__all__ = ['QuadVolpath']
+__all__ = ['QuadVolpath', 'BEAM_SAMPLES']
+
+#: Equi-angular estimates per medium segment (step 2), each with its own fixture of the walk's
+#: cluster, weighed ``M p_ea / (M p_ea + q)`` (the balance heuristic with sample counts, Veach
+#: 1997, eq. 9.12).
+BEAM_SAMPLES = 1
 
 
 def _channel(spectrum, channel):
@@ -73,6 +81,7 @@ class QuadVolpath:
         self.rr_depth = _int_property(props, 'rr_depth', 5, 1)
         self.m_hide_emitters = bool(props.get('hide_emitters', False))
         self.m_candidates = _int_property(props, 'candidates', 8, 1)
+        self.m_beam_samples = _int_property(props, 'beam_samples', BEAM_SAMPLES, 1)
 
     # -- derivatives: not offered ------------------------------------------------
     def render_forward(self, *args, **kwargs):
@@ -205,7 +214,7 @@ class QuadVolpath:
         value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         q = self._free_flight_density(medium, mei, t, t_lo, channel, active)
-        mis = _balance(p_ea, q)
+        mis = _balance(self.m_beam_samples * p_ea, q)
         attenuation = dr.exp(-dr.mean(mei.sigma_t) * dr.maximum(t - t_lo, 0.0))
         g = dr.mean(mei.sigma_s * phase_val * value) * attenuation * mis
         return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
@@ -314,12 +323,14 @@ class QuadVolpath:
                 # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
                 # costs a pass over the table.
                 lit = new_segment & (depth + 1 < self.max_depth)
-                k_ea, pmf_ea, k_new, pmf_new = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit)
-                k_ff[new_segment] = k_new
-                pmf_ff[new_segment] = dr.select(lit, pmf_new, 0.0)
-                act_ea = lit & (pmf_ea > 0)
-                L[act_ea] += throughput * self._equiangular(scene, sampler, table, medium, ray, seg_lo,
-                                                            seg_hi, k_ea, pmf_ea, channel, act_ea)
+                drawn = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit,
+                                     draws=self.m_beam_samples + 1)
+                k_ff[new_segment] = drawn[-1][0]
+                pmf_ff[new_segment] = dr.select(lit, drawn[-1][1], 0.0)
+                for k_ea, pmf_ea in drawn[:-1]:  # step 2, M times (unrolled: M is small)
+                    act_ea = lit & (pmf_ea > 0)
+                    L[act_ea] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, k_ea, pmf_ea, channel, act_ea)
 
             # Free flight (delta tracking).
             ray.maxt[active_medium] = si.t
@@ -360,7 +371,7 @@ class QuadVolpath:
                 delta_b, distance_b, t_a, t_b = table.interval(k_ff, seg_ray.o, seg_ray.d, seg_lo, seg_hi, act_b)
                 p_ea = equiangular.pdf(t_segment, delta_b, distance_b, t_a, t_b)
                 q = self._free_flight_density(medium, mei, t_segment, seg_lo, channel, act_b)
-                mis = _balance(q, p_ea)
+                mis = _balance(q, self.m_beam_samples * p_ea)
                 event = self._beam_event(scene, sampler, table, medium, mei, k_ff, pmf_ff, channel, act_b)
                 L[act_b] += throughput * event * mis
 

@@ -10,7 +10,7 @@ cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the e
 integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
 value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
 point of the segment always weighs more than 0. The fixture is chosen by a walk of a light tree
-over the cones (:mod:`.beamtree`: about ``2 log2(N / 8) + 8`` weights per segment, not N), which
+over the cones (:mod:`.beamtree`: about ``2 log2(N / 64) + 64`` weights per segment, not N), which
 follows ``w_j`` where a cluster of fixtures is reached and the tree's node weights above it,
 with its exact pmf, positive wherever ``w_j`` is.
 
@@ -84,12 +84,11 @@ class BeamTable:
         """The probability that :meth:`select` returns fixture ``j`` for this segment (:meth:`.BeamTree.pmf`)."""
         return self.tree.pmf(j, o, d, t_lo, t_hi, active)
 
-    def select(self, o, d, t_lo, t_hi, xi, active=True):
-        """Two fixtures for the segment from ``xi`` in [0, 1): ``(j_1, pmf_1, j_2, pmf_2)``, each
-        with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): one walk of
-        the light tree, two reservoirs in its cluster (:meth:`.BeamTree.sample`)."""
-        (j_1, pmf_1), (j_2, pmf_2) = self.tree.sample(o, d, t_lo, t_hi, xi, active, draws=2)
-        return j_1, pmf_1, j_2, pmf_2
+    def select(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
+        """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
+        each with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): one walk
+        of the light tree, ``draws`` reservoirs in its cluster (:meth:`.BeamTree.sample`)."""
+        return self.tree.sample(o, d, t_lo, t_hi, xi, active, draws=draws)
 
     def intensity(self, j, p, time, wavelengths, active):
         """``(value, to_light, dist)``: fixture ``j``'s unoccluded ``I(w) / r^2`` at ``p``, from its emitter."""

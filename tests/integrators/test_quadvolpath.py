@@ -65,11 +65,13 @@ RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below 
         ([0.0, -0.5, 0.0], [0.0, 0.3, 0.954])]     # up through the beam toward the light's side
 
 
-@pytest.mark.parametrize('profile, field_angle', [('soft', 30.0), ('hard', 20.0)])
-def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle):
+@pytest.mark.parametrize('profile, field_angle, beam_samples', [('soft', 30.0, 1), ('hard', 20.0, 1),
+                                                               ('soft', 30.0, 3)])
+def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle, beam_samples):
     """Radiance meters along four rays through a quadspot's beam in homogeneous isotropic haze
     (sigma_t 0.2/m, albedo 0.5, max_depth 2, no surfaces) against the quadrature of the
-    single-scattering integral: within 4.5 standard errors (8 seeds), each below 3%."""
+    single-scattering integral: within 4.5 standard errors (8 seeds), each below 3%; with one
+    and with three equi-angular estimates per segment (``beam_samples``: their MIS weights)."""
     light, target, intensity = [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 20.0
     sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
                          'medium': {'type': 'ref', 'id': 'haze'},
@@ -77,7 +79,8 @@ def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle
                          'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
                                   'pixel_format': 'rgb'}}
                for i, (o, d) in enumerate(RAYS)}
-    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
+    scene = mi.load_dict({'type': 'scene',
+                          'integrator': {'type': 'quadvolpath', 'max_depth': 2, 'beam_samples': beam_samples},
                           'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
                           'spot': _spot(profile, field_angle, [intensity] * 3, light, target), **sensors})
     for i, (o, d) in enumerate(RAYS):
@@ -175,8 +178,7 @@ def _check_segment_pmf(table, cones, segments, n, lost=False):
         xi = mi.Float(rng.random(n))
         o_n = mi.Point3f(*[dr.full(mi.Float, v, n) for v in o])
         d_n = mi.Vector3f(*[dr.full(mi.Float, v, n) for v in d])
-        j_1, p_1, j_2, p_2 = table.select(o_n, d_n, dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n), xi)
-        for j, p in ((j_1, p_1), (j_2, p_2)):
+        for j, p in table.select(o_n, d_n, dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n), xi):
             j, p = np.array(j), np.array(p)
             drawn = p > 0
             assert np.allclose(p[drawn], pmf[j[drawn]], rtol=1e-5)
@@ -219,14 +221,14 @@ def _big_rig(count):
 
 
 def test_segment_tree_pmf(variant_llvm):
-    """The light tree's walk over 200 fixtures (several levels above the clusters): frequencies
+    """The light tree's walk over 600 fixtures (three levels or more above the clusters): frequencies
     of select against pmf (chi-square, 400 000 draws), pmfs summing to at most 1 and positive for every
     fixture whose cone (tested point by point) the segment meets, on a camera ray across the
     stage, a ray along the floor and a short segment inside a beam."""
     from mi_quadspot.integrators.beamtree import CLUSTER
     from mi_quadspot.integrators.segments import BeamTable
-    table = BeamTable(_big_rig(200))
-    assert table.count == 200 and table.count > 8 * CLUSTER  # three levels or more above the clusters
+    table = BeamTable(_big_rig(600))
+    assert table.count == 600 and table.count > 8 * CLUSTER  # three levels or more above the clusters
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
                 ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
     _check_segment_pmf(table, table_cones(table), segments, 400_000, lost=True)
