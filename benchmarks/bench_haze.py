@@ -14,7 +14,10 @@ Scenes:
 Relative RMSE against a reference rendered by quadvolpath at ``REF_FACTOR`` times the samples
 (another seed; both integrators are unbiased, so the reference's own noise adds the same to
 both); equal-time ratio = (RMSE_q / RMSE_v) * sqrt(time_q / time_v). Times: warm, interleaved
-rounds, median [quartiles] of the per-round ratio. Blender Cycles is not run (see RESULTS_haze.md).
+rounds, median [quartiles] of the per-round ratio. Blender Cycles: skipped with its reason
+(:func:`cycles_status`; see RESULTS_haze.md). Peak memory of both integrators per fixture count
+(a fresh process each). ``--breakdown``: the squared error of the haze alone and the floor alone;
+``--variants``: quadvolpath's options (beam_samples, candidates) against its defaults.
 
 Run ``python benchmarks/bench_haze.py [--quick] [--full]``; writes benchmarks/RESULTS_haze.md.
 """
@@ -180,30 +183,36 @@ def variants(count, kinds, res, spp, reps, log):
 
 
 _MEMORY_CHILD = """
-import resource, sys
+import sys
 sys.path[:0] = {paths!r}
+def status(key):  # VmHWM, VmRSS of this process, KiB (ru_maxrss would carry the parent's peak over the exec)
+    for line in open('/proc/self/status'):
+        if line.startswith(key + ':'):
+            return int(line.split()[1])
 import mitsuba as mi
 mi.set_variant('llvm_ad_rgb')
 import mi_quadspot
 from bench_haze import hazy_rig
 from bench_rig import render
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 scene = hazy_rig({count}, {res!r}, {spp}, {integrator!r})
-loaded = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak_load = status('VmHWM')
+with open('/proc/self/clear_refs', 'w') as f:
+    f.write('5')  # the high-water mark back to the current resident set
+loaded = status('VmRSS')
 render(scene, {spp})
-print(before, loaded, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(loaded, max(peak_load, status('VmHWM')), status('VmHWM'))
 """
 
 
 def peak_memory(count, res, spp, integrator):
-    """Peak resident memory (MiB) of a fresh process that loads the hazy rig and renders it once,
-    and the growth of the peak during the render (MiB): its own process, so nothing else counts."""
+    """Peak resident memory (MiB, VmHWM) of a fresh process that loads the hazy rig and renders it
+    once, and the growth of the peak during the render (MiB): its own process, so nothing else counts."""
     import subprocess
     code = _MEMORY_CHILD.format(paths=[HERE, os.path.dirname(HERE)], count=count, res=tuple(res), spp=spp,
                                 integrator=integrator)
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True, timeout=900)
-    before, loaded, peak = (int(v) / 1024 for v in out.stdout.split()[-3:])
-    return peak, peak - loaded
+    loaded, peak, render_peak = (int(v) / 1024 for v in out.stdout.split()[-3:])
+    return peak, render_peak - loaded
 
 
 def memory(counts, res, spp, log):
@@ -221,6 +230,16 @@ def memory(counts, res, spp, log):
             f"beam table and tree {row['table_bytes'] / 1024:.0f} KiB")
         out.append(row)
     return out
+
+
+def cycles_status():
+    """Whether Blender Cycles (bpy) can be compared here: the reason it is skipped, or None.
+    The benchmark does not install bpy itself (pip install bpy==5.0.1, a large download)."""
+    try:
+        import bpy  # noqa: F401
+    except ImportError as error:
+        return f"skipped: bpy is not installed ({error}; `pip install bpy==5.0.1` to compare)"
+    return "skipped: bpy is installed, but the Cycles scene of the random rig is not written yet"
 
 
 def _machine():
@@ -245,13 +264,13 @@ def write(rows, no_haze, mem, res, spp, args, path):
               f"quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, quadvolpath / path "
               f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '',
               f'Peak memory (resident set of a fresh process that loads the hazy rig and renders it once at '
-              f'{res[0]} x {res[1]}, {spp} spp; in brackets the growth during the render) and the kernel arrays '
+              f'{res[0]} x {res[1]}, {spp} spp; in brackets the render\'s own peak over the resident set before it) and the kernel arrays '
               "of quadvolpath's beam table and light tree:", '',
               '| fixtures | quadvolpath MiB | volpath MiB | beam table + tree |', '|---|---|---|---|']
     for m in mem:
         lines.append(f"| {m['count']} | {m['quadvolpath'][0]:.0f} (+{m['quadvolpath'][1]:.0f}) | "
                      f"{m['volpath'][0]:.0f} (+{m['volpath'][1]:.0f}) | {m['table_bytes'] / 1024:.0f} KiB |")
-    lines.append('')
+    lines += ['', f'Blender Cycles: {cycles_status()}.', '']
     with open(path, 'w') as f:
         f.write('\n'.join(lines) + '\n')
 
