@@ -45,7 +45,7 @@ import numpy as np
 from ..emitters.selection.bvh import build_light_tree
 from . import cones, equiangular
 
-__all__ = ['CLUSTER', 'node_cones', 'BeamTree']
+__all__ = ['CLUSTER', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 
 #: The walk stops at a node of at most this many fixtures and chooses among them exactly (a
 #: table of at most this many is chosen from exactly, by one pass). Measured on the hazy random
@@ -57,6 +57,12 @@ __all__ = ['CLUSTER', 'node_cones', 'BeamTree']
 #: 3000 fixtures: 3.82 and 0.70 with 16, 2.93 and 0.77 with 32, 2.40 and 0.86 with 64.
 #: (``D = max(D_c - R, R / 5)``, ``R``, ``2 R`` instead of ``R / 2`` were no better at 32.)
 CLUSTER = 64
+#: Weight of the beam axes against the apex positions when the tree splits its fixtures
+#: (:func:`build_light_tree`'s ``direction_weight``; the rig's shadow rays use 0.5): a segment
+#: query gains more from tight node cones than from small boxes. Measured as for CLUSTER (64):
+#: second moment 1.62 -> 1.48 at 300 fixtures, 2.40 -> 1.67 at 3000, pmf sums 0.95 -> 0.96 and
+#: 0.86 -> 0.96 with 2 instead of 0.5 (8 gave the same tree as 2; 0.1 was worse).
+DIRECTION_WEIGHT = 2.0
 
 
 def node_cones(tree):
@@ -87,7 +93,8 @@ class BeamTree:
     def __init__(self, table, column, opaque):
         self.table = table
         theta_e = np.arccos(np.clip(column['cos_cutoff'], -1.0, 1.0))
-        tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'])
+        tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'],
+                                direction_weight=DIRECTION_WEIGHT)
         bound = node_cones(tree)
         self.nodes = len(tree['phi'])
         self.depth = int(tree['depth'])

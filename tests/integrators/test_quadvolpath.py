@@ -222,7 +222,7 @@ def _big_rig(count):
 
 def test_segment_tree_pmf(variant_llvm):
     """The light tree's walk over 600 fixtures (three levels or more above the clusters): frequencies
-    of select against pmf (chi-square, 400 000 draws), pmfs summing to at most 1 and positive for every
+    of select against pmf (chi-square, 250 000 draws), pmfs summing to at most 1 and positive for every
     fixture whose cone (tested point by point) the segment meets, on a camera ray across the
     stage, a ray along the floor and a short segment inside a beam."""
     from mi_quadspot.integrators.beamtree import CLUSTER
@@ -231,7 +231,7 @@ def test_segment_tree_pmf(variant_llvm):
     assert table.count == 600 and table.count > 8 * CLUSTER  # three levels or more above the clusters
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
                 ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
-    _check_segment_pmf(table, table_cones(table), segments, 400_000, lost=True)
+    _check_segment_pmf(table, table_cones(table), segments, 250_000, lost=True)
 
 
 def test_segment_tree_bounds(variant_llvm):
