@@ -22,7 +22,8 @@ every fixture of the table. Per node it keeps
   ``phi * equiangular.integral(delta_c, D, t_a, t_b)``, ``phi`` the sum of the axis intensities,
   ``[t_a, t_b]`` the segment clipped to the bounding cone, ``delta_c`` the closest approach to
   ``c`` and ``D = max(D_c - R, R / 2)`` (the nearest apex possible, but not closer than a typical
-  one: the mean of 1 / D over a disc of radius R is 2 / R); exact for a one-fixture node.
+  one: the mean of 1 / D over a disc of radius R is 2 / R); for a one-fixture node its own
+  weight but for the 1 mm margin below.
 
 The walk (:meth:`BeamTree.sample`) goes from the root to a node of at most :data:`CLUSTER`
 fixtures, taking each child with probability ``w_child / (w_left + w_right)``, and chooses in
@@ -68,8 +69,8 @@ DIRECTION_WEIGHT = 2.0
 def node_cones(tree):
     """Per node of ``tree`` (:func:`build_light_tree`'s dict): ``apex`` (M x 3), ``cos_cutoff``
     (M,; -1: no clipping), ``center`` (M x 3) and ``radius`` (M,) of the bounding cone of the
-    module docstring, widened (:func:`.cones.widen`, the radius by 1e-3 relative and 1 mm) so that
-    float32 rounding never cuts off a fixture's cone."""
+    module docstring, widened (:func:`.cones.widen`, the radius by 1e-3 relative and 1 mm): a
+    margin against float32 rounding in :func:`.cones.clip`, as the fixtures' own cones have."""
     center = 0.5 * (tree['bmin'] + tree['bmax'])
     radius = 0.5 * np.linalg.norm(tree['bmax'] - tree['bmin'], axis=1) * (1 + 1e-3) + 1e-3
     theta_o = np.arccos(np.clip(tree['cos_o'], -1.0, 1.0))
@@ -82,6 +83,26 @@ def node_cones(tree):
     return {'apex': apex, 'cos_cutoff': np.where(narrow, cos_cutoff, -1.0), 'center': center, 'radius': radius}
 
 
+#: Trees built lately, by the bytes of the columns they were built from (a BeamTable is made per
+#: render; the NumPy build took 0.6 s at 3000 fixtures, longer than a small render).
+_BUILT = {}
+_BUILT_MAX = 4
+
+
+def _built(column):
+    """``(tree, node_cones(tree))`` for the beam table's NumPy ``column``, built once per content."""
+    key = b''.join(np.ascontiguousarray(column[k], dtype=np.float64).tobytes()
+                   for k in ('position', 'axis', 'cos_cutoff', 'weight'))
+    if key not in _BUILT:
+        theta_e = np.arccos(np.clip(column['cos_cutoff'], -1.0, 1.0))
+        tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'],
+                                direction_weight=DIRECTION_WEIGHT)
+        while len(_BUILT) >= _BUILT_MAX:
+            del _BUILT[next(iter(_BUILT))]
+        _BUILT[key] = (tree, node_cones(tree))
+    return _BUILT[key]
+
+
 class BeamTree:
     """The light tree over a :class:`.segments.BeamTable`'s fixtures, and its walk per segment.
 
@@ -92,10 +113,7 @@ class BeamTree:
 
     def __init__(self, table, column, opaque):
         self.table = table
-        theta_e = np.arccos(np.clip(column['cos_cutoff'], -1.0, 1.0))
-        tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'],
-                                direction_weight=DIRECTION_WEIGHT)
-        bound = node_cones(tree)
+        tree, bound = _built(column)
         self.nodes = len(tree['phi'])
         self.depth = int(tree['depth'])
         self.apex = opaque(mi.Point3f, bound['apex'])

@@ -321,7 +321,7 @@ class QuadVolpath:
                 seg_hi[new_segment] = dr.minimum(si.t, maxt)
                 seg_offset[new_segment] = 0.0
                 # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
-                # costs a pass over the table.
+                # costs a walk of the beams' tree.
                 lit = new_segment & (depth + 1 < self.max_depth)
                 drawn = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit,
                                      draws=self.m_beam_samples + 1)

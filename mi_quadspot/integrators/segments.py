@@ -43,7 +43,8 @@ class BeamTable:
     """Every fixture of every ``quadspot`` and ``quadrig`` of ``scene``, in one table.
 
     ``count`` fixtures; fixture ``j`` is fixture ``local[j]`` of emitter ``owner[j]`` of
-    ``emitters``. Built per render from the emitters' current parameters.
+    ``emitters``. Built per render from the emitters' current parameters (its light tree reused
+    while the cones are the same, :mod:`.beamtree`).
     """
 
     def __init__(self, scene):

@@ -328,3 +328,26 @@ def test_errors(variant_llvm):
     image = mi.render(scene, params=params, spp=2)
     with pytest.raises(NotImplementedError, match='prbvolpath'):
         dr.backward(image)
+
+
+def test_segment_tree_reused_only_for_the_same_cones():
+    """The light tree is built once per content of the beam table (a table is made per render):
+    the same columns give the same tree, a change of one fixture's weight or axis a new one whose
+    node weights (phi) and cones follow the change (NumPy, the build's own definition: a node's
+    phi is the sum of its fixtures')."""
+    from mi_quadspot.integrators.beamtree import _built
+    rng = np.random.default_rng(2)
+    n = 100
+    axis = rng.normal(size=(n, 3)) + [0, 0, -3]
+    column = {'position': rng.uniform(-5, 5, (n, 3)), 'axis': axis / np.linalg.norm(axis, axis=1)[:, None],
+              'cos_cutoff': np.cos(np.radians(rng.uniform(2, 30, n))), 'weight': rng.uniform(1, 10, n)}
+    tree, _ = _built(column)
+    assert _built({k: v.copy() for k, v in column.items()})[0] is tree
+    assert abs(tree['phi'][0] - column['weight'].sum()) < 1e-9 * column['weight'].sum()
+    brighter = dict(column, weight=column['weight'].copy())
+    brighter['weight'][7] += 100.0
+    other, _ = _built(brighter)
+    assert other is not tree and abs(other['phi'][0] - brighter['weight'].sum()) < 1e-9 * other['phi'][0]
+    turned = dict(column, axis=column['axis'].copy())
+    turned['axis'][3] = [0.0, 0.0, 1.0]
+    assert _built(turned)[0] is not tree
