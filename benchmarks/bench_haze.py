@@ -14,8 +14,11 @@ Scenes:
 Relative RMSE against a reference rendered by quadvolpath at ``REF_FACTOR`` times the samples
 (another seed; both integrators are unbiased, so the reference's own noise adds the same to
 both); equal-time ratio = (RMSE_q / RMSE_v) * sqrt(time_q / time_v). Times: warm, interleaved
-rounds, median [quartiles] of the per-round ratio. Blender Cycles: skipped with its reason
-(:func:`cycles_status`; see RESULTS_haze.md). Peak memory of both integrators per fixture count
+rounds, median [quartiles] of the per-round ratio. Blender Cycles (bpy 5.0.1, found in the
+environment or in BPY_PATH; the benchmark does not download it): where it imports, the hazy rig
+at 10, 60 and 300 fixtures as Cycles spot lights (:data:`CYCLES_SPOTS`), each renderer against
+its own reference (:func:`compare_cycles`); where it does not, skipped with the reason
+(:func:`cycles_status`). Peak memory of both integrators per fixture count
 (a fresh process each). ``--breakdown``: the squared error of the haze alone and the floor alone;
 ``--variants``: quadvolpath's options (beam_samples, candidates) against its defaults.
 
@@ -23,6 +26,7 @@ Run ``python benchmarks/bench_haze.py [--quick] [--full]``; writes benchmarks/RE
 """
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -139,7 +143,9 @@ def run(args, log):
     log(f"no haze: time quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, "
         f"/ path {fmt_ratio(no_haze['quadvolpath/path'])}")
     mem = memory(counts, res, spp, log)
-    return rows, no_haze, mem, res, spp
+    reason = cycles_status()
+    cycles = reason or [compare_cycles(c, res, spp, reps, log) for c in (10, 60, 300)]
+    return rows, no_haze, mem, cycles, res, spp
 
 
 def breakdown(count, kinds, res, spp, reps, log):
@@ -232,14 +238,162 @@ def memory(counts, res, spp, log):
     return out
 
 
+#: Where bpy is looked for besides the interpreter's own packages (``pip install --target DIR
+#: bpy==5.0.1``: a separate folder keeps its numpy pins out of the project's environment).
+BPY_PATH = os.environ.get('BPY_PATH', '/tmp/haze2_bpylib')
+
+#: The rig's profiles as Cycles spot lights: outer full angle (spot_size, degrees) and spot_blend
+#: (the soft fraction of the cone); Cycles has no tau or measured profiles, so this is the
+#: nearest spot light of each kind, not the same image (each renderer has its own reference).
+CYCLES_SPOTS = {'soft': lambda k: (k['field_angle'], 0.5), 'hard': lambda k: (k['beam_angle'], 0.0),
+                'dual': lambda k: (k['field_angle'], 1 - k['beam_angle'] / k['field_angle']),
+                'warn': lambda k: (k['cutoff_angle'] / 2, 0.8),
+                'linear': lambda k: (k['field_angle'], 1 - k['beam_angle'] / k['field_angle']),
+                'smoothstep': lambda k: (k['field_angle'], 1 - k['beam_angle'] / k['field_angle'])}
+
+_CYCLES_CHILD = """
+import json, math, sys, time
+sys.path.append({bpy_path!r})
+import bpy
+rows, res, spp, seeds, out = {rows!r}, {res!r}, {spp}, {seeds!r}, {out!r}
+bpy.ops.wm.read_factory_settings(use_empty=True)
+scene = bpy.context.scene
+scene.render.engine = 'CYCLES'
+c = scene.cycles
+c.device = 'CPU'
+c.samples = spp
+c.use_adaptive_sampling = False
+c.use_denoising = False
+c.use_light_tree = True
+c.max_bounces, c.diffuse_bounces, c.glossy_bounces, c.transmission_bounces = 1, 0, 0, 0
+c.volume_bounces = 0
+c.transparent_max_bounces = 8
+scene.render.threads_mode = 'FIXED'
+scene.render.threads = 2
+scene.render.resolution_x, scene.render.resolution_y = res
+scene.render.resolution_percentage = 100
+scene.render.image_settings.file_format = 'OPEN_EXR'
+scene.render.image_settings.color_depth = '32'
+scene.view_settings.view_transform = 'Standard'
+world = bpy.data.worlds.new('black')
+world.use_nodes = True
+world.node_tree.nodes['Background'].inputs['Strength'].default_value = 0.0
+scene.world = world
+cam = bpy.data.cameras.new('cam')
+cam.sensor_fit = 'HORIZONTAL'
+cam.angle = math.radians(75.0)
+cam_ob = bpy.data.objects.new('cam', cam)
+scene.collection.objects.link(cam_ob)
+scene.camera = cam_ob
+from mathutils import Vector
+cam_ob.location = (0, -17, 4)
+cam_ob.rotation_euler = (Vector((0, 0, 2.5)) - Vector((0, -17, 4))).to_track_quat('-Z', 'Y').to_euler()
+bpy.ops.mesh.primitive_plane_add(size=20.0)
+floor = bpy.context.active_object
+mat = bpy.data.materials.new('floor')
+mat.use_nodes = True
+nodes = mat.node_tree.nodes
+nodes.clear()
+diffuse = nodes.new('ShaderNodeBsdfDiffuse')
+diffuse.inputs['Color'].default_value = (0.5, 0.5, 0.5, 1)
+output = nodes.new('ShaderNodeOutputMaterial')
+mat.node_tree.links.new(diffuse.outputs[0], output.inputs['Surface'])
+floor.data.materials.append(mat)
+bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0, 0, 5))
+box = bpy.context.active_object
+box.scale = (12, 19, 6)
+haze = bpy.data.materials.new('haze')
+haze.use_nodes = True
+nodes = haze.node_tree.nodes
+nodes.clear()
+scatter = nodes.new('ShaderNodeVolumeScatter')
+scatter.inputs['Density'].default_value = 0.03 * 0.9
+scatter.inputs['Anisotropy'].default_value = 0.4
+absorb = nodes.new('ShaderNodeVolumeAbsorption')
+absorb.inputs['Density'].default_value = 0.03 * 0.1
+add = nodes.new('ShaderNodeAddShader')
+output = nodes.new('ShaderNodeOutputMaterial')
+links = haze.node_tree.links
+links.new(scatter.outputs[0], add.inputs[0])
+links.new(absorb.outputs[0], add.inputs[1])
+links.new(add.outputs[0], output.inputs['Volume'])
+try:
+    haze.cycles.volume_sampling = 'EQUIANGULAR'
+except Exception as error:
+    print('volume_sampling', error, file=sys.stderr)
+box.data.materials.append(haze)
+for row in rows:
+    light = bpy.data.lights.new(row['name'], 'SPOT')
+    light.energy = 4 * math.pi * row['intensity']
+    light.spot_size = math.radians(row['spot_size'])
+    light.spot_blend = row['spot_blend']
+    light.shadow_soft_size = 0.0
+    ob = bpy.data.objects.new(row['name'], light)
+    scene.collection.objects.link(ob)
+    ob.location = row['position']
+    ob.rotation_euler = (Vector(row['target']) - Vector(row['position'])).to_track_quat('-Z', 'Y').to_euler()
+times = []
+for k, seed in enumerate(seeds):
+    c.seed = seed
+    scene.render.filepath = out + f'_{{k}}.exr'
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    times.append(time.perf_counter() - start)
+print(json.dumps(times))
+"""
+
+
 def cycles_status():
     """Whether Blender Cycles (bpy) can be compared here: the reason it is skipped, or None.
-    The benchmark does not install bpy itself (pip install bpy==5.0.1, a large download)."""
-    try:
-        import bpy  # noqa: F401
-    except ImportError as error:
-        return f"skipped: bpy is not installed ({error}; `pip install bpy==5.0.1` to compare)"
-    return "skipped: bpy is installed, but the Cycles scene of the random rig is not written yet"
+    The benchmark does not install bpy itself (`pip install --target BPY_PATH bpy==5.0.1`, a
+    large download)."""
+    import subprocess
+    code = f"import sys; sys.path.append({BPY_PATH!r}); import bpy; print(bpy.app.version_string)"
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
+    if out.returncode != 0:
+        return f"skipped: bpy does not import ({out.stderr.strip().splitlines()[-1] if out.stderr else out.returncode}); " \
+            f"`pip install --target {BPY_PATH} bpy==5.0.1` to compare"
+    return None
+
+
+def cycles_render(rows, res, spp, seeds):
+    """Cycles renders of the hazy rig (one subprocess, the scene built once): a list of images and
+    the seconds each render call took."""
+    import subprocess
+    import tempfile
+    import mitsuba as mi
+    cycles_rows = [dict(name=r['name'], position=r['position'], target=r['target'], intensity=r['intensity'],
+                        **dict(zip(('spot_size', 'spot_blend'), CYCLES_SPOTS[r['profile']](r)))) for r in rows]
+    with tempfile.TemporaryDirectory() as folder:
+        out = os.path.join(folder, 'cycles')
+        code = _CYCLES_CHILD.format(bpy_path=BPY_PATH, rows=cycles_rows, res=tuple(res), spp=spp, seeds=list(seeds),
+                                    out=out)
+        done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=3000)
+        if done.returncode != 0:
+            raise RuntimeError(done.stderr[-2000:])
+        times = json.loads(done.stdout.strip().splitlines()[-1])
+        images = [np.array(mi.Bitmap(out + f'_{k}.exr'), dtype=np.float64)[..., :3] for k in range(len(seeds))]
+    return images, times
+
+
+def compare_cycles(count, res, spp, reps, log, kinds=None):
+    """quadvolpath against Cycles on the hazy rig: each against its own reference (16x the samples,
+    another seed), Cycles' times from its render calls after a warm-up, quadvolpath's in this process."""
+    rows = rig_rows(count, kinds=kinds)
+    ref_c, _ = cycles_render(rows, res, spp * REF_FACTOR, [1000])
+    images_c, times_c = cycles_render(rows, res, spp, list(range(1, reps + 2)))
+    e_c = float(np.mean([rel_rmse(im, ref_c[0]) for im in images_c]))
+    scene = hazy_rig(count, res, spp, 'quadvolpath', kinds)
+    reference, _ = render(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds), spp * REF_FACTOR, seed=1000)
+    render(scene, spp, seed=0)
+    runs = [render(scene, spp, seed=1 + k) for k in range(reps + 1)]
+    e_q = float(np.mean([rel_rmse(im[..., :3], reference[..., :3]) for im, _ in runs]))
+    t_q, t_c = float(np.median([t for _, t in runs[1:]])), float(np.median(times_c[1:]))
+    row = dict(count=count, rmse_q=e_q, rmse_c=e_c, time_q=t_q, time_c=t_c,
+               equal_time=(e_q / e_c) * math.sqrt(t_q / t_c))
+    log(f"cycles {count} fixtures: rmse quadvolpath {e_q:.4f} cycles {e_c:.4f}; time q {t_q:.3f} s, cycles "
+        f"{t_c:.3f} s; equal-time rmse q / cycles {row['equal_time']:.3f}")
+    return row
 
 
 def _machine():
@@ -247,7 +401,7 @@ def _machine():
     return info if isinstance(info, str) else ', '.join(f'{k} {v}' for k, v in info.items())
 
 
-def write(rows, no_haze, mem, res, spp, args, path):
+def write(rows, no_haze, mem, cycles, res, spp, args, path):
     lines = ['# quadvolpath against volpath in haze (benchmarks/bench_haze.py)', '',
              f"Run: `python benchmarks/bench_haze.py{' --quick' if args.quick else ''}"
              f"{' --full' if args.full else ''}`, {time.strftime('%Y-%m-%d %H:%M')}; "
@@ -270,7 +424,19 @@ def write(rows, no_haze, mem, res, spp, args, path):
     for m in mem:
         lines.append(f"| {m['count']} | {m['quadvolpath'][0]:.0f} (+{m['quadvolpath'][1]:.0f}) | "
                      f"{m['volpath'][0]:.0f} (+{m['volpath'][1]:.0f}) | {m['table_bytes'] / 1024:.0f} KiB |")
-    lines += ['', f'Blender Cycles: {cycles_status()}.', '']
+    if isinstance(cycles, str):
+        lines += ['', f'Blender Cycles: {cycles}.', '']
+    else:
+        lines += ['', f'Against Blender Cycles (bpy 5.0.1, light tree, equi-angular volume sampling, CPU, 2 threads; '
+                  f'the rig as its nearest spot lights, CYCLES_SPOTS; max 1 bounce, no volume bounce) on the hazy rig, '
+                  f'{res[0]} x {res[1]}, {spp} spp each, each against its own {REF_FACTOR}x reference; time: median '
+                  'of render calls after a warm-up (Cycles: its render call in its own process, scene sync included):',
+                  '', '| fixtures | rel. RMSE quadvolpath | rel. RMSE Cycles | time q / Cycles | equal-time RMSE q / Cycles |',
+                  '|---|---|---|---|---|']
+        for c in cycles:
+            lines.append(f"| {c['count']} | {c['rmse_q']:.4f} | {c['rmse_c']:.4f} | {c['time_q'] / c['time_c']:.2f} | "
+                         f"{c['equal_time']:.3f} |")
+        lines.append('')
     with open(path, 'w') as f:
         f.write('\n'.join(lines) + '\n')
 
@@ -295,8 +461,8 @@ def main():
         for count, kinds in ((300, None), (60, narrow)):
             breakdown(count, kinds, (80, 60), 8, 3, lambda s: print(s, flush=True))
         return
-    rows, no_haze, mem, res, spp = run(args, lambda s: print(s, flush=True))
-    write(rows, no_haze, mem, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
+    rows, no_haze, mem, cycles, res, spp = run(args, lambda s: print(s, flush=True))
+    write(rows, no_haze, mem, cycles, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
 
 
 if __name__ == '__main__':
