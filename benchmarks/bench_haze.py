@@ -240,7 +240,7 @@ def memory(counts, res, spp, log):
 
 #: Where bpy is looked for besides the interpreter's own packages (``pip install --target DIR
 #: bpy==5.0.1``: a separate folder keeps its numpy pins out of the project's environment).
-BPY_PATH = os.environ.get('BPY_PATH', '/tmp/haze2_bpylib')
+BPY_PATH = os.environ.get('BPY_PATH', '')
 
 #: The rig's profiles as Cycles spot lights: outer full angle (spot_size, degrees) and spot_blend
 #: (the soft fraction of the cone); Cycles has no tau or measured profiles, so this is the
@@ -253,7 +253,7 @@ CYCLES_SPOTS = {'soft': lambda k: (k['field_angle'], 0.5), 'hard': lambda k: (k[
 
 _CYCLES_CHILD = """
 import json, math, sys, time
-sys.path.append({bpy_path!r})
+sys.path += [p for p in [{bpy_path!r}] if p]
 import bpy
 rows, res, spp, seeds, out = {rows!r}, {res!r}, {spp}, {seeds!r}, {out!r}
 bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -348,11 +348,11 @@ def cycles_status():
     The benchmark does not install bpy itself (`pip install --target BPY_PATH bpy==5.0.1`, a
     large download)."""
     import subprocess
-    code = f"import sys; sys.path.append({BPY_PATH!r}); import bpy; print(bpy.app.version_string)"
+    code = f"import sys; sys.path += [p for p in [{BPY_PATH!r}] if p]; import bpy; print(bpy.app.version_string)"
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
     if out.returncode != 0:
         return f"skipped: bpy does not import ({out.stderr.strip().splitlines()[-1] if out.stderr else out.returncode}); " \
-            f"`pip install --target {BPY_PATH} bpy==5.0.1` to compare"
+            "`pip install --target DIR bpy==5.0.1` and BPY_PATH=DIR to compare"
     return None
 
 
