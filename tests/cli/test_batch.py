@@ -51,7 +51,7 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     # Enough looks that the job cannot finish between the fourth file and the signal (24 once did,
     # on a warm kernel cache): the rerun below renders the rest.
     looks = 48
-    job = {'scene': str(STAGE), 'spp': 16, 'resolution': [64, 36],
+    job = {'scene': str(STAGE), 'spp': 64, 'resolution': [64, 36],
            'looks': [{'name': 'cue', 'sweep': {'key.field_angle': [14 + 0.25 * k for k in range(looks)]}}]}
     (tmp_path / 'show.json').write_text(json.dumps(job))
     out = tmp_path / 'out'
@@ -64,8 +64,8 @@ def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
     assert proc.poll() is None, f"the batch ended before the signal: {proc.returncode}"
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=60)[1]
-    assert proc.returncode == 130, err
     manifest = json.loads((out / 'manifest.json').read_text())
+    assert proc.returncode == 130, (manifest['counts'], err[-2000:])
     done = [e for e in manifest['looks'] if e['status'] == 'ok']
     assert len(manifest['looks']) == looks and 1 <= len(done) < looks, manifest['counts']
     assert {e['status'] for e in manifest['looks']} <= {'ok', 'cancelled'}
