@@ -1,5 +1,6 @@
 """``quadspot live``: a progressive view of a plot in the browser, following sACN, Art-Net or a replayed show."""
 
+import argparse
 import asyncio
 import ipaddress
 import signal
@@ -24,7 +25,10 @@ examples:
 
 Each pass renders --spp-per-pass samples per pixel with a new seed and adds
 them to the mean; a DMX state that differs from the last restarts the mean
-(through params.update(), no recompilation). After --max-spp samples per
+(through params.update(), no recompilation). With --preview (the default)
+the first frame after a change is one pass on a film half as wide and high
+(a quarter of the time), upscaled, shown sooner and not in the mean; the
+full passes follow. After --max-spp samples per
 pixel the view waits for the next change. HTTP: GET / (the page), /frame.png
 (?exposure=EV), /frame.exr, /state.json, POST /dmx (a snapshot, as
 quadspot dmx values takes). The page, the WebSocket and the DMX receiver
@@ -56,6 +60,9 @@ def add_parser(subparsers):
     p.add_argument('--spp-per-pass', type=int, default=1, metavar='N', help='samples per pixel of a pass (default 1)')
     p.add_argument('--max-spp', type=int, default=4096, metavar='N',
                    help='samples per pixel after which the view waits for a change (default 4096)')
+    p.add_argument('--preview', action=argparse.BooleanOptionalAction, default=True,
+                   help='the first frame after a DMX change rendered on a film half as wide and high, '
+                        'upscaled, then the full passes (default on; --no-preview: full passes only)')
     p.add_argument('--exposure', type=float, default=0.0, metavar='EV', help='the page\'s first exposure (stops)')
     p.add_argument('-q', '--quiet', action='store_true', help='print only the address')
     return p
@@ -150,8 +157,13 @@ def run(args):
     resolution = _check(args)
     scene, stage = load(args, resolution)
     from ..live import Inbox, LiveServer, Progressive
+    from ..live.progressive import PREVIEW_SCALE
     inbox = Inbox()
-    renderer = Progressive(scene, stage, inbox, spp=args.spp_per_pass, max_spp=args.max_spp)
+    try:
+        renderer = Progressive(scene, stage, inbox, spp=args.spp_per_pass, max_spp=args.max_spp,
+                               preview_scale=PREVIEW_SCALE if args.preview and stage is not None else None)
+    except ValueError as error:  # a Mitsuba scene's sensor other than a perspective camera
+        raise CLIError(f'--preview: {error}; give --no-preview') from None
     source = source_of(args, inbox)
     try:
         return asyncio.run(_serve(LiveServer(renderer, source, args.exposure, args.bind), args, source))

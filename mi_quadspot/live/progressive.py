@@ -12,6 +12,13 @@ second; those packets must not restart the average).
 1. takes the inbox's state if it changed, sets it on the scene with
    :meth:`mi_quadspot.dmx.render.DMXStage.apply` (the emitters' traverse keys
    and one ``params.update()``: no new kernel) and empties the accumulator;
+   with a preview sensor (``preview_scale``), the first frame after the change
+   is a *preview*: one pass of the same camera on a film ``preview_scale``
+   times smaller each way (:func:`preview_sensor`, a quarter of the pixels at
+   2, so about a quarter of the time), upscaled to the film's size (nearest
+   pixel, :func:`upscale`) and published with ``preview`` set; it shows the
+   change sooner and is not added to the mean, which stays the mean of the
+   full passes since the change;
 2. renders one pass of ``spp`` samples per pixel with a new seed
    (``mi.render(scene, spp, seed)``) and adds it to the running sum, so the
    image is the mean of the passes since the change: the estimate of
@@ -23,14 +30,15 @@ Once ``max_spp`` samples per pixel are reached it waits for the next change
 (no work without a reason). Work never queues: the thread renders one pass at a
 time and takes only the latest state.
 
-Recompilations are counted from Dr.Jit's kernel history after the first
-published frame (the warm-up): :attr:`Progressive.recompiles` the JIT kernels
+Recompilations are counted from Dr.Jit's kernel history after the warm-up
+(the first pass of each film: the full one and the preview's): :attr:`Progressive.recompiles` the JIT kernels
 whose cache missed (``cache_hit`` false: traced and compiled by LLVM),
 :attr:`Progressive.new_kernels` those and the kernels loaded from the on-disk
 cache (``cache_disk``: new to this process, traced anew; a machine without
 that cache compiles them).
 """
 
+import dataclasses
 import threading
 import time
 from collections import deque
@@ -40,7 +48,10 @@ import numpy as np
 
 from ..colour import luminance
 
-__all__ = ['Inbox', 'Progressive', 'LiveFrame', 'fixture_table']
+__all__ = ['Inbox', 'Progressive', 'LiveFrame', 'fixture_table', 'preview_sensor', 'upscale', 'PREVIEW_SCALE']
+
+#: ``quadspot live``'s preview: the film's width and height over this (2: a quarter of the pixels).
+PREVIEW_SCALE = 2
 
 
 class Inbox:
@@ -105,7 +116,9 @@ def _buffer(data):
 
 @dataclass(frozen=True)
 class LiveFrame:
-    """One published image: the mean of ``spp`` samples per pixel since the last DMX change."""
+    """One published image: the mean of ``spp`` samples per pixel since the last DMX change, or (``preview``)
+    the first frame after a change: one pass of ``spp`` samples per pixel of the smaller preview film,
+    upscaled to the film's size."""
     number: int                  # frames published since the start
     image: np.ndarray            # (height, width, 3) float32, linear
     spp: int
@@ -113,6 +126,42 @@ class LiveFrame:
     latency_ms: float = None     # the last change's packet to the first frame showing it
     time: float = 0.0            # time.monotonic() of the publication
     fixtures: list = field(default_factory=list)
+    preview: bool = False        # the preview film's pass (not in the mean)
+
+
+def preview_sensor(sensor, scale):
+    """A perspective camera as ``sensor`` (its ``to_world``, ``x_fov``, principal point offset, near and far
+    clip, medium and reconstruction filter) on an ``hdrfilm`` ``scale`` times smaller each way (rounded, at
+    least 1 pixel), with an ``independent`` sampler: ``mi.render(scene, sensor=it)`` renders the same view
+    with fewer pixels. Only Mitsuba's ``perspective`` sensor has such a copy here (a ``ValueError`` names
+    another)."""
+    import mitsuba as mi
+    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 1 < scale <= 16):
+        raise ValueError(f'preview_scale = {scale!r}: the film\'s width and height over the preview\'s, '
+                         f'a number above 1 and at most 16')
+    if sensor.class_name() != 'PerspectiveCamera':
+        raise ValueError(f'a preview needs a perspective sensor; the scene\'s is a {sensor.class_name()}')
+    params = mi.traverse(sensor)
+    width, height = (int(v) for v in sensor.film().crop_size())
+    matrix = np.array(params['to_world'].matrix, dtype=np.float64).reshape(4, 4)
+    camera = {'type': 'perspective', 'fov_axis': 'x', 'fov': float(params['x_fov'][0]),
+              'principal_point_offset_x': float(params['principal_point_offset_x'][0]),
+              'principal_point_offset_y': float(params['principal_point_offset_y'][0]),
+              'near_clip': float(params['near_clip']), 'far_clip': float(params['far_clip']),
+              'to_world': mi.ScalarTransform4f(matrix), 'sampler': {'type': 'independent'},
+              'film': {'type': 'hdrfilm', 'width': max(1, round(width / scale)),
+                       'height': max(1, round(height / scale)), 'rfilter': sensor.film().rfilter()}}
+    if sensor.get_medium() is not None:  # the haze the camera stands in
+        camera['medium'] = sensor.get_medium()
+    return mi.load_dict(camera)
+
+
+def upscale(image, height, width):
+    """``image`` (h, w, c) at ``(height, width)`` by the nearest pixel: output pixel centre (i + 1/2) / height
+    of the frame falls in source row floor((i + 1/2) h / height), the same for columns."""
+    rows = ((np.arange(height) + 0.5) * image.shape[0] / height).astype(np.int64)
+    columns = ((np.arange(width) + 0.5) * image.shape[1] / width).astype(np.int64)
+    return image[rows][:, columns]
 
 
 def fixture_table(stage, state, values):
@@ -164,14 +213,17 @@ class Progressive:
     :class:`~mi_quadspot.dmx.render.DMXStage` bound to it, or None: a scene
     without DMX), ``inbox`` (:class:`Inbox`), ``spp`` (samples per pixel of a
     pass), ``max_spp`` (the mean's samples per pixel after which it waits for
-    a change).
+    a change), ``preview_scale`` (None: no preview; a number above 1: the first frame after a change is
+    rendered on a film that many times smaller each way, see the module docstring).
+    :attr:`use_preview` turns the preview off and on between steps (a benchmark compares both).
 
     :meth:`step` runs one pass in the calling thread (what the tests drive);
     :meth:`start` / :meth:`stop` run steps in a thread of their own.
     :attr:`frame` is the latest :class:`LiveFrame` (None before the first).
     """
 
-    def __init__(self, scene, stage=None, inbox=None, spp=1, max_spp=4096, clock=time.monotonic):
+    def __init__(self, scene, stage=None, inbox=None, spp=1, max_spp=4096, clock=time.monotonic,
+                 preview_scale=None):
         if not (isinstance(spp, int) and spp >= 1):
             raise ValueError(f'spp = {spp!r}: the samples per pixel of a pass, an integer from 1')
         if not (isinstance(max_spp, int) and max_spp >= spp):
@@ -188,6 +240,9 @@ class Progressive:
         self._passes = deque(maxlen=32)          # (time, spp, pixels) of the last passes: fps, samples/s
         self._thread, self._stop = None, threading.Event()
         self._history = False
+        self._warm = set()                       # the films whose first pass (the warm-up) is done
+        self.preview_sensor = None if preview_scale is None else preview_sensor(scene.sensors()[0], preview_scale)
+        self.use_preview = self.preview_sensor is not None
         if stage is not None:  # the first step sets the inbox's state (no universe yet: the GDTF Defaults)
             self.inbox.mark()
 
@@ -204,53 +259,66 @@ class Progressive:
             self._history = True
         self.inbox.wake.clear()
         taken = self.inbox.take()
-        if taken is not None:
-            self._apply(*taken)
-        elif self._count >= self.max_spp:
+        changed = taken is not None and self._apply(*taken)
+        if taken is None and self._count >= self.max_spp:
             self.inbox.wake.wait(wait)
             return False
-        image = mi.render(self.scene, spp=self.spp, seed=self.seed)
+        preview = changed and self.use_preview and self.preview_sensor is not None
+        sensor = self.preview_sensor if preview else self.scene.sensors()[0]
+        image = mi.render(self.scene, sensor=sensor, spp=self.spp, seed=self.seed)
         self.seed += 1
         value = np.array(image, dtype=np.float64)[..., :3]
-        compiled, new = _new_kernels(dr.kernel_history())
-        if self.frames == 0:
-            self.warmup_compiles += new
-        else:
-            self.recompiles += compiled
-            self.new_kernels += new
-        self._sum = value * self.spp if self._sum is None or self._count == 0 else self._sum + value * self.spp
-        self._count += self.spp
+        self._count_kernels(dr.kernel_history(), 'preview' if preview else 'full')
         now = self.clock()
         self._passes.append((now, self.spp, value.shape[0] * value.shape[1]))
+        if preview:  # shown, not averaged: the mean stays that of the full passes
+            height, width = (int(v) for v in reversed(self.scene.sensors()[0].film().crop_size()))
+            shown = upscale(value, height, width)
+        else:
+            self._sum = value * self.spp if self._sum is None or self._count == 0 else self._sum + value * self.spp
+            self._count += self.spp
+            shown = self._sum / self._count
         if self._since is not None:
             self.latency_ms = 1e3 * (now - self._since)
             self._since = None
         self.frames += 1
-        self._publish(now)
+        self._publish(LiveFrame(self.frames, shown.astype(np.float32), self.spp if preview else self._count,
+                                self.dmx_frames, self.latency_ms, now, self.fixtures, preview))
         if self._table_stale:  # after the frame: the table never delays the image
             self.fixtures = fixture_table(self.stage, self._state, self._values)
             self._table_stale = False
-            self._publish(now)
+            self._publish(dataclasses.replace(self.frame, fixtures=self.fixtures))
         return True
 
+    def _count_kernels(self, history, film):
+        """The kernels of a pass on ``film`` ('full' or 'preview'): warm-up on that film's first pass,
+        recompiles and new kernels after."""
+        compiled, new = _new_kernels(history)
+        if film not in self._warm:
+            self._warm.add(film)
+            self.warmup_compiles += new
+        else:
+            self.recompiles += compiled
+            self.new_kernels += new
+
     def _apply(self, state, since):
-        """Set ``state`` on the scene (one ``params.update()``) and restart the mean."""
+        """Set ``state`` on the scene (one ``params.update()``) and restart the mean; returns whether it
+        was set."""
         if self.stage is None:
-            return
+            return False
         try:
             self._values = self.stage.apply(state)
         except ValueError as error:  # ProfileError: an angle a profile cannot take; the last frame stays
             self.error = str(error)
-            return
+            return False
         self.error = None
         self._state, self._table_stale = state, True
         self.dmx_frames += 1
         self._count, self._since = 0, since
+        return True
 
-    def _publish(self, now):
-        mean = (self._sum / self._count).astype(np.float32)
-        self.frame = LiveFrame(self.frames, mean, self._count, self.dmx_frames, self.latency_ms, now,
-                               self.fixtures)
+    def _publish(self, frame):
+        self.frame = frame
         for listener in list(self.listeners):
             listener(self.frame)
 

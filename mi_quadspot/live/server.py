@@ -144,8 +144,10 @@ class LiveServer:
         """``{"frame", "spp", "dmx_frames", "dropped_packets", "latency_ms", "recompiles", "fixtures"}`` (the
         issue's keys) and ``fps``, ``samples_per_s``, ``resolution``, ``exposure``, ``packets`` (received),
         ``source``, ``new_kernels`` (the recompiles and the kernels loaded from Dr.Jit's disk cache after the
-        warm-up), ``warmup_compiles``, ``max_spp``, ``error``. ``frame``, ``spp``, ``dmx_frames``,
-        ``latency_ms`` and ``fixtures`` are the published frame's own (a state applied but not yet
+        warm-up), ``warmup_compiles``, ``max_spp``, ``error``, ``preview`` (the frame is the preview of a
+        change: one pass on the smaller preview film, upscaled; ``spp`` is then that pass's samples per
+        preview pixel). ``frame``, ``spp``, ``dmx_frames``,
+        ``latency_ms``, ``preview`` and ``fixtures`` are the published frame's own (a state applied but not yet
         rendered does not show); the table follows its frame by one publication (it is computed after
         the image)."""
         r, frame = self.renderer, self.renderer.frame
@@ -162,7 +164,8 @@ class LiveServer:
                 'samples_per_s': None if samples is None else round(samples),
                 'resolution': shape, 'exposure': self.exposure, 'packets': counts.get('received', 0),
                 'source': self.source.describe() if self.source is not None else 'POST /dmx only',
-                'warmup_compiles': r.warmup_compiles, 'max_spp': r.max_spp, 'error': r.error}
+                'warmup_compiles': r.warmup_compiles, 'max_spp': r.max_spp, 'error': r.error,
+                'preview': frame is not None and frame.preview}
 
     # -- the application --------------------------------------------------------
     def app(self):

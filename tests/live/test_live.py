@@ -179,6 +179,7 @@ def test02_state_json_has_the_issues_keys(live):
     assert {'frame', 'spp', 'dmx_frames', 'dropped_packets', 'latency_ms', 'recompiles', 'fixtures'} <= set(state)
     assert len(state['fixtures']) == 7 and state['resolution'] == [32, 24]
     assert set(state['fixtures'][0]) == {'name', 'dimmer', 'pan', 'tilt', 'zoom', 'rgb'}
+    assert isinstance(state['preview'], bool)   # quadspot live --preview (the default): the frame's flag
 
 
 def test03_sacn_dimmer_brightens_the_frame(live):

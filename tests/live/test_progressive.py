@@ -124,3 +124,47 @@ def test04_the_fixture_table_shows_the_colour_the_beam_emits():
         expected = column / luminance(column)
         assert np.max(np.abs(np.array(row['rgb']) - expected)) < 1e-3, (row, expected)
     assert rows[0]['rgb'][0] > 2 * rows[0]['rgb'][1] > 0, rows[0]  # orange: the gel, not 6000 K white
+
+
+def test05_the_preview_shows_a_change_first_and_stays_out_of_the_mean(rig, tmp_path):
+    """With ``preview_scale=2`` the first frame after a change is the preview: flagged, at the film's size,
+    and equal to ``mi.render`` (same seed) of the plot loaded a second time at half the width and height
+    (``load_stage`` at 16x12, the same DMX state applied: an independent copy of the camera), upscaled here
+    by pixel repetition. The full passes after it average alone (the mean of ``mi.render(seed=1, 2)`` of
+    the scene, 4 spp); a later change previews again; the preview adds no kernel after the warm-up
+    (Dr.Jit's kernel history, over a second change)."""
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.live.progressive import Progressive
+    from mi_quadspot.stage import load_stage, read_mvr
+    scene, stage = rig
+    plot = read_mvr(dmx_files.write_plot(tmp_path / 'plot.mvr')[0])
+    small = load_stage(plot, resolution=(16, 12), spp=2)
+    small_stage = DMXStage(plot, small)
+    state = {1: universe(a5=255, a6=255)}
+    live = Progressive(scene, stage, Inbox(state), spp=2, max_spp=64, preview_scale=2)
+    assert live.step() and live.frame.preview and live.frame.spp == 2 and live.frame.image.shape == (24, 32, 3)
+    small_stage.apply(state)
+    preview = np.array(mi.render(small, spp=2, seed=0), dtype=np.float64)[..., :3]
+    assert preview.shape == (12, 16, 3) and preview.max() > 0
+    upscaled = preview.repeat(2, axis=0).repeat(2, axis=1)
+    assert np.max(np.abs(live.frame.image - upscaled)) < 1e-5 * preview.max()
+    assert live.step() and live.step() and not live.frame.preview and live.frame.spp == 4
+    passes = [np.array(mi.render(scene, spp=2, seed=s), dtype=np.float64)[..., :3] for s in (1, 2)]
+    assert np.max(np.abs(live.frame.image - np.mean(passes, axis=0))) < 1e-5 * passes[0].max()
+    changed = {1: universe(a5=128, a6=255)}
+    for k, values in enumerate((changed, state)):
+        live.inbox.put(values)
+        assert live.step() and live.frame.preview and live.frame.dmx_frames == 2 + k
+        assert live.latency_ms is not None and live.frame.latency_ms == live.latency_ms
+        assert live.step() and not live.frame.preview and live.frame.spp == 2
+        if k == 0:
+            after_first_change = live.recompiles, live.new_kernels
+    assert (live.recompiles, live.new_kernels) == after_first_change
+
+
+def test06_preview_scale_is_checked():
+    """A preview scale of 1 or less (no smaller film) or a non-number is a ValueError naming it."""
+    from mi_quadspot.live.progressive import preview_sensor
+    for scale in (1, 0.5, 'two', 32):
+        with pytest.raises(ValueError, match='preview_scale'):
+            preview_sensor(None, scale)

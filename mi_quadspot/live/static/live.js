@@ -54,7 +54,7 @@
     $('error').textContent = state.error || '';
     if (state.frame === undefined) return;
     text('frame-number', state.frame);
-    text('spp', state.spp);
+    text('spp', state.preview ? state.spp + ' (preview)' : state.spp);
     text('fps', state.fps, 1);
     text('samples', state.samples_per_s === null ? null : (state.samples_per_s / 1e6).toFixed(2) + ' M');
     text('latency', state.latency_ms, 0);
