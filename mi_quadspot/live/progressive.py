@@ -215,7 +215,8 @@ class Progressive:
     pass), ``max_spp`` (the mean's samples per pixel after which it waits for
     a change), ``preview_scale`` (None: no preview; a number above 1: the first frame after a change is
     rendered on a film that many times smaller each way, see the module docstring).
-    :attr:`use_preview` turns the preview off and on between steps (a benchmark compares both).
+    :attr:`use_preview` turns the preview off and on between steps, :attr:`preview_sensor` (a
+    :func:`preview_sensor`) may be replaced between them (a benchmark compares them).
 
     :meth:`step` runs one pass in the calling thread (what the tests drive);
     :meth:`start` / :meth:`stop` run steps in a thread of their own.
@@ -240,7 +241,7 @@ class Progressive:
         self._passes = deque(maxlen=32)          # (time, spp, pixels) of the last passes: fps, samples/s
         self._thread, self._stop = None, threading.Event()
         self._history = False
-        self._warm = set()                       # the films whose first pass (the warm-up) is done
+        self._warm = set()                       # the film sizes whose first pass (the warm-up) is done
         self.preview_sensor = None if preview_scale is None else preview_sensor(scene.sensors()[0], preview_scale)
         self.use_preview = self.preview_sensor is not None
         if stage is not None:  # the first step sets the inbox's state (no universe yet: the GDTF Defaults)
@@ -268,7 +269,7 @@ class Progressive:
         image = mi.render(self.scene, sensor=sensor, spp=self.spp, seed=self.seed)
         self.seed += 1
         value = np.array(image, dtype=np.float64)[..., :3]
-        self._count_kernels(dr.kernel_history(), 'preview' if preview else 'full')
+        self._count_kernels(dr.kernel_history(), tuple(int(v) for v in sensor.film().crop_size()))
         now = self.clock()
         self._passes.append((now, self.spp, value.shape[0] * value.shape[1]))
         if preview:  # shown, not averaged: the mean stays that of the full passes
@@ -291,8 +292,8 @@ class Progressive:
         return True
 
     def _count_kernels(self, history, film):
-        """The kernels of a pass on ``film`` ('full' or 'preview'): warm-up on that film's first pass,
-        recompiles and new kernels after."""
+        """The kernels of a pass on a ``film`` of that (width, height) (a render kernel per film size):
+        warm-up on its first pass, recompiles and new kernels after."""
         compiled, new = _new_kernels(history)
         if film not in self._warm:
             self._warm.add(film)
