@@ -61,7 +61,7 @@ THEATRE = STAGE_DIR / 'scene_objects.mvr'
 PASSES = 4
 
 #: The preview modes compared: name, the preview film's scale (None: no preview).
-MODES = (('preview 1/2', 2), ('preview 1/4', 4), ('no preview', None))
+MODES = (('preview 2x (1/4 of the pixels)', 2), ('preview 4x (1/16)', 4), ('no preview', None))
 
 
 def load(resolution, haze):
@@ -253,7 +253,7 @@ def main():
     parser.add_argument('--resolution', default='480x270')
     parser.add_argument('--haze', type=float, default=0.05)
     parser.add_argument('--changes', type=int, default=10, help='DMX changes per preview mode and configuration')
-    parser.add_argument('--rounds', type=int, default=5)
+    parser.add_argument('--rounds', type=int, default=9)
     args = parser.parse_args()
     resolution = tuple(int(x) for x in args.resolution.lower().split('x'))
     changes, rounds = (5, 3) if args.quick else (args.changes, args.rounds)

@@ -26,10 +26,10 @@ examples:
 Each pass renders --spp-per-pass samples per pixel with a new seed and adds
 them to the mean; a DMX state that differs from the last restarts the mean
 (through params.update(), no recompilation). With --preview (the default)
-the first frame after a change is one pass on a film half as wide and high
-(a quarter of the time), upscaled, shown sooner and not in the mean; the
-full passes follow. After --max-spp samples per
-pixel the view waits for the next change. HTTP: GET / (the page), /frame.png
+the first frame after a change is one pass on a film --preview-scale times
+smaller each way (2: a quarter of the pixels, about a quarter of the time),
+upscaled, shown sooner and not in the mean; the full passes follow. After
+--max-spp samples per pixel the view waits for the next change. HTTP: GET / (the page), /frame.png
 (?exposure=EV), /frame.exr, /state.json, POST /dmx (a snapshot, as
 quadspot dmx values takes). The page, the WebSocket and the DMX receiver
 bind to 127.0.0.1 unless --bind says otherwise. Ctrl-C stops it.
@@ -61,8 +61,12 @@ def add_parser(subparsers):
     p.add_argument('--max-spp', type=int, default=4096, metavar='N',
                    help='samples per pixel after which the view waits for a change (default 4096)')
     p.add_argument('--preview', action=argparse.BooleanOptionalAction, default=True,
-                   help='the first frame after a DMX change rendered on a film half as wide and high, '
-                        'upscaled, then the full passes (default on; --no-preview: full passes only)')
+                   help='the first frame after a DMX change rendered on a film --preview-scale times '
+                        'smaller each way, upscaled, then the full passes (default on; --no-preview: full '
+                        'passes only)')
+    p.add_argument('--preview-scale', type=float, default=2.0, metavar='S',
+                   help='the film\'s width and height over the preview\'s, above 1 and at most 16 (default 2: '
+                        'a quarter of the pixels, about a quarter of the time; 4: a sixteenth)')
     p.add_argument('--exposure', type=float, default=0.0, metavar='EV', help='the page\'s first exposure (stops)')
     p.add_argument('-q', '--quiet', action='store_true', help='print only the address')
     return p
@@ -70,6 +74,7 @@ def add_parser(subparsers):
 
 def _check(args):
     """The options' errors before anything loads."""
+    from ..live.progressive import check_preview_scale
     from ..live.server import check_exposure
     if args.loop and not args.replay:
         raise CLIError('--loop repeats a --replay show; give --replay SHOW')
@@ -89,6 +94,7 @@ def _check(args):
         raise CLIError(f'--haze {args.haze}: sigma_t is an extinction per metre, from 0 (exclusive) to {MAX_HAZE:g}')
     try:
         check_exposure(args.exposure, '--exposure')
+        check_preview_scale(args.preview_scale, '--preview-scale')
         check_render_size(*resolution, args.spp_per_pass, what='--resolution')
     except (ValueError, SceneError) as error:
         raise CLIError(str(error)) from None
@@ -157,11 +163,10 @@ def run(args):
     resolution = _check(args)
     scene, stage = load(args, resolution)
     from ..live import Inbox, LiveServer, Progressive
-    from ..live.progressive import PREVIEW_SCALE
     inbox = Inbox()
     try:
         renderer = Progressive(scene, stage, inbox, spp=args.spp_per_pass, max_spp=args.max_spp,
-                               preview_scale=PREVIEW_SCALE if args.preview and stage is not None else None)
+                               preview_scale=args.preview_scale if args.preview and stage is not None else None)
     except ValueError as error:  # a Mitsuba scene's sensor other than a perspective camera
         raise CLIError(f'--preview: {error}; give --no-preview') from None
     source = source_of(args, inbox)

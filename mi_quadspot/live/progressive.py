@@ -48,10 +48,7 @@ import numpy as np
 
 from ..colour import luminance
 
-__all__ = ['Inbox', 'Progressive', 'LiveFrame', 'fixture_table', 'preview_sensor', 'upscale', 'PREVIEW_SCALE']
-
-#: ``quadspot live``'s preview: the film's width and height over this (2: a quarter of the pixels).
-PREVIEW_SCALE = 2
+__all__ = ['Inbox', 'Progressive', 'LiveFrame', 'fixture_table', 'preview_sensor', 'upscale', 'check_preview_scale']
 
 
 class Inbox:
@@ -136,9 +133,7 @@ def preview_sensor(sensor, scale):
     with fewer pixels. Only Mitsuba's ``perspective`` sensor has such a copy here (a ``ValueError`` names
     another)."""
     import mitsuba as mi
-    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 1 < scale <= 16):
-        raise ValueError(f'preview_scale = {scale!r}: the film\'s width and height over the preview\'s, '
-                         f'a number above 1 and at most 16')
+    check_preview_scale(scale)
     if sensor.class_name() != 'PerspectiveCamera':
         raise ValueError(f'a preview needs a perspective sensor; the scene\'s is a {sensor.class_name()}')
     params = mi.traverse(sensor)
@@ -154,6 +149,15 @@ def preview_sensor(sensor, scale):
     if sensor.get_medium() is not None:  # the haze the camera stands in
         camera['medium'] = sensor.get_medium()
     return mi.load_dict(camera)
+
+
+def check_preview_scale(scale, name='preview_scale'):
+    """``scale`` (the film's width and height over the preview's) if it is a number above 1 (a smaller
+    film) and at most 16, else a ``ValueError`` naming ``name``."""
+    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 1 < scale <= 16):
+        raise ValueError(f'{name} = {scale!r}: the film\'s width and height over the preview\'s, '
+                         f'a number above 1 and at most 16')
+    return scale
 
 
 def upscale(image, height, width):

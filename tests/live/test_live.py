@@ -142,6 +142,7 @@ def mover_values(dimmer):
     (['--haze', '-1'], '--haze -1.0'),
     (['--exposure', '40'], '--exposure 40.0: a number of stops from -20 to 20'),
     (['--sacn', '0'], "--sacn '0': 0 is outside 1-63999"),
+    (['--preview-scale', '1'], "--preview-scale = 1.0: the film's width and height over the preview's"),
 ])
 def test00_bad_options_are_one_line_errors(tmp_path, capsys, argv, words):
     """Each bad option: exit code 2 and one line ``quadspot: error:`` naming the option, the value and what
