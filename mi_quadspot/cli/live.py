@@ -27,12 +27,13 @@ Each pass renders --spp-per-pass samples per pixel with a new seed and adds
 them to the mean; a DMX state that differs from the last restarts the mean
 (through params.update(), no recompilation). With --preview (the default)
 the first frame after a change is one pass on a film --preview-scale times
-smaller each way (2: a quarter of the pixels, about a quarter of the time),
-upscaled, shown sooner and not in the mean; the full passes follow. After
---max-spp samples per pixel the view waits for the next change. HTTP: GET / (the page), /frame.png
-(?exposure=EV), /frame.exr, /state.json, POST /dmx (a snapshot, as
-quadspot dmx values takes). The page, the WebSocket and the DMX receiver
-bind to 127.0.0.1 unless --bind says otherwise. Ctrl-C stops it.
+smaller each way (2: a quarter of the pixels, a third of the time on the
+theatre), upscaled, shown sooner and not in the mean; the full passes
+follow. After --max-spp samples per pixel the view waits for the next
+change. HTTP: GET / (the page), /frame.png (?exposure=EV), /frame.exr,
+/state.json, POST /dmx (a snapshot, as quadspot dmx values takes). The page,
+the WebSocket and the DMX receiver bind to 127.0.0.1 unless --bind says
+otherwise. Ctrl-C stops it.
 """
 
 
@@ -66,7 +67,7 @@ def add_parser(subparsers):
                         'passes only)')
     p.add_argument('--preview-scale', type=float, default=2.0, metavar='S',
                    help='the film\'s width and height over the preview\'s, above 1 and at most 16 (default 2: '
-                        'a quarter of the pixels, about a quarter of the time; 4: a sixteenth)')
+                        'a quarter of the pixels; 4: a sixteenth)')
     p.add_argument('--exposure', type=float, default=0.0, metavar='EV', help='the page\'s first exposure (stops)')
     p.add_argument('-q', '--quiet', action='store_true', help='print only the address')
     return p

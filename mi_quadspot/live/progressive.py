@@ -14,8 +14,9 @@ second; those packets must not restart the average).
    and one ``params.update()``: no new kernel) and empties the accumulator;
    with a preview sensor (``preview_scale``), the first frame after the change
    is a *preview*: one pass of the same camera on a film ``preview_scale``
-   times smaller each way (:func:`preview_sensor`, a quarter of the pixels at
-   2, so about a quarter of the time), upscaled to the film's size (nearest
+   times smaller each way (:func:`preview_sensor`; at 2 a quarter of the
+   pixels, a third of a pass's time on the 72-beam theatre: each render has a
+   fixed cost of its own), upscaled to the film's size (nearest
    pixel, :func:`upscale`) and published with ``preview`` set; it shows the
    change sooner and is not added to the mean, which stays the mean of the
    full passes since the change;
@@ -30,9 +31,10 @@ Once ``max_spp`` samples per pixel are reached it waits for the next change
 (no work without a reason). Work never queues: the thread renders one pass at a
 time and takes only the latest state.
 
-Recompilations are counted from Dr.Jit's kernel history after the warm-up
-(the first pass of each film: the full one and the preview's): :attr:`Progressive.recompiles` the JIT kernels
-whose cache missed (``cache_hit`` false: traced and compiled by LLVM),
+Recompilations are counted from Dr.Jit's kernel history after the warm-up (the
+first pass on each film size: the full one and the preview's):
+:attr:`Progressive.recompiles` the JIT kernels whose cache missed
+(``cache_hit`` false: traced and compiled by LLVM),
 :attr:`Progressive.new_kernels` those and the kernels loaded from the on-disk
 cache (``cache_disk``: new to this process, traced anew; a machine without
 that cache compiles them).
