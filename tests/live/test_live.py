@@ -142,6 +142,7 @@ def mover_values(dimmer):
     (['--haze', '-1'], '--haze -1.0'),
     (['--exposure', '40'], '--exposure 40.0: a number of stops from -20 to 20'),
     (['--sacn', '0'], "--sacn '0': 0 is outside 1-63999"),
+    (['--preview-scale', '1'], "--preview-scale = 1.0: the film's width and height over the preview's"),
 ])
 def test00_bad_options_are_one_line_errors(tmp_path, capsys, argv, words):
     """Each bad option: exit code 2 and one line ``quadspot: error:`` naming the option, the value and what
@@ -179,6 +180,7 @@ def test02_state_json_has_the_issues_keys(live):
     assert {'frame', 'spp', 'dmx_frames', 'dropped_packets', 'latency_ms', 'recompiles', 'fixtures'} <= set(state)
     assert len(state['fixtures']) == 7 and state['resolution'] == [32, 24]
     assert set(state['fixtures'][0]) == {'name', 'dimmer', 'pan', 'tilt', 'zoom', 'rgb'}
+    assert isinstance(state['preview'], bool)   # quadspot live --preview (the default): the frame's flag
 
 
 def test03_sacn_dimmer_brightens_the_frame(live):
