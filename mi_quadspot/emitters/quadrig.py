@@ -31,7 +31,7 @@ from .quadspot import cutoff_band, cutoff_edge
 from .selection.bvh import LightTree
 from .selection.grid import LightGrid
 from .selection.power import Power
-from .tables import SAFE_ANGLES, Family, family_key, luminance, per_family, table
+from .tables import SAFE_ANGLES, Family, family_key, per_family, table, upload
 
 __all__ = ['QuadRig', 'rig_dict', 'quadspot_dicts', 'fixture_records', 'attach_scene', 'is_rig']
 
@@ -368,7 +368,8 @@ class QuadRig(DeltaLight):
         colors = np.array([_channels(f.intensity, channels) for f in fixtures], dtype=np.float64)
         self.m_intensity = mi.Spectrum(*[mi.Float(colors[:, k]) for k in range(channels)])
         by_power = np.array([f.power is not None for f in fixtures])
-        self.m_by_power = mi.Bool(by_power)
+        self.m_by_power, self.m_by_power_np = mi.Bool(by_power), by_power
+        self.m_members = [np.nonzero(kind == g)[0] for g in range(len(self.m_families))]
         self.m_power = mi.Float([f.power or 0.0 for f in fixtures]) if by_power.any() else None
         m = np.stack([f.matrix for f in fixtures])  # (n, 4, 4)
         self.m_to_world = mi.AffineTransform4f(mi.Matrix4f(*[mi.Float(m[:, r, c]) for r in range(4)
@@ -392,165 +393,301 @@ class QuadRig(DeltaLight):
         """New references to the current arrays: what a refused update restores."""
         self.m_saved = {name: type(value)(value) for name, value in self._arrays().items()}
 
+    def _read(self, names):
+        """The arrays ``names`` (traverse names) as detached NumPy float64: angles (N), intensity
+        (channels x N), power (N), to_world (4 x 4 x N)."""
+        arrays = self._arrays()
+        out = {}
+        for name in names:
+            value = arrays[name].matrix if name == 'to_world' else arrays[name]
+            value = np.array(dr.detach(value), dtype=np.float64)
+            out[name] = value.reshape(4, 4, -1) if name == 'to_world' else \
+                value.reshape(-1, self.m_count) if name == 'intensity' else value.reshape(-1)
+        return out
+
     def parameters_changed(self, keys=None):
+        """Validate and take the new values of the traverse keys ``keys`` (all when None or empty).
+
+        Only what changed is checked and rebuilt (the values are compared with the last accepted
+        ones): intensity or power changes refresh the per-fixture weights, the light tree's node
+        energies and the cells' distributions; angle changes the profiles (NumPy, uploaded); to_world
+        or cone changes the light tree's bounds (a refit) and the light grid. A refused update raises
+        ProfileError naming the fixture and the parameter and leaves the rig as it was.
+        """
+        arrays = self._arrays()
+        first = not hasattr(self, 'm_values')
+        names = [k for k in (keys or ()) if k in arrays] if keys and not first else list(arrays)
+        n = self.m_count
         try:
-            self._validate()
+            for name in names:
+                if dr.width(arrays[name]) != n:
+                    raise ProfileError(f"quadrig: {name} has {dr.width(arrays[name])} entries; the rig has "
+                                       f"{n} fixtures ({', '.join(self.m_fixture_names[:5])}...)")
+            values = self._read(names)
+            changed = {k for k, v in values.items() if first or not np.array_equal(v, self.m_values[k])}
+            check = self._validate({**(self.m_values if not first else {}), **values}, changed)
         except ProfileError:
-            for name, value in self._arrays().items():  # leave the rig as it was
+            for name, value in arrays.items():  # leave the rig as it was
                 mi.set_property(value, self.m_saved[name])
             raise
+        if first:
+            self.m_values = {}
+        self.m_values.update(values)
+        self.m_check = check
         self._save()
-        self._derive()
+        self._derive(changed, first)
 
-    def _validate(self):
-        """Raise ProfileError naming the fixture and the parameter for any invalid entry (the checks of :mod:`.fixture`)."""
-        n, names = self.m_count, self.m_fixture_names
-        for name, value in self._arrays().items():
-            if dr.width(value) != n:
-                raise ProfileError(f"quadrig: {name} has {dr.width(value)} entries; the rig has "
-                                   f"{n} fixtures ({', '.join(names[:5])}...)")
-        kind = self.m_kind_np
-        angles = {name: np.array(dr.detach(v), dtype=np.float64) for name, v in self.m_angles.items()}
-        intensity = np.array(dr.detach(self.m_intensity), dtype=np.float64).reshape(-1, n)
-        check_intensity(intensity, names)
-        by_power = np.array(self.m_by_power, dtype=bool).reshape(-1)
-        power = np.zeros(n) if self.m_power is None else np.array(dr.detach(self.m_power), dtype=np.float64)
-        if self.m_power is not None:
+    # -- validation -----------------------------------------------------
+    def _validate(self, values, changed):
+        """Raise ProfileError naming the fixture and the parameter for any invalid entry (the checks of
+        :mod:`.fixture`), checking the entries of ``changed`` (traverse names); ``values``: every
+        array as NumPy (:meth:`_read`). Returns → the state of the profile checks (:meth:`_check_angles`)."""
+        names = self.m_fixture_names
+        angle_names = [k for k in self.m_angles if k in changed]
+        if 'intensity' in changed:
+            check_intensity(values['intensity'], names)
+        by_power = self.m_by_power_np
+        power = values.get('power', np.zeros(self.m_count))
+        if 'power' in changed:
             check_power(power, by_power, names)
-        check_to_world(np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64), 'quadrig: ', names)
+        if 'to_world' in changed:
+            check_to_world(values['to_world'], 'quadrig: ', names)
         check_sampling_weight(self.sampling_weight(), f"quadrig '{self.id()}': ")
-        largest = intensity.max(axis=0)
-        emitted = 0.0  # the rig's flux, W: what sample_ray weighs every ray with
+        angles = {k: values[k] for k in self.m_angles}
+        check = self._check_angles(angles) if angle_names or not hasattr(self, 'm_check') else self.m_check
+        if angle_names or check['failure'] is not None or {'intensity', 'power'} & changed:
+            self._check_emitted(check, values['intensity'], by_power, power)
+        return check
+
+    def _check_angles(self, angles):
+        """Every family's angles: entries of angles a family does not take stay 0, and each distinct
+        set of angles passes :func:`profiles.check_parameters` and the single-precision check of its
+        versines (:func:`profiles.check_representable`), once: what passed is remembered
+        (``m_passed``), so that an update checks only angles not seen before.
+
+        Returns → dict ``groups`` (per family and distinct angles in the order of the fixtures:
+        (family, angles, fixture indices, profile)), ``flux`` and ``peak`` per fixture (NaN
+        past a failure), ``failure`` (None or (position among the groups, ProfileError)).
+        """
+        names, n = self.m_fixture_names, self.m_count
+        passed = self.__dict__.setdefault('m_passed', {})
+        if len(passed) > 1 << 16:
+            passed.clear()
+        flux, peak = np.full(n, np.nan), np.full(n, np.nan)
+        groups, failure = [], None
         for g, fam in enumerate(self.m_families):
-            members = np.nonzero(kind == g)[0]
+            members = self.m_members[g]
             for name, values in angles.items():
-                if name not in fam.names and np.any(values[members] != 0):
-                    i = members[np.nonzero(values[members] != 0)[0][0]]
-                    raise ProfileError(f"quadrig: fixture '{names[i]}' ({fam.describe()}) "
-                                       f"does not take {name}; its entry must stay 0, not {values[i]:g}")
-            groups = {}  # fixtures of equal angles are checked once, their intensities together
-            for i in members:
-                groups.setdefault(tuple(float(angles[k][i]) for k in fam.names), []).append(i)
-            for key, index in groups.items():
-                given, index = dict(zip(fam.names, key)), np.array(index)
-                where = f"quadrig: fixture '{names[index[0]]}': "
-                try:
-                    if fam.measured is None:
-                        profiles.check_parameters(fam.profile, **given)
-                        exact = profiles.make_profile(fam.profile, **given)
-                        if fam.texture is not None and not exact.cutoff_angle() < 180:
-                            raise ProfileError("texture: a projected texture (gobo) needs an outer cone "
-                                               "narrower than 180 degrees (set cutoff_angle)")
-                    else:
-                        exact = fam.measured
-                except ProfileError as error:
-                    raise ProfileError(f"{where}{error}") from None
-                peak = profiles.to_float(exact.intensity_scale)
+                stray = np.nonzero(values[members] != 0)[0] if name not in fam.names else ()
+                if len(stray):
+                    i = members[stray[0]]
+                    failure = (len(groups) - 0.5, ProfileError(
+                        f"quadrig: fixture '{names[i]}' ({fam.describe()}) does not take {name}; its entry "
+                        f"must stay 0, not {values[i]:g}"))
+                    break
+            if failure is not None:
+                break
+            # Fixtures of equal angles are checked once, their intensities together; groups in the
+            # order of their first fixture, as the messages name the first.
+            if fam.names:
+                rows = np.stack([angles[k][members] for k in fam.names], axis=1)
+                keys, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+                inverse = inverse.reshape(-1)
+            else:  # a measured table: one group
+                keys, first, inverse = np.zeros((1, 0)), np.zeros(1, np.int64), np.zeros(len(members), np.int64)
+            rank = np.argsort(first)
+            by_group = np.argsort(inverse, kind='stable')
+            bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=len(keys)))])
+            for u in rank:
+                key = tuple(float(v) for v in keys[u])
+                index = members[by_group[bounds[u]:bounds[u + 1]]]
+                memo = passed.get((g, key))
+                if memo is None:
+                    try:
+                        memo = self._check_group(fam, key, index)
+                    except ProfileError as error:
+                        failure = (len(groups), error)
+                        break
+                    passed[(g, key)] = memo
+                groups.append((g, key, index, memo[0]))
+                flux[index], peak[index] = memo[1], memo[2]
+            if failure is not None:
+                break
+        return {'groups': groups, 'flux': flux, 'peak': peak, 'failure': failure}
 
-                def scale_of(flux, index=index, peak=peak):
-                    return np.where(by_power[index], power[index] / flux, peak)
+    def _group_labels(self, fam, index):
+        return [f"quadrig: fixture '{self.m_fixture_names[i]}' ({fam.describe()}) " for i in index]
 
-                labels = [f"quadrig: fixture '{names[i]}' ({fam.describe()}) " for i in index]
-                flux = check_representable(labels[0], exact, given, scale_of, largest[index], labels,
-                                           np.where(by_power[index], power[index], np.nan))
-                emitted += float(np.sum(scale_of(flux) * largest[index] * flux))
+    def _check_group(self, fam, key, index):
+        """One distinct set of angles ``key`` of family ``fam`` (fixtures ``index``): the profile's
+        parameters and its versines. Returns → (profile, flux, peak)."""
+        given = dict(zip(fam.names, key))
+        where = f"quadrig: fixture '{self.m_fixture_names[index[0]]}': "
+        try:
+            if fam.measured is None:
+                profiles.check_parameters(fam.profile, **given)
+                exact = profiles.make_profile(fam.profile, **given)
+                if fam.texture is not None and not exact.cutoff_angle() < 180:
+                    raise ProfileError("texture: a projected texture (gobo) needs an outer cone "
+                                       "narrower than 180 degrees (set cutoff_angle)")
+            else:
+                exact = fam.measured
+        except ProfileError as error:
+            raise ProfileError(f"{where}{error}") from None
+        peak = profiles.to_float(exact.intensity_scale)
+        flux = check_representable(self._group_labels(fam, index)[0], exact, given, lambda flux: peak, 0.0)
+        return exact, flux, peak
+
+    def _check_emitted(self, check, intensity, by_power, power):
+        """The axis intensities and the rig's flux within single precision (vectorised over the
+        fixtures; an error as :func:`profiles.check_representable` gives it for the first failing
+        group), then any failure of :meth:`_check_angles` that comes before."""
+        flux, peak = check['flux'], check['peak']
+        largest = np.maximum(intensity.max(axis=0), 0.0)
+        checked = np.isfinite(flux)
+        safe = np.where(checked, flux, 1.0)
+        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+            axis = np.where(by_power, power / safe, peak) * largest
+            bad = checked & ~(np.isfinite(axis) & (axis <= FLOAT32_MAX) & (axis * safe <= FLOAT32_MAX))
+        failure = check['failure']
+        if bad.any():
+            at = next(k for k, (_, _, index, _) in enumerate(check['groups']) if bad[index].any())
+            if failure is None or at < failure[0]:
+                g, key, index, exact = check['groups'][at]
+                fam = self.m_families[g]
+                labels = self._group_labels(fam, index)
+                check_representable(labels[0], exact, dict(zip(fam.names, key)),
+                                    lambda f: np.where(by_power[index], power[index] / f, peak[index]),
+                                    largest[index], labels, np.where(by_power[index], power[index], np.nan))
+        if failure is not None:
+            raise failure[1]
+        emitted = float(np.sum(np.where(by_power, power / safe, peak) * largest * safe))
         if not emitted <= FLOAT32_MAX:
             raise ProfileError(f"quadrig '{self.id()}': its fixtures emit {emitted:.4g} W in all, beyond single "
                                f"precision (at most {FLOAT32_MAX:.4g} W): every emitted ray of the rig "
                                f"carries the total")
 
-    def _derive(self):
-        """Detached per-fixture values, the emission distribution, the light tree and the selection (one place)."""
+    # -- what the kernels read ------------------------------------------
+    def _profile_arrays(self, angles):
+        """Per fixture (NumPy, from the angles as stored): ``flux`` (sr), ``peak`` (W/sr per unit
+        of intensity at D = 1), ``u_given`` (versine of the outer cone as given), ``u_select`` (the
+        same with each cutoff widened across the band of :func:`quadspot.cutoff_band`, what the
+        selection evaluates, so that a fixture is chosen wherever its derivative is non-zero too),
+        and ``widened`` (the angles with the widened cutoffs)."""
         n = self.m_count
-        for value in self._arrays().values():
-            dr.make_opaque(value)
-        det = {name: dr.detach(v) for name, v in self.m_angles.items()}
-        flux = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.flux()), det)
-        # What the selection evaluates: the profiles, with each cutoff cone widened across the band
-        # that carries its step's derivative (cutoff_edge), so that a fixture is chosen wherever
-        # its derivative is non-zero too (a point just outside the cone, lit by no other fixture,
-        # then draws this one and adds 0 to the image).
-        importance = self._widened_cutoffs(det)
-        u_end = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.u_end), importance)
-        u_given = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.u_end), det)
-        # W/sr per unit of intensity at the distribution's peak (D = 1 for every family): 1 for the
-        # analytic profiles, a measured table's peak over its efficacy.
-        peak = self._per_family(self.m_kind, lambda fam, prof, mask: mi.Float(prof.intensity_scale), det)
-        intensity = dr.detach(self.m_intensity)
-        scale = peak if self.m_power is None else \
-            dr.select(self.m_by_power, dr.detach(self.m_power) / flux, peak)
-        lum = luminance(intensity) * scale
-        # The selection needs only relative weights: each fixture's luminance over the rig's
-        # largest, so that no importance I D cos / r^2 overflows float32 near a bright fixture
-        # (an axis intensity of 1e38 W/sr is valid, and its importance at 0.1 m would be inf).
-        lum_np = np.array(lum, dtype=np.float64)
-        relative = lum_np / lum_np.max() if lum_np.max() > 0 else lum_np
-        # Detached copies for importance: choices never carry derivatives (p_i is a constant of
-        # the estimator I D / r^2 / p_i, whose expectation is the sum over fixtures).
-        self.m_det = {'lum': table(mi.Float(relative), n), 'flux': table(mi.Float(flux), n),
-                      'peak': table(mi.Float(peak), n)}
-        radiant_flux = lum_np * np.array(flux, dtype=np.float64)  # W, in float64 (the total may be large)
-        # The beam table (beam_cones): Y of the axis intensity, and the outer cone as given.
-        self.m_beam_weight = mi.luminance(intensity) * scale if dr.size_v(mi.Spectrum) == 3 else lum
-        dr.eval(u_end, u_given, self.m_beam_weight)
-        for g, fam in enumerate(self.m_families):  # a measured table's Dr.Jit arrays, made before any
-            if fam.measured is not None:          # kernel is traced
-                fam.measured._tables(mi.Float(0.0))
-            fam.precompute(importance, self.m_kind == g)
-            if 'cutoff_angle' in fam.names:  # the selection's cutoff is widened: the given one apart
-                fam.precompute(det, self.m_kind == g, 'emit')
+        out = {k: np.zeros(n) for k in ('flux', 'peak', 'u_given', 'u_select')}
+        widened = dict(angles)
+        if 'cutoff_angle' in angles:
+            widened['cutoff_angle'] = angles['cutoff_angle'].copy()
+        for g, fam in enumerate(self.m_families):
+            members = self.m_members[g]
+            if fam.measured is not None:
+                prof = fam.measured
+                out['u_select'][members] = float(prof.u_end)
             else:
-                fam.built['emit'] = fam.built.get('select')
-        self.m_emission = Power(radiant_flux)
-        self.m_total_flux = self.m_emission.total
-        m = np.array(dr.detach(self.m_to_world.matrix), dtype=np.float64).reshape(4, 4, n)
-        positions = m[:3, 3, :].T
-        axes = m[:3, 2, :].T
-        axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-30)
-        u = np.array(u_end, dtype=np.float64)
-        theta_e = 2 * np.arcsin(np.sqrt(np.clip(0.5 * u, 0, 1)))
-        theta_e = np.minimum(theta_e * (1 + CONE_MARGIN[0]) + CONE_MARGIN[1], math.pi)
-        self.m_cones = (positions, axes, theta_e)
-        u_given = np.array(u_given, dtype=np.float64)
-        self.m_beams = {'position': positions, 'axis': axes,
-                        'cos_cutoff': np.where(u_given >= 2, -1.0, 1.0 - np.minimum(u_given, 2.0))}
-        # What the selection loops read per fixture: its position and world-to-local linear map
-        # (inverted here once, not per loop step).
-        linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
-        to_local = np.linalg.inv(linear)
-        tables = {'kind': self.m_kind_table, 'lum': self.m_det['lum'],
-                  'position': table(mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)])),
-                  'axis': table(mi.Vector3f(*[mi.Float(axes[:, k]) for k in range(3)])),
-                  'to_local': table(mi.Matrix3f(*[mi.Float(to_local[:, r, c]) for r in range(3)
-                                                  for c in range(3)])),
-                  'by_family': self.m_by_family, 'family_start': self.m_family_start}
-        # Rotations times a uniform scale keep angles: a rotationally symmetric profile then needs
-        # the angle to the world beam axis only (see Importance.falloff).
-        gram = np.einsum('nki,nkj->nij', linear, linear)
-        scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
-        similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
-        self.m_importance = selection.Importance(self.m_families, tables, similar)
-        self.m_tree = LightTree(self.m_importance, positions, axes, theta_e, relative)
-        self._build_selection()
-        # The count too, or the exact loops' bound would be a literal of the kernel.
-        self.m_count_opaque = dr.opaque(mi.UInt32, n)
-        self.m_by_power_table = table(mi.Bool(self.m_by_power))
-        dr.make_opaque(self.m_kind, self.m_by_power)
-
-    def _widened_cutoffs(self, angles):
-        """``angles`` with every cutoff angle widened by the band of :func:`quadspot.cutoff_band`."""
-        if 'cutoff_angle' not in angles:
-            return angles
-
-        def widened(fam, prof, lanes):
-            u_cutoff = profiles.angle_to_u(dr.select(lanes, angles['cutoff_angle'], SAFE_ANGLES['cutoff_angle']))
-            if 'cutoff_angle' not in fam.names:
-                return angles['cutoff_angle']
-            band = cutoff_band(fam.make(angles, lanes, without='cutoff_angle'), u_cutoff)
-            return dr.select(band > 0, profiles.u_to_angle(u_cutoff + band), angles['cutoff_angle'])
-        out = dict(angles)
-        out['cutoff_angle'] = mi.Float(self._per_family(self.m_kind, widened, angles))
+                given = {k: angles[k][members] for k in fam.names}
+                prof = profiles.make_profile(fam.profile, check=False, **given)
+                out['u_select'][members] = prof.u_end
+                if 'cutoff_angle' in fam.names:
+                    u_cutoff = profiles.angle_to_u(given['cutoff_angle'])
+                    open_ = profiles.make_profile(fam.profile, check=False,
+                                                  **{k: v for k, v in given.items() if k != 'cutoff_angle'})
+                    band = cutoff_band(open_, u_cutoff)
+                    wide = np.where(band > 0, profiles.u_to_angle(u_cutoff + band), given['cutoff_angle'])
+                    widened['cutoff_angle'][members] = wide
+                    out['u_select'][members] = profiles.make_profile(
+                        fam.profile, check=False, **{**given, 'cutoff_angle': wide}).u_end
+            out['flux'][members] = prof.flux()
+            out['peak'][members] = profiles.to_float(prof.intensity_scale)
+            out['u_given'][members] = prof.u_end
+        out['widened'] = widened
         return out
+
+    def _derive(self, changed, first=False):
+        """Detached per-fixture values, the emission distribution, the light tree and the selection,
+        for what ``changed`` (traverse names; all on the first call). NumPy throughout, uploaded as
+        opaque tables: an update traces no kernel (but the light grid's, where a cone changed)."""
+        n = self.m_count
+        values = self.m_values
+        arrays = self._arrays()
+        for name in changed:
+            dr.make_opaque(arrays[name])
+        angles_changed = first or any(k in changed for k in self.m_angles)
+        if angles_changed:
+            angles = {k: values[k] for k in self.m_angles}
+            prof = self.m_profile = self._profile_arrays(angles)
+            for g, fam in enumerate(self.m_families):
+                mask = self.m_kind_np == g
+                if first and fam.measured is not None:  # a measured table's Dr.Jit arrays, made before any
+                    fam.measured._tables(mi.Float(0.0))  # kernel is traced
+                fam.precompute(prof['widened'], mask)
+                if 'cutoff_angle' in fam.names:  # the selection's cutoff is widened: the given one apart
+                    fam.precompute(angles, mask, 'emit')
+                else:
+                    fam.built['emit'] = fam.built.get('select')
+        prof = self.m_profile
+        flux, peak = prof['flux'], prof['peak']
+        intensity = values['intensity']
+        scale = np.where(self.m_by_power_np, values['power'] / flux, peak) if 'power' in values else peak
+        lum_changed = angles_changed or bool({'intensity', 'power'} & changed)
+        if lum_changed:
+            lum = np.mean(intensity, axis=0) * scale  # tables.luminance: the mean over the channels
+            # The selection needs only relative weights: each fixture's luminance over the rig's
+            # largest, so that no importance I D cos / r^2 overflows float32 near a bright fixture
+            # (an axis intensity of 1e38 W/sr is valid, and its importance at 0.1 m would be inf).
+            self.m_relative = lum / lum.max() if lum.max() > 0 else lum
+            # Detached copies for importance: choices never carry derivatives (p_i is a constant of
+            # the estimator I D / r^2 / p_i, whose expectation is the sum over fixtures).
+            self.m_det = {'lum': upload(self.m_relative), 'flux': upload(flux), 'peak': upload(peak)}
+            self.m_emission = Power(lum * flux)  # W, in float64 (the total may be large)
+            self.m_total_flux = self.m_emission.total
+            # The beam table (beam_cones): Y of the axis intensity, and the outer cone as given.
+            y = np.array([0.212671, 0.715160, 0.072169]) @ intensity if len(intensity) == 3 else intensity[0]
+            self.m_beam_weight = upload(y * scale)
+        cones_changed = first or angles_changed or 'to_world' in changed
+        if cones_changed:
+            m = values['to_world']
+            positions = m[:3, 3, :].T
+            axes = m[:3, 2, :].T
+            axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-30)
+            theta_e = 2 * np.arcsin(np.sqrt(np.clip(0.5 * prof['u_select'], 0, 1)))
+            theta_e = np.minimum(theta_e * (1 + CONE_MARGIN[0]) + CONE_MARGIN[1], math.pi)
+            self.m_cones = (positions, axes, theta_e)
+            u_given = prof['u_given']
+            self.m_beams = {'position': positions, 'axis': axes,
+                            'cos_cutoff': np.where(u_given >= 2, -1.0, 1.0 - np.minimum(u_given, 2.0))}
+        if first or 'to_world' in changed:
+            # What the selection loops read per fixture: its position and world-to-local linear map
+            # (inverted here once, not per loop step).
+            linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
+            to_local = np.linalg.inv(linear)
+            self.m_fixture_tables = {
+                'position': upload(positions.T, mi.Point3f), 'axis': upload(axes.T, mi.Vector3f),
+                'to_local': upload(to_local.transpose(1, 2, 0).reshape(9, n), mi.Matrix3f)}
+            # Rotations times a uniform scale keep angles: a rotationally symmetric profile then needs
+            # the angle to the world beam axis only (see Importance.falloff).
+            gram = np.einsum('nki,nkj->nij', linear, linear)
+            scale2 = np.trace(gram, axis1=1, axis2=2)[:, None, None] / 3
+            self.m_similar = bool(np.all(np.abs(gram - scale2 * np.eye(3)) <= 1e-5 * scale2))
+        tables = {'kind': self.m_kind_table, 'lum': self.m_det['lum'], **self.m_fixture_tables,
+                  'by_family': self.m_by_family, 'family_start': self.m_family_start}
+        if first:
+            self.m_importance = selection.Importance(self.m_families, tables, self.m_similar)
+            self.m_tree = LightTree(self.m_importance, *self.m_cones, self.m_relative)
+            self._build_selection()
+            # The count too, or the exact loops' bound would be a literal of the kernel.
+            self.m_count_opaque = dr.opaque(mi.UInt32, n)
+            self.m_by_power_table = table(mi.Bool(self.m_by_power))
+            dr.make_opaque(self.m_kind, self.m_by_power)
+            return
+        self.m_importance.tables.update(tables)
+        self.m_importance.similar = self.m_similar
+        if cones_changed:
+            self.m_tree.refit(*self.m_cones, self.m_relative)
+            self._build_selection()
+        elif lum_changed:
+            self.m_tree.refit(*self.m_cones, self.m_relative, cones=False)
+            self.m_grid.reweigh(self.m_relative)
 
     def set_scene_bounds(self, bbox):
         """Build the light grid over the scene's box (what ``Emitter.set_scene`` does for C++ emitters).
@@ -576,7 +713,7 @@ class QuadRig(DeltaLight):
         self.m_sampler = selection.resolve(self.m_sampler_option, self.m_count, self.m_domain is not None)
         needs_grid = selection.STRATEGIES[self.m_sampler].needs_box
         self.m_grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np,
-                                self.m_domain if needs_grid else None)
+                                self.m_domain if needs_grid else None, self.m_relative)
         self.m_grid_stats = self.m_grid.stats
         self.m_selection = selection.make(self.m_sampler, self.m_importance, self.m_tree, self.m_grid)
 
@@ -588,7 +725,7 @@ class QuadRig(DeltaLight):
         name = selection.resolve(name, self.m_count, self.m_domain is not None)
         grid = self.m_grid
         if selection.STRATEGIES[name].needs_box and not self.m_grid.boxed and self.m_domain is not None:
-            grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np, self.m_domain)
+            grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np, self.m_domain, self.m_relative)
         return selection.make(name, self.m_importance, self.m_tree, grid)
 
     # -- evaluation per family ----------------------------------------------

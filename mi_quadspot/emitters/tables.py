@@ -11,11 +11,12 @@ import copy
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from .. import profiles
 from ..profiles import ANGLE_PARAMETERS
 
-__all__ = ['Family', 'family_key', 'table', 'per_family', 'SAFE_ANGLES', 'luminance']
+__all__ = ['Family', 'family_key', 'table', 'upload', 'per_family', 'SAFE_ANGLES', 'luminance']
 
 #: Angles put on the lanes of other families when a family's profile is evaluated for all lanes
 #: (the result is selected away): valid for every family, so no NaN reaches a derivative there.
@@ -47,17 +48,23 @@ class Family:
         return profiles.make_profile(self.profile, check=False, **values)
 
     def precompute(self, angles, mask, name='select'):
-        """The profile over all fixtures (``angles`` detached, one entry each; ``mask``: this family's).
+        """The profile over all fixtures from NumPy ``angles`` (float64, one entry each; ``mask``:
+        this family's lanes, NumPy bool), built in NumPy and uploaded (no kernel is traced).
 
         Its per-fixture arrays become opaque kernel parameters, read by :meth:`at`. ``name``:
         ``select`` (what the selection evaluates) or ``emit`` (the profiles as given).
         """
         if self.measured is not None:
             return
-        built = self.make(angles, mask)
-        width = dr.width(mask)
-        self.built[name] = (built, {k: table(v, width) for k, v in vars(built).items()
-                                    if dr.is_jit_v(v) and dr.width(v) == width})
+        values = {n: np.where(mask, angles[n], SAFE_ANGLES[n]) for n in self.names}
+        built = profiles.make_profile(self.profile, check=False, **values)
+        width = len(mask)
+        state = {k: upload(v) for k, v in vars(built).items()
+                 if isinstance(v, np.ndarray) and v.shape == (width,)}
+        skeleton = copy.copy(built)
+        for key, value in state.items():  # the Dr.Jit tables, not NumPy, wherever a kernel reads them
+            setattr(skeleton, key, value)
+        self.built[name] = (skeleton, state)
 
     def at(self, i, active=True, name='select'):
         """Fixture ``i``'s profile (lanes of this family), gathered from :meth:`precompute`'s arrays."""
@@ -94,6 +101,27 @@ def table(value, width=None):
     width = max(dr.width(value) if width is None else width, 2)
     if dr.width(value) != width:
         value = dr.gather(type(value), value, dr.minimum(dr.arange(mi.UInt32, width), dr.width(value) - 1))
+    dr.make_opaque(value)
+    return value
+
+
+def upload(values, kind=None):
+    """NumPy ``values`` (N, or channels x N) as an opaque kernel table (:func:`table`) of type ``kind``
+    (default ``mi.Float``; a Vector/Point/Matrix type takes ``channels x N``), padded to two entries
+    by repeating the last: a copy to the device, no kernel traced or launched."""
+    kind = mi.Float if kind is None else kind
+    values = np.asarray(values)
+    if values.shape[-1] < 2:
+        values = np.concatenate([values, values[..., -1:]], axis=-1)
+    scalar = dr.type_v(kind)
+    dtype = {dr.VarType.Float32: np.float32, dr.VarType.UInt32: np.uint32, dr.VarType.Int32: np.int32,
+             dr.VarType.Bool: np.bool_}[scalar]
+    values = np.ascontiguousarray(values, dtype=dtype)
+    if values.ndim == 1:
+        value = kind(values)
+    else:
+        leaf = {np.float32: mi.Float, np.uint32: mi.UInt32, np.int32: mi.Int32, np.bool_: mi.Bool}[dtype]
+        value = kind(*[leaf(row) for row in values.reshape(-1, values.shape[-1])])
     dr.make_opaque(value)
     return value
 

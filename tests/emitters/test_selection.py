@@ -11,7 +11,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from support_quadrig import Z_MAX, _random_rig, look_at, rig, scene_dict
+from support_quadrig import Z_MAX, _random_rig, _random_rows, look_at, rig, scene_dict
 
 
 def _reference_points(count, seed):
@@ -383,3 +383,95 @@ def test_light_tree_nodes_bound_their_fixtures():
         c = tree['cluster_of'][i]
         assert i in tree['order'][tree['first'][c]:tree['first'][c] + tree['count'][c]]
         assert tree['count'][c] <= TREE_CLUSTER and (c == 0 or tree['count'][tree['parent'][c]] > TREE_CLUSTER)
+
+
+def _updated_rows(rows, seed, zoom, move):
+    """``rows`` with other intensities, with ``zoom`` other angles (the same profiles), with ``move``
+    other aims too."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for row in rows:
+        row = dict(row, intensity=float(rng.uniform(0.1, 3)))
+        factor = float(rng.uniform(0.8, 1.1))  # one zoom per fixture: each profile's limits still hold
+        for key in ('field_angle', 'beam_angle', 'exponent'):
+            if key in row and zoom:
+                row[key] = row[key] * factor
+        if move:
+            row['target'] = rng.uniform([-1, -1, 0], [1, 1, 0]).tolist()
+            row['position'] = (np.array(row['position']) + rng.uniform(-0.2, 0.2, 3)).tolist()
+        out.append(row)
+    return out
+
+
+def _cell_pmfs(grid):
+    """(keys ``cell * 2^16 + fixture``, sorted, and their probabilities) of the light grid's cell
+    distributions (the steps of each cell's cdf)."""
+    start = np.array(grid.g['start'])[::grid.families]
+    entries = int(start[-1])
+    fixtures, cdf = np.array(grid.g['fixtures'])[:entries], np.array(grid.g['cdf'], dtype=np.float64)[:entries]
+    cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    below = np.concatenate([[0.0], cdf[:-1]])
+    below[start[:-1][np.diff(start) > 0]] = 0.0
+    keys = cell * 65536 + fixtures
+    order = np.argsort(keys)
+    return keys[order], (cdf - below)[order]
+
+
+def test_an_updated_rig_selects_as_one_built_with_its_final_values(variant_llvm):
+    """A rig updated in place by ``params.update()`` (intensities, then angles, then every aim) chooses its
+    fixtures with the pmf of a rig built fresh from the final table, for every marginal strategy.
+
+    Reference: an independent rig loaded from the final rows (rig_dict) and attached; its values are
+    what the updated rig is given. ``exact`` and ``grid`` (the cells' lists and exact choice) match it
+    everywhere; the cells' distributions (the resampled strategy's proposals) match it entry by entry;
+    ``bvh`` matches it after the intensity and angle updates (the tree's topology depends on positions and
+    axes only, so its refit bounds are the fresh build's) and after the move keeps covering the exact
+    pmf (a refit tree of the old topology: another tree, as unbiased).
+    """
+    from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
+    from mi_quadspot.emitters.selection import Point
+
+    def attached(rows):
+        entry = dict(rig_dict(rows), sampler='grid')
+        scene = mi.load_dict(scene_dict({'rig': entry}, res=8, spp=1))
+        attach_scene(scene)
+        return scene.emitters()[0], mi.traverse(scene)
+
+    rows = _random_rows(40, 1)
+    rig_a, params = attached(rows)
+    n = 40
+
+    def every_fixture(it):  # each point once per fixture, in one wide call
+        out = dr.zeros(mi.Interaction3f, dr.width(it.p) * n)
+        at = dr.arange(mi.UInt32, dr.width(out.p)) // n
+        out.p, out.n = dr.gather(mi.Point3f, it.p, at), dr.gather(mi.Normal3f, it.n, at)
+        return out
+    plane, air = every_fixture(_plane_points(300, 5)), every_fixture(_reference_points(300, 6))
+
+    def pmfs(rig, name, it):
+        index = dr.arange(mi.UInt32, dr.width(it.p)) % n
+        return np.array(rig.strategy(name).pmf(Point.of(it), index, mi.Bool(True)), dtype=np.float64).reshape(-1, n)
+    for step, (zoom, move) in enumerate(((False, False), (True, False), (True, True))):
+        final = _updated_rows(rows, 10 + step, zoom, move)
+        fresh, fresh_params = attached(final)
+        keys = [k for k in fresh_params.keys() if k.startswith('rig.')]
+        assert {'rig.intensity', 'rig.to_world', 'rig.field_angle'} <= set(keys)
+        for key in keys:
+            if move or key != 'rig.to_world':
+                params[key] = type(fresh_params[key])(fresh_params[key])
+        params.update()
+        # (Out of the box the grid walks the tree: after the move, the plane only.)
+        for name, where in [('exact', (plane, air)), ('grid', (plane,) if move else (plane, air))] + \
+                ([] if move else [('bvh', (plane, air))]):
+            for it in where:
+                a, b = pmfs(rig_a, name, it), pmfs(fresh, name, it)
+                assert (b.sum(axis=1) > 0).sum() > 50, f'{name}: few lit points, a poor test'
+                assert np.all(np.abs(a - b) <= 1e-4 * np.maximum(b, 1e-2)), (step, name, np.abs(a - b).max())
+        (keys_a, cells_a), (keys_b, cells_b) = _cell_pmfs(rig_a.m_grid), _cell_pmfs(fresh.m_grid)
+        assert np.array_equal(keys_a, keys_b) and len(keys_a) > 100
+        assert np.max(np.abs(cells_a - cells_b)) < 1e-5
+        if move:
+            exact = pmfs(rig_a, 'exact', air)
+            for name in ('bvh', 'grid'):
+                tree = pmfs(rig_a, name, air)
+                assert np.all(tree[exact > 0] > 0) and np.all(tree.sum(axis=1) <= 1 + 1e-4), name

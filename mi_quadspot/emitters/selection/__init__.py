@@ -96,16 +96,20 @@ class Importance:
             out = value if kind is None else dr.select(kind == g, value, out)
         return out
 
-    def exact(self, j, point, active, fam=None):
+    def exact(self, j, point, active, fam=None, weighted=True):
         """Luminance of fixture ``j``'s exact contribution at ``point``: I D / r^2, times |cos| to its normal.
 
         ``fam``: the family of every lane's ``j``, when the caller knows it (a segment's).
+        ``weighted=False``: without the fixture's luminance ``lum`` (the geometry alone, ``D |cos| /
+        r^2``, which an update of the intensities leaves as it is).
         """
         to_point = mi.Vector3f(point.p - dr.gather(mi.Point3f, self.tables['position'], j, active))
         r2 = dr.squared_norm(to_point)
         falloff = self.falloff(fam, dr.select(active, j, 0), to_point, r2)
         cos = dr.select(point.has_n, dr.abs(dr.dot(point.n, to_point)) * dr.rsqrt(r2), 1.0)
-        value = dr.gather(mi.Float, self.tables['lum'], j, active) * falloff * cos / r2
+        value = falloff * cos / r2
+        if weighted:
+            value = dr.gather(mi.Float, self.tables['lum'], j, active) * value
         return dr.select(active & (r2 > 0), value, 0.0)
 
     def all_fixtures(self, active):

@@ -11,7 +11,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..tables import table
+from ..tables import table, upload
 from . import Selection
 
 __all__ = ['build_light_tree', 'LightTree', 'BVHSelection', 'TREE_CLUSTER', 'TREE_CONES', 'TREE_CANDIDATES',
@@ -166,24 +166,54 @@ class LightTree:
     radians), ``phi`` (N, W/sr): as :func:`build_light_tree` takes them.
     """
 
+    #: The node arrays that :meth:`refit` recomputes (the bounds); the rest is the topology.
+    BOUNDS = ('bmin', 'bmax', 'axis', 'cos_o', 'sin_o', 'cos_e', 'phi')
+
     def __init__(self, importance, positions, axes, theta_e, phi):
         self.importance = importance
         tree = build_light_tree(positions, axes, theta_e, phi)
         self.depth = tree['depth']
-        arrays = {
-            'bmin': mi.Point3f(*[mi.Float(tree['bmin'][:, k]) for k in range(3)]),
-            'bmax': mi.Point3f(*[mi.Float(tree['bmax'][:, k]) for k in range(3)]),
-            'axis': mi.Vector3f(*[mi.Float(tree['axis'][:, k]) for k in range(3)]),
-            'cos_o': mi.Float(tree['cos_o']), 'sin_o': mi.Float(tree['sin_o']),
-            'cos_e': mi.Float(tree['cos_e']), 'phi': mi.Float(tree['phi']),
-            'left': mi.UInt32(tree['left']), 'right': mi.UInt32(tree['right']),
-            'fixture': mi.Int32(tree['fixture']), 'parent': mi.UInt32(tree['parent']),
-            'leaf_of': mi.UInt32(tree['leaf_of']), 'first': mi.UInt32(tree['first']),
-            'count': mi.UInt32(tree['count']), 'leaves': mi.UInt32(tree['leaves']), 'order': mi.UInt32(tree['order']),
-            'cluster_of': mi.UInt32(tree['cluster_of'])}
+        self.topology = {key: tree[key] for key in ('first', 'count', 'order', 'fixture')}
         # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
         # same for one fixture as for thousands, and before and after an update.
-        self.t = {key: table(value) for key, value in arrays.items()}
+        self.t = {key: upload(tree[key], mi.UInt32 if key != 'fixture' else mi.Int32)
+                  for key in ('left', 'right', 'fixture', 'parent', 'leaf_of', 'first', 'count', 'leaves',
+                              'order', 'cluster_of')}
+        self._set_bounds(tree, self.BOUNDS)
+
+    def _set_bounds(self, tree, keys):
+        for key in keys:
+            kind = mi.Point3f if key in ('bmin', 'bmax') else mi.Vector3f if key == 'axis' else mi.Float
+            self.t[key] = upload(tree[key].T if tree[key].ndim == 2 else tree[key], kind)
+
+    def refit(self, positions, axes, theta_e, phi, cones=True):
+        """New bounds over the same topology (no rebuild): every node's ``phi`` (the sum over its
+        fixtures), and with ``cones`` its box and cone, as :func:`build_light_tree` computes them
+        for the node's fixtures, vectorised over all nodes at once (each node's fixtures are the
+        range ``order[first:first + count]``). Any topology keeps the walk unbiased; a fresh
+        build with the new positions may split better."""
+        first, count, order = (self.topology[k] for k in ('first', 'count', 'order'))
+        start = np.concatenate([[0], np.cumsum(count)[:-1]])  # each node's segment of the concatenation
+        members = order[np.repeat(first - start, count) + np.arange(int(count.sum()))]
+        cs = np.concatenate([[0.0], np.cumsum(np.asarray(phi, np.float64)[order])])
+        out = {'phi': cs[first + count] - cs[first]}
+        if cones:
+            p, w, te = positions[members], axes[members], np.asarray(theta_e, np.float64)[members]
+            out['bmin'], out['bmax'] = np.minimum.reduceat(p, start), np.maximum.reduceat(p, start)
+            mean = np.add.reduceat(w, start)
+            norm = np.linalg.norm(mean, axis=1)
+            spread = norm > 1e-6 * count  # else: the axes cancel, a cone of every direction (_cone)
+            axis = np.where(spread[:, None], mean / np.where(norm > 0, norm, 1.0)[:, None], [0.0, 0.0, 1.0])
+            leaf = count == 1
+            axis[leaf] = w[start[leaf]]
+            cos_w = np.clip(np.einsum('ij,ij->i', w, np.repeat(axis, count, axis=0)), -1, 1)
+            theta_o = np.where(spread, np.arccos(np.minimum.reduceat(cos_w, start)), math.pi)
+            theta_o[leaf] = 0.0
+            widest = np.maximum.reduceat(te, start)
+            out.update(axis=axis, cos_o=np.cos(theta_o), sin_o=np.sin(theta_o),
+                       cos_e=np.where(theta_o + widest < math.pi, np.cos(widest), -2.0))
+            out['cos_o'][leaf], out['sin_o'][leaf] = 1.0, 0.0
+        self._set_bounds(out, out.keys())
 
     def cluster(self, node, active):
         """The segment of a tree node's fixtures (the tree's order keeps every node's contiguous)."""

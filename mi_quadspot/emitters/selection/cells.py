@@ -17,7 +17,7 @@ import numpy as np
 from . import Point, Selection, reservoir
 from .bvh import TREE_CANDIDATES
 
-__all__ = ['cell_distribution', 'CellDistribution', 'ResampledGrid', 'CELL_EXACT_MAX', 'CELL_CANDIDATES',
+__all__ = ['cell_geometry', 'cell_distribution', 'cell_cdf', 'CellDistribution', 'ResampledGrid', 'CELL_EXACT_MAX', 'CELL_CANDIDATES',
            'CELL_FLOOR']
 
 #: A cell listing at most this many fixtures chooses among them exactly; a longer list is
@@ -39,21 +39,16 @@ CELL_CANDIDATES = 5
 CELL_FLOOR = 1e-3
 
 
-def cell_distribution(grid, importance, kind, domain):
-    """Each cell's distribution over its list: the cdf per entry, 1 at a cell's last.
+def cell_geometry(grid, importance, kind, domain):
+    """Each entry's weight in its cell's distribution without the fixture's luminance (NumPy, in
+    the order of ``grid['fixtures']``): the mean of ``D |cos| / r^2`` over the cell's centre and
+    corners (:func:`cell_distribution` times it by the luminance; an intensity update keeps it).
 
     Parameter ``grid``: :func:`.grid.build_light_grid`'s dict; ``importance``
     (:class:`.Importance`); ``kind`` (NumPy, each fixture's family); ``domain`` (``(lo, hi)``).
-
-    An entry weighs the fixture's importance at the cell's centre and corners, their mean,
-    with the cosine to the box's plane where the box is flat (a floor: the cosine to the
+    With the cosine to the box's plane where the box is flat (a floor: the cosine to the
     plane's normal; without it 3.0x the exact selection's RMSE at 300 fixtures, with it 1.7x,
-    at 4 draws, bench_rig's scene), none in a 3D box, and at least
-    ``CELL_FLOOR`` of the cell's largest weight: every listed fixture can be drawn, as
-    unbiased resampling needs wherever it may light a point of the cell.
-
-    Returns → (the lists in the drawing order: by cell, family, then weight, strongest
-    first; the cdf per entry in that order; the guide table per entry).
+    at 4 draws, bench_rig's scene), none in a 3D box.
     """
     families = len(importance.families)
     start = grid['start'][::families]  # the cells' ranges over all their families
@@ -73,10 +68,10 @@ def cell_distribution(grid, importance, kind, domain):
     rxy = dr.opaque(mi.UInt32, int(res[0] * res[1]))
     lo_cell = dr.opaque(mi.Point3f, [float(v) for v in grid['lo']])
     size = dr.opaque(mi.Vector3f, [float(v) for v in grid['size']])
-    q = np.zeros(entries)
+    g = np.zeros(entries)
     entry_kind = kind[grid['fixtures']]
-    for g, family in enumerate(importance.families):  # one profile per kernel, not every family per lane
-        members = np.nonzero(entry_kind == g)[0]
+    for f, family in enumerate(importance.families):  # one profile per kernel, not every family per lane
+        members = np.nonzero(entry_kind == f)[0]
         if not len(members):
             continue
         fixture = mi.UInt32(grid['fixtures'][members].astype(np.uint32))
@@ -88,15 +83,25 @@ def cell_distribution(grid, importance, kind, domain):
             # The mean: the largest favours beams whose edge crosses the cell (2.2x the exact
             # selection's noise at 300 fixtures against 1.7x, bench_rig).
             weight = weight + importance.exact(fixture, Point(p, normal, mi.Bool(flat.sum() == 1)), mi.Bool(True),
-                                               family)
-        q[members] = np.array(weight, dtype=np.float64)
-    listing = np.diff(start) > 0  # cells with a list (reduceat needs non-empty ranges)
-    floor = np.zeros(len(start) - 1)
-    floor[listing] = CELL_FLOOR * np.maximum.reduceat(q, start[:-1][listing])
-    q = np.maximum(q, floor[cell])
-    q[q <= 0] = 1.0  # a cell none of whose corners any listed beam reaches: uniform
-    sums = np.zeros(len(start) - 1)
-    sums[listing] = np.add.reduceat(q, start[:-1][listing])
+                                               family, weighted=False)
+        g[members] = np.array(weight, dtype=np.float64)
+    return g
+
+
+def cell_distribution(grid, importance, kind, domain, lum):
+    """Each cell's distribution over its list: the cdf per entry, 1 at a cell's last.
+
+    Parameter ``grid``, ``importance``, ``kind``, ``domain``: as :func:`cell_geometry`; ``lum``
+    (NumPy, each fixture's relative luminance). An entry weighs the fixture's luminance times
+    its :func:`cell_geometry`, and at least ``CELL_FLOOR`` of the cell's largest weight: every
+    listed fixture can be drawn, as unbiased resampling needs wherever it may light a point of
+    the cell.
+
+    Returns → (the lists in the drawing order: by cell, family, then weight, strongest
+    first; the geometry of each entry in that order, which :func:`cell_cdf` reweighs).
+    """
+    geometry = cell_geometry(grid, importance, kind, domain)
+    q = _floored(grid['start'][::len(importance.families)], lum[grid['fixtures']] * geometry)
     # By family, strongest first within each: the stratified draws of resample then fall one
     # in each band of weight, and mostly in one family across neighbouring lanes (one profile
     # per symbolic call, where lanes of all families would call each).
@@ -109,20 +114,50 @@ def cell_distribution(grid, importance, kind, domain):
     largest = np.zeros(len(slots))
     largest[filled] = np.maximum.reduceat(q, grid['start'][:-1][filled])
     order = np.argsort(slot + (1.0 - 0.5 * q / largest[slot]))
-    q, drawn = q[order], grid['fixtures'][order]
+    return grid['fixtures'][order], geometry[order]
+
+
+def _floored(start, q):
+    """Weights ``q`` of the entries of cells ``start`` (ranges) raised to ``CELL_FLOOR`` of their
+    cell's largest; a cell none of whose entries weighs anything: uniform."""
+    cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    listing = np.diff(start) > 0  # cells with a list (reduceat needs non-empty ranges)
+    floor = np.zeros(len(start) - 1)
+    floor[listing] = CELL_FLOOR * np.maximum.reduceat(q, start[:-1][listing])
+    q = np.maximum(q, floor[cell])
+    q[q <= 0] = 1.0  # a cell none of whose corners any listed beam reaches: uniform
+    return q
+
+
+def cell_cdf(start, q):
+    """The cdf per entry of the cells' distributions (entries of cell ``k`` at ``start[k]:start[k + 1]``,
+    weights ``q`` before :func:`_floored`) and the guide table per entry (Chen and Asau 1974):
+    entry ``first + b`` of a cell of ``L`` entries is the first whose cdf exceeds ``b / L``, where a
+    search for ``u`` in ``[b / L, (b + 1) / L)`` starts; it then steps on about once. NumPy, O(entries)."""
+    q = _floored(start, q)
+    entries = int(start[-1])
+    listing = np.diff(start) > 0
+    cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    sums = np.zeros(len(start) - 1)
+    sums[listing] = np.add.reduceat(q, start[:-1][listing])
     cum = np.cumsum(q)
     base = np.concatenate([[0.0], cum])[start[:-1]]
     cdf = (cum - base[cell]) / sums[cell]
     cdf[start[1:][listing] - 1] = 1.0
-    # Guide table (Chen and Asau 1974): entry first + b of a cell of L entries is the first
-    # whose cdf exceeds b / L, where a search for u in [b / L, (b + 1) / L) starts; it then
-    # steps on about once. In one sorted search, the keys cell + cdf rising over all cells.
-    length = np.diff(start)[cell]
-    bucket = np.arange(entries) - start[:-1][cell]
-    keys = cell + cdf.astype(np.float32).astype(np.float64)  # the float32 values the kernel compares
-    guide = np.searchsorted(keys, cell + bucket / length, side='right')
-    guide = np.minimum(guide, start[1:][cell] - 1)
-    return drawn, cdf, guide
+    cdf = cdf.astype(np.float32)  # the values the kernel compares
+    # Entry j takes the buckets b with cdf[j - 1] L <= b < cdf[j] L (cdf[-1] = 0 at a cell's first):
+    # their count is ceil(cdf[j] L) - ceil(cdf[j - 1] L), so the table is each entry repeated so often.
+    length = np.diff(start)[cell].astype(np.float64)
+    reach = np.ceil(cdf.astype(np.float64) * length)
+    first = np.zeros(entries, bool)
+    first[start[:-1][listing]] = True
+    below = np.where(first, 0.0, np.concatenate([[0.0], reach[:-1]]))
+    counts = np.clip(reach - below, 0, None).astype(np.int64)
+    # Each cell gets exactly L buckets (the counts telescope to ceil(L) - 0, its last cdf being 1).
+    guide = np.repeat(np.arange(entries), counts)
+    # One entry earlier (within the cell): the search then takes a step more where the float
+    # rounding of b / L put a start late, and never starts past its answer.
+    return cdf, np.maximum(guide - 1, start[:-1][cell])
 
 
 class CellDistribution(Selection):

@@ -12,7 +12,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..tables import table
+from ..tables import table, upload
 from . import Selection
 
 __all__ = ['build_light_grid', 'LightGrid', 'GridSelection', 'GRID_CELLS', 'GRID_MARGIN']
@@ -64,7 +64,9 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     centres = np.empty((len(grid), 3))
     centres[order] = lo + (grid + 0.5) * size
     radius = 0.5 * float(np.linalg.norm(size))
-    cell, fixture = _cone_meets_sphere(a, w, te, centres, radius)
+    coords = np.empty((len(grid), 3), np.int64)
+    coords[order] = grid
+    cell, fixture = _cone_meets_cells(a, w, te, centres, radius, coords)
     kind = np.zeros(len(a), np.int64) if kind is None else np.asarray(kind, np.int64)
     families = int(kind.max()) + 1 if len(kind) else 1
     slot = cell * families + kind[fixture]  # (cell, family), cell-major
@@ -81,30 +83,74 @@ PAIR_MARGIN = (1e-4, 1e-5)
 PAIR_CHUNK = 1 << 23
 
 
-def _cone_meets_sphere(positions, axes, theta_e, centres, radius):
+#: Cells per block along each axis of the coarse pass of :func:`_cone_meets_cells`.
+GRID_BLOCK = 4
+
+
+def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords):
+    """:func:`_cone_meets_sphere` of every fixture and cell (``coords``: each cell's integer
+    coordinates), in two passes: first against blocks of ``GRID_BLOCK`` cubed cells, each
+    block's sphere holding its cells' spheres (centre the middle of its cells' centres, radius
+    the farthest cell centre plus ``radius``), then each cell of a block a cone meets. A cone
+    that meets a cell's sphere meets its block's, so the lists are those of the one pass over
+    every pair (bench_rig: a beam reaches a fifth of the cells, and the second pass tests a
+    third of the pairs)."""
+    block = coords // GRID_BLOCK
+    counts = block.max(axis=0) + 1
+    if np.prod(counts) < 8:
+        return _cone_meets_sphere(positions, axes, theta_e, centres, np.full(len(centres), radius))
+    block_id = block[:, 0] + counts[0] * (block[:, 1] + counts[1] * block[:, 2])
+    blocks = int(np.prod(counts))
+    by_block = np.argsort(block_id, kind='stable')  # the cells of each block, ascending
+    start = np.concatenate([[0], np.cumsum(np.bincount(block_id, minlength=blocks))])
+    lo = np.full((blocks, 3), np.inf)
+    hi = np.full((blocks, 3), -np.inf)
+    np.minimum.at(lo, block_id, centres)
+    np.maximum.at(hi, block_id, centres)
+    middle = 0.5 * (lo + hi)
+    reach = np.zeros(blocks)
+    np.maximum.at(reach, block_id, np.linalg.norm(centres - middle[block_id], axis=1))
+    block_hit, fixture = _cone_meets_sphere(positions, axes, theta_e, middle, reach + radius)
+    # Every cell of each block met, fixture-major as the coarse pairs are.
+    size = start[block_hit + 1] - start[block_hit]
+    offset = np.repeat(start[block_hit] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
+    cells = by_block[offset + np.arange(int(size.sum()))]
+    return _cone_meets_sphere(positions, axes, theta_e, centres, np.full(len(centres), radius),
+                              (np.repeat(fixture, size), cells))
+
+
+def _cone_meets_sphere(positions, axes, theta_e, centres, radius, pairs=None):
     """``(cell, fixture)`` NumPy index arrays of every pair where fixture's cone (apex ``positions``,
-    unit ``axes``, half-angle ``theta_e``) meets the sphere of radius ``radius`` about cell centre
-    ``centres``: ``angle <= theta_e + asin(radius / d)`` or ``d <= radius``; fixture-major, cells
-    ascending. In Dr.Jit (float32, on every core), the angle as ``atan2(|w x v|, w . v)``, accurate at
-    every angle, and widened by ``PAIR_MARGIN``."""
+    unit ``axes``, half-angle ``theta_e``) meets the sphere of radius ``radius[cell]`` about centre
+    ``centres[cell]``: ``angle <= theta_e + asin(radius / d)`` or ``d <= radius``; of every pair, or of
+    the pairs ``(fixture, cell)`` given (fixture-major); fixture-major, in the pairs' order. In Dr.Jit
+    (float32, on every core), the angle as ``atan2(|w x v|, w . v)``, accurate at every angle, and
+    widened by ``PAIR_MARGIN``."""
     cells = len(centres)
+    radius = np.asarray(radius, np.float64)
     if mi.variant() is None or not dr.is_jit_v(mi.Float):
-        return _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius)
+        return _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius, pairs)
     centre = mi.Point3f(*[mi.Float(centres[:, k]) for k in range(3)])
+    r_cell = mi.Float(radius)
+    pos = mi.Point3f(*[mi.Float(positions[:, k]) for k in range(3)])
+    axis = mi.Vector3f(*[mi.Float(axes[:, k]) for k in range(3)])
+    te = mi.Float(theta_e)
     out_cell, out_fixture = [], []
-    chunk = max(1, PAIR_CHUNK // cells)
-    for s in range(0, len(positions), chunk):
-        m = min(chunk, len(positions) - s)
-        pos = mi.Point3f(*[mi.Float(positions[s:s + m, k]) for k in range(3)])
-        axis = mi.Vector3f(*[mi.Float(axes[s:s + m, k]) for k in range(3)])
-        te = mi.Float(theta_e[s:s + m])
-        index = dr.arange(mi.UInt32, m * cells)
-        width = dr.opaque(mi.UInt32, cells)  # parameters, not literals: one kernel for every grid
-        r = dr.opaque(mi.Float, radius)
-        f = index // width
-        c = index - f * width
+    total = len(positions) * cells if pairs is None else len(pairs[0])
+    chunk = PAIR_CHUNK if pairs is not None else max(1, PAIR_CHUNK // cells) * cells
+    for s in range(0, total, chunk):
+        m = min(chunk, total - s)
+        if pairs is None:
+            index = dr.arange(mi.UInt32, m)
+            width = dr.opaque(mi.UInt32, cells)  # parameters, not literals: one kernel for every grid
+            f = index // width + dr.opaque(mi.UInt32, s // cells)
+            c = index - (index // width) * width
+        else:
+            f = mi.UInt32(pairs[0][s:s + m].astype(np.uint32))
+            c = mi.UInt32(pairs[1][s:s + m].astype(np.uint32))
         v = mi.Vector3f(dr.gather(mi.Point3f, centre, c) - dr.gather(mi.Point3f, pos, f))
         w = dr.gather(mi.Vector3f, axis, f)
+        r = dr.gather(mi.Float, r_cell, c)
         d = dr.norm(v)
         angle = dr.atan2(dr.norm(dr.cross(w, v)), dr.dot(w, v))
         reach = dr.gather(mi.Float, te, f) + dr.asin(dr.minimum(r / dr.maximum(d, 1e-30), 1.0))
@@ -112,13 +158,27 @@ def _cone_meets_sphere(positions, axes, theta_e, centres, radius):
         found = np.array(dr.compress(hit), dtype=np.int64)
         if found.size > 1 and np.any(found[1:] < found[:-1]):
             found = np.sort(found)
-        out_fixture.append(found // cells + s)
-        out_cell.append(found % cells)
+        if pairs is None:
+            out_fixture.append(found // cells + s // cells)
+            out_cell.append(found % cells)
+        else:
+            out_fixture.append(pairs[0][s + found])
+            out_cell.append(pairs[1][s + found])
+    if not out_cell:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(out_cell), np.concatenate(out_fixture)
 
 
-def _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius):
+def _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius, pairs=None):
     """:func:`_cone_meets_sphere` in NumPy (float64), where no JIT variant is active."""
+    if pairs is not None:
+        f, c = pairs
+        v = centres[c] - positions[f]
+        d = np.linalg.norm(v, axis=1)
+        angle = np.arctan2(np.linalg.norm(np.cross(axes[f], v), axis=1), np.einsum('nc,nc->n', axes[f], v))
+        reach = theta_e[f] + np.arcsin(np.clip(radius[c] / np.maximum(d, 1e-30), 0, 1))
+        hit = (d <= radius[c]) | (angle <= reach)
+        return c[hit], f[hit]
     out_cell, out_fixture = [], []
     chunk = max(1, 4_000_000 // len(centres))
     for s in range(0, len(positions), chunk):
@@ -126,8 +186,8 @@ def _cone_meets_sphere_numpy(positions, axes, theta_e, centres, radius):
         d = np.linalg.norm(v, axis=2)
         angle = np.arctan2(np.linalg.norm(np.cross(axes[s:s + chunk, None, :], v), axis=2),
                            np.einsum('nc,nmc->nm', axes[s:s + chunk], v))
-        reach = theta_e[s:s + chunk, None] + np.arcsin(np.clip(radius / np.maximum(d, 1e-30), 0, 1))
-        fixture, cell = np.nonzero((d <= radius) | (angle <= reach))
+        reach = theta_e[s:s + chunk, None] + np.arcsin(np.clip(radius[None, :] / np.maximum(d, 1e-30), 0, 1))
+        fixture, cell = np.nonzero((d <= radius[None, :]) | (angle <= reach))
         out_cell.append(cell)
         out_fixture.append(fixture + s)
     return np.concatenate(out_cell), np.concatenate(out_fixture)
@@ -141,7 +201,7 @@ class LightGrid:
     its list (:func:`.cells.cell_distribution`), which orders the lists for drawing.
     """
 
-    def __init__(self, importance, cones, kind, domain):
+    def __init__(self, importance, cones, kind, domain, lum=None):
         from .cells import cell_distribution
         self.importance, self.families = importance, len(importance.families)
         self.boxed = domain is not None
@@ -162,17 +222,31 @@ class LightGrid:
         self.g = {'lo': point(grid['lo']), 'size': point(grid['size']),
                   'res': mi.Point3u(*[mi.UInt32([int(grid['res'][k])]) for k in range(3)]),
                   'dmin': point(inner[0]), 'dmax': point(inner[1]),
-                  'start': mi.UInt32(grid['start'])}
-        # The lists in the drawing order of the cells' distributions, which keeps each cell's
-        # families contiguous (the segments of ``start``) and orders only within them.
-        fixtures, cdf, guide = cell_distribution(grid, importance, kind, domain) if grid['start'][-1] > 0 \
-            else ([0], [1.0], [0])
-        self.g.update(fixtures=mi.UInt32(np.asarray(fixtures, np.uint32)), cdf=mi.Float(cdf),
-                      guide=mi.UInt32(np.asarray(guide, np.uint32)))
-        for key in ('start', 'fixtures', 'cdf', 'guide'):  # gathered: two entries at least
-            self.g[key] = table(self.g[key])
+                  'start': table(mi.UInt32(grid['start']))}
         for value in self.g.values():  # parameters of the kernels, never literals
             dr.make_opaque(value)
+        # The lists in the drawing order of the cells' distributions, which keeps each cell's
+        # families contiguous (the segments of ``start``) and orders only within them; each
+        # entry's weight without the luminance kept for reweigh.
+        self.cell_start = grid['start'][::self.families]
+        lum = np.ones(len(kind)) if lum is None else np.asarray(lum, np.float64)
+        if grid['start'][-1] > 0:
+            fixtures, self.geometry = cell_distribution(grid, importance, kind, domain, lum)
+        else:
+            fixtures, self.geometry = np.zeros(1, np.int64), None
+        self.drawn = np.asarray(fixtures, np.int64)
+        self.g['fixtures'] = upload(self.drawn, mi.UInt32)
+        self.reweigh(lum)
+
+    def reweigh(self, lum):
+        """The cells' distributions for new luminances ``lum`` (NumPy, per fixture) over the same
+        lists and drawing order (:func:`.cells.cell_cdf`; an intensity update: no cone moved)."""
+        from .cells import cell_cdf
+        if self.geometry is None:
+            cdf, guide = np.ones(1), np.zeros(1, np.int64)
+        else:
+            cdf, guide = cell_cdf(self.cell_start, np.asarray(lum, np.float64)[self.drawn] * self.geometry)
+        self.g['cdf'], self.g['guide'] = upload(cdf), upload(guide, mi.UInt32)
 
     def cell(self, p, active):
         """``(in_grid, cell)``: whether ``p`` lies in the scene's box, and the index of its grid cell."""
