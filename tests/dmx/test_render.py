@@ -175,16 +175,16 @@ def test04_a_second_frame_renders_with_the_first_frames_kernel(stage):
     assert render[0]['operation_count'] > 500 and render[0]['hash'] == render[1]['hash']
 
 
-@pytest.mark.xfail(strict=False, reason='the quadrig traced one update kernel (281 operations) anew on '
-                                        'params.update() in most runs (load alignments differ); in the CI '
-                                        'order it did not: open in issue 19, not yet a guarantee')
 def test05_a_second_frame_compiles_nothing(stage):
-    """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history)."""
+    """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history): every
+    kernel the second frame launches (its update and its render) is one the first launched, found in
+    the in-memory kernel cache."""
     s, _, _ = stage
     frame = _frames(s)
     first = {k['hash'] for k in frame(*A)}
-    second = {k['hash'] for k in frame(*B)}
-    assert second <= first, len(second - first)
+    second = frame(*B)
+    assert {k['hash'] for k in second} <= first, len({k['hash'] for k in second} - first)
+    assert all(k['cache_hit'] for k in second), [k['operation_count'] for k in second if not k['cache_hit']]
 
 
 def test06_list_json_fields_against_the_gdtf(stage, tmp_path, capsys):
