@@ -15,7 +15,7 @@ import numpy as np
 from ..tables import table, upload
 from . import Selection
 
-__all__ = ['build_light_grid', 'LightGrid', 'GridSelection', 'GRID_CELLS', 'GRID_MARGIN']
+__all__ = ['build_light_grid', 'sort_keys', 'LightGrid', 'GridSelection', 'GRID_CELLS', 'GRID_MARGIN']
 
 #: About how many cells the light grid has over the scene's box (see build_light_grid).
 GRID_CELLS = 4096
@@ -66,14 +66,30 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     radius = 0.5 * float(np.linalg.norm(size))
     coords = np.empty((len(grid), 3), np.int64)
     coords[order] = grid
-    cell, fixture = _cone_meets_cells(a, w, te, centres, radius, coords)
     kind = np.zeros(len(a), np.int64) if kind is None else np.asarray(kind, np.int64)
     families = int(kind.max()) + 1 if len(kind) else 1
+    # The pairs come in the lists' order: by cell, family, fixture (the fixtures by family).
+    cell, fixture = _cone_meets_cells(a, w, te, centres, radius, coords, np.argsort(kind, kind='stable'))
     slot = cell * families + kind[fixture]  # (cell, family), cell-major
-    by_slot = np.argsort(slot, kind='stable')
     start = np.zeros(len(centres) * families + 1, np.int64)
     np.cumsum(np.bincount(slot, minlength=len(centres) * families), out=start[1:])
-    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture[by_slot]}
+    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture}
+
+
+def sort_keys(keys):
+    """The stable order of non-negative integer ``keys`` (NumPy): by 16-bit digits from the lowest,
+    each a stable sort that NumPy does by radix (O(N) a digit, where a comparison sort of 2.4 million
+    list entries took 0.1 s)."""
+    keys = np.asarray(keys, np.int64)
+    order = np.arange(len(keys))
+    top = int(keys.max()) if len(keys) else 0
+    shift = 0
+    while True:
+        digit = ((keys[order] >> shift) & 0xFFFF).astype(np.uint16)
+        order = order[np.argsort(digit, kind='stable')]
+        shift += 16
+        if top >> shift == 0:
+            return order
 
 
 #: Widening of the cone test in float32 (radians, and relative for the distances), far above its
@@ -87,22 +103,26 @@ PAIR_CHUNK = 1 << 23
 GRID_BLOCK = 4
 
 
-def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords):
+def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords, by_family):
     """:func:`_cone_meets_sphere` of every fixture and cell (``coords``: each cell's integer
     coordinates), in two passes: first against blocks of ``GRID_BLOCK`` cubed cells, each
     block's sphere holding its cells' spheres (centre the middle of its cells' centres, radius
     the farthest cell centre plus ``radius``), then each cell of a block a cone meets. A cone
     that meets a cell's sphere meets its block's, so the lists are those of the one pass over
     every pair (bench_rig: a beam reaches a fifth of the cells, and the second pass tests a
-    third of the pairs)."""
+    third of the pairs). Returns → ``(cell, fixture)`` by cell, then in the order ``by_family``
+    (the fixtures sorted by family): the lists' order, with no sort of the pairs."""
     block = coords // GRID_BLOCK
     counts = block.max(axis=0) + 1
+    everywhere = np.full(len(centres), radius)
     if np.prod(counts) < 8:
-        return _cone_meets_sphere(positions, axes, theta_e, centres, np.full(len(centres), radius))
+        cell, fixture = _cone_meets_sphere(positions, axes, theta_e, centres, everywhere)
+        rank = np.empty(len(by_family), np.int64)
+        rank[by_family] = np.arange(len(by_family))
+        order = sort_keys(cell * len(rank) + rank[fixture])
+        return cell[order], fixture[order]
     block_id = block[:, 0] + counts[0] * (block[:, 1] + counts[1] * block[:, 2])
     blocks = int(np.prod(counts))
-    by_block = np.argsort(block_id, kind='stable')  # the cells of each block, ascending
-    start = np.concatenate([[0], np.cumsum(np.bincount(block_id, minlength=blocks))])
     lo = np.full((blocks, 3), np.inf)
     hi = np.full((blocks, 3), -np.inf)
     np.minimum.at(lo, block_id, centres)
@@ -110,13 +130,17 @@ def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords):
     middle = 0.5 * (lo + hi)
     reach = np.zeros(blocks)
     np.maximum.at(reach, block_id, np.linalg.norm(centres - middle[block_id], axis=1))
-    block_hit, fixture = _cone_meets_sphere(positions, axes, theta_e, middle, reach + radius)
-    # Every cell of each block met, fixture-major as the coarse pairs are.
-    size = start[block_hit + 1] - start[block_hit]
-    offset = np.repeat(start[block_hit] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
-    cells = by_block[offset + np.arange(int(size.sum()))]
-    return _cone_meets_sphere(positions, axes, theta_e, centres, np.full(len(centres), radius),
-                              (np.repeat(fixture, size), cells))
+    # The blocks' lists (the coarse pass's fixtures in family order, block after block), then for
+    # each cell, ascending, its block's list.
+    hit, fixture = _cone_meets_sphere(positions[by_family], axes[by_family], theta_e[by_family], middle,
+                                      reach + radius)
+    hits = np.argsort(hit, kind='stable')  # the fixtures stay in family order within each block
+    listed = by_family[fixture[hits]]
+    bstart = np.concatenate([[0], np.cumsum(np.bincount(hit, minlength=blocks))])
+    size = bstart[block_id + 1] - bstart[block_id]
+    offset = np.repeat(bstart[block_id] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
+    pairs = (listed[offset + np.arange(int(size.sum()))], np.repeat(np.arange(len(centres)), size))
+    return _cone_meets_sphere(positions, axes, theta_e, centres, everywhere, pairs)
 
 
 def _cone_meets_sphere(positions, axes, theta_e, centres, radius, pairs=None):
