@@ -232,7 +232,22 @@ def bench_render(quick=False, log=print):
                 t2 = time.perf_counter()
                 return {'set': t1 - t0, 'update': t2 - t1, 'applied': t2 - t0}[part]
             return run
+        def dimmers(stage):
+            import mitsuba as mi
+            full = numpy.asarray(stage.rig_values(stage.values({u: numpy.full(512, 255, numpy.uint8)
+                                                                 for u in stage.decoder.universes}))['rig.intensity'])
+
+            def run():
+                # Only the intensities (a dimmer and colour frame, no pan/tilt/zoom/iris): the rig's
+                # intensity-only update (weights, tree energies, cells' distributions; no cone moved).
+                stage.params['rig.intensity'] = mi.Color3f(full * rng.random(full.shape[1], dtype=numpy.float32))
+                t0 = time.perf_counter()
+                stage.params.update()
+                dr.sync_thread()
+                return time.perf_counter() - t0
+            return run
         cases = {f'{k} {part}': case(v, part) for k, v in stages.items() for part in ('set', 'update', 'applied')}
+        cases.update({f'{k} update, intensities only': dimmers(v) for k, v in stages.items()})
         times = interleave(cases, reps=5 if quick else 15, warmup=2)
         out['times'] = {k: summary(v) for k, v in times.items()}
         for k, v in out['times'].items():
@@ -331,9 +346,14 @@ A recorded theatre show ({s['duration']:g} s, every dimmer moving) at {s['fps']}
 frames/s; batch / separate: {s['batch_fps'] / s['separate_fps']:.1f} (one run each, start-up included).
 
 Against the goals (5 ms theatre, 50 ms big): the DMX side (`set`) takes {t2['theatre set']['median'] * 1e3:.1f} ms and
-{t2['big set']['median'] * 1e3:.1f} ms; the rig's `params.update()` (the quadrig rebuilds its validation, light tree
-and light grid in Python on every update, and traces one kernel anew) {t2['theatre update']['median'] * 1e3:.0f} ms and
-{t2['big update']['median'] * 1e3:.0f} ms: the whole frame misses both goals because of the emitter's update.
+{t2['big set']['median'] * 1e3:.1f} ms; the rig's `params.update()` {t2['theatre update']['median'] * 1e3:.1f} ms and
+{t2['big update']['median'] * 1e3:.1f} ms; the whole frame (`applied`) {t2['theatre applied']['median'] * 1e3:.1f} ms and
+{t2['big applied']['median'] * 1e3:.1f} ms. The update checks and rebuilds only what changed (QuadRig.parameters_changed):
+the theatre's frames change dimmers only (weights, light tree energies, cells' distributions, in NumPy); the big plot's
+random frames also pan, tilt, zoom and iris 1500 of its beams, whose cones then rebuild the light grid (its cone test
+and cell weights: kernels from the cache). `update, intensities only`: the rig's intensities alone set at random (a
+dimmer and colour frame) and updated: {t2['theatre update, intensities only']['median'] * 1e3:.1f} ms and
+{t2['big update, intensities only']['median'] * 1e3:.1f} ms.
 """
     Path(path).write_text(text)
 

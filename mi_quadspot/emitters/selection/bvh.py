@@ -14,7 +14,7 @@ import numpy as np
 from ..tables import table, upload
 from . import Selection
 
-__all__ = ['build_light_tree', 'LightTree', 'BVHSelection', 'TREE_CLUSTER', 'TREE_CONES', 'TREE_CANDIDATES',
+__all__ = ['build_light_tree', 'node_bounds', 'LightTree', 'BVHSelection', 'TREE_CLUSTER', 'TREE_CONES', 'TREE_CANDIDATES',
            'DIRECTION_WEIGHT', 'COS_FLOOR']
 
 #: Floor of pbrt's cos(theta') factor inside a cone: pbrt's factor turns negative past 90 degrees
@@ -56,9 +56,7 @@ def build_light_tree(positions, axes, theta_e, phi):
     axes = np.asarray(axes, dtype=np.float64)
     n = len(positions)
     count = 2 * n - 1
-    tree = {'bmin': np.zeros((count, 3)), 'bmax': np.zeros((count, 3)), 'axis': np.zeros((count, 3)),
-            'cos_o': np.zeros(count), 'sin_o': np.zeros(count), 'cos_e': np.zeros(count),
-            'phi': np.zeros(count), 'left': np.zeros(count, np.int64), 'right': np.zeros(count, np.int64),
+    tree = {'left': np.zeros(count, np.int64), 'right': np.zeros(count, np.int64),
             'fixture': np.full(count, -1, np.int64), 'parent': np.zeros(count, np.int64),
             'leaf_of': np.zeros(n, np.int64), 'first': np.zeros(count, np.int64),
             'count': np.zeros(count, np.int64), 'leaves': np.zeros(n, np.int64)}
@@ -68,30 +66,13 @@ def build_light_tree(positions, axes, theta_e, phi):
     next_free = [1]
     depth = 0
     stack = [(0, np.arange(n), 0)]
-    while stack:
+    while stack:  # the topology; the bounds of every node at once below (node_bounds)
         node, members, level = stack.pop()
         depth = max(depth, level)
-        if len(members) == 1:  # a leaf: the fixture's own position and cone (half the nodes, cheaply)
+        if len(members) == 1:
             i = int(members[0])
-            tree['bmin'][node] = tree['bmax'][node] = positions[i]
-            tree['axis'][node] = axes[i]
-            tree['cos_o'][node], tree['sin_o'][node] = 1.0, 0.0
-            tree['cos_e'][node] = math.cos(theta_e[i]) if theta_e[i] < math.pi else -2.0
-            tree['phi'][node] = float(phi[i])
             tree['fixture'][node] = i
             tree['leaf_of'][i] = node
-            continue
-        p = positions[members]
-        tree['bmin'][node], tree['bmax'][node] = p.min(axis=0), p.max(axis=0)
-        w, theta_o, te = _cone(axes[members], theta_e[members])
-        tree['axis'][node] = w
-        tree['cos_o'][node], tree['sin_o'][node] = math.cos(theta_o), math.sin(theta_o)
-        # cos_e = -2 marks a node that emits in every direction (the cone test never zeroes it).
-        tree['cos_e'][node] = math.cos(te) if theta_o + te < math.pi else -2.0
-        tree['phi'][node] = float(phi[members].sum())
-        if len(members) == 1:
-            tree['fixture'][node] = members[0]
-            tree['leaf_of'][members[0]] = node
             continue
         order, half = _split(members, features)
         left, right = next_free[0], next_free[0] + 1
@@ -129,19 +110,42 @@ def build_light_tree(positions, axes, theta_e, phi):
         else:
             stack += [tree['left'][node], tree['right'][node]]
     tree['depth'] = depth
+    tree.update(node_bounds(tree, positions, axes, theta_e, phi))
     return tree
 
 
-def _cone(axes, theta_e):
-    """(axis, theta_o, theta_e) of the cone that holds every beam axis and outer cone of a set."""
-    mean = axes.sum(axis=0)
-    norm = math.sqrt(float(mean @ mean))
-    if len(axes) == 1:
-        return axes[0], 0.0, float(theta_e[0])
-    if not norm > 1e-6 * len(axes):
-        return np.array([0.0, 0.0, 1.0]), math.pi, float(theta_e.max())
-    w = mean / norm
-    return w, float(np.arccos(np.clip(axes @ w, -1, 1)).max()), float(theta_e.max())
+def node_bounds(tree, positions, axes, theta_e, phi, cones=True):
+    """Every node's bounds over its fixtures (the range ``order[first:first + count]`` of ``tree``),
+    vectorised over all nodes at once: ``phi`` (the sum), and with ``cones`` its box (``bmin``,
+    ``bmax``) and cone: ``axis`` (the mean beam axis; +z with ``theta_o = pi`` where the axes
+    cancel), ``cos_o``/``sin_o`` of ``theta_o`` (the widest angle of a beam axis from it; a leaf's
+    own axis, 0), ``cos_e`` (the widest outer cone's; -2 marks a node that emits in every
+    direction, which the cone test never zeroes). Returns → dict of NumPy arrays per node."""
+    first, count, order = (tree[k] for k in ('first', 'count', 'order'))
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])  # each node's segment of the concatenation
+    members = order[np.repeat(first - start, count) + np.arange(int(count.sum()))]
+    cs = np.concatenate([[0.0], np.cumsum(np.asarray(phi, np.float64)[order])])
+    out = {'phi': cs[first + count] - cs[first]}
+    if not cones:
+        return out
+    p = np.asarray(positions, np.float64)[members]
+    w = np.asarray(axes, np.float64)[members]
+    te = np.asarray(theta_e, np.float64)[members]
+    out['bmin'], out['bmax'] = np.minimum.reduceat(p, start), np.maximum.reduceat(p, start)
+    mean = np.add.reduceat(w, start)
+    norm = np.linalg.norm(mean, axis=1)
+    spread = norm > 1e-6 * count
+    axis = np.where(spread[:, None], mean / np.where(norm > 0, norm, 1.0)[:, None], [0.0, 0.0, 1.0])
+    leaf = count == 1
+    axis[leaf] = w[start[leaf]]
+    cos_w = np.clip(np.einsum('ij,ij->i', w, np.repeat(axis, count, axis=0)), -1, 1)
+    theta_o = np.where(spread, np.arccos(np.minimum.reduceat(cos_w, start)), math.pi)
+    theta_o[leaf] = 0.0
+    widest = np.maximum.reduceat(te, start)
+    out.update(axis=axis, cos_o=np.cos(theta_o), sin_o=np.sin(theta_o),
+               cos_e=np.where(theta_o + widest < math.pi, np.cos(widest), -2.0))
+    out['cos_o'][leaf], out['sin_o'][leaf] = 1.0, 0.0
+    return out
 
 
 def _split(members, features):
@@ -173,7 +177,7 @@ class LightTree:
         self.importance = importance
         tree = build_light_tree(positions, axes, theta_e, phi)
         self.depth = tree['depth']
-        self.topology = {key: tree[key] for key in ('first', 'count', 'order', 'fixture')}
+        self.topology = {key: tree[key] for key in ('first', 'count', 'order')}
         # Opaque: every array a kernel reads is a parameter, never a literal, so kernels are the
         # same for one fixture as for thousands, and before and after an update.
         self.t = {key: upload(tree[key], mi.UInt32 if key != 'fixture' else mi.Int32)
@@ -187,32 +191,10 @@ class LightTree:
             self.t[key] = upload(tree[key].T if tree[key].ndim == 2 else tree[key], kind)
 
     def refit(self, positions, axes, theta_e, phi, cones=True):
-        """New bounds over the same topology (no rebuild): every node's ``phi`` (the sum over its
-        fixtures), and with ``cones`` its box and cone, as :func:`build_light_tree` computes them
-        for the node's fixtures, vectorised over all nodes at once (each node's fixtures are the
-        range ``order[first:first + count]``). Any topology keeps the walk unbiased; a fresh
-        build with the new positions may split better."""
-        first, count, order = (self.topology[k] for k in ('first', 'count', 'order'))
-        start = np.concatenate([[0], np.cumsum(count)[:-1]])  # each node's segment of the concatenation
-        members = order[np.repeat(first - start, count) + np.arange(int(count.sum()))]
-        cs = np.concatenate([[0.0], np.cumsum(np.asarray(phi, np.float64)[order])])
-        out = {'phi': cs[first + count] - cs[first]}
-        if cones:
-            p, w, te = positions[members], axes[members], np.asarray(theta_e, np.float64)[members]
-            out['bmin'], out['bmax'] = np.minimum.reduceat(p, start), np.maximum.reduceat(p, start)
-            mean = np.add.reduceat(w, start)
-            norm = np.linalg.norm(mean, axis=1)
-            spread = norm > 1e-6 * count  # else: the axes cancel, a cone of every direction (_cone)
-            axis = np.where(spread[:, None], mean / np.where(norm > 0, norm, 1.0)[:, None], [0.0, 0.0, 1.0])
-            leaf = count == 1
-            axis[leaf] = w[start[leaf]]
-            cos_w = np.clip(np.einsum('ij,ij->i', w, np.repeat(axis, count, axis=0)), -1, 1)
-            theta_o = np.where(spread, np.arccos(np.minimum.reduceat(cos_w, start)), math.pi)
-            theta_o[leaf] = 0.0
-            widest = np.maximum.reduceat(te, start)
-            out.update(axis=axis, cos_o=np.cos(theta_o), sin_o=np.sin(theta_o),
-                       cos_e=np.where(theta_o + widest < math.pi, np.cos(widest), -2.0))
-            out['cos_o'][leaf], out['sin_o'][leaf] = 1.0, 0.0
+        """New bounds over the same topology (no rebuild): every node's ``phi``, and with ``cones``
+        its box and cone (:func:`node_bounds`, as a build computes them). Any topology keeps the
+        walk unbiased; a fresh build with the new positions may split better."""
+        out = node_bounds(self.topology, positions, axes, theta_e, phi, cones)
         self._set_bounds(out, out.keys())
 
     def cluster(self, node, active):

@@ -16,7 +16,6 @@ import numpy as np
 
 from . import Point, Selection, reservoir
 from .bvh import TREE_CANDIDATES
-from .grid import sort_keys
 
 __all__ = ['cell_geometry', 'cell_distribution', 'cell_cdf', 'CellDistribution', 'ResampledGrid', 'CELL_EXACT_MAX', 'CELL_CANDIDATES',
            'CELL_FLOOR']
@@ -106,17 +105,15 @@ def cell_distribution(grid, importance, kind, domain, lum):
     # By family, strongest first within each: the stratified draws of resample then fall one
     # in each band of weight, and mostly in one family across neighbouring lanes (one profile
     # per symbolic call, where lanes of all families would call each).
-    # (The lists are in (cell, family) order already: one integer key, the slot (cell, family) and
-    # one minus the weight relative to the slot's largest in 16 bits, sorts both at once by radix
-    # (grid.sort_keys). Near-equal weights may swap: any order makes a valid distribution.)
+    # (The lists are in (cell, family) order already: one float key, the slot (cell, family) plus one
+    # minus the weight relative to the slot's largest, sorts both at once; np.lexsort of the two
+    # took 20 times as long. Near-equal weights may swap: any order makes a valid distribution.)
     slots = np.diff(grid['start'])
     slot = np.repeat(np.arange(len(slots)), slots)
     filled = slots > 0
-    largest = np.zeros(len(slots))
+    largest = np.ones(len(slots))
     largest[filled] = np.maximum.reduceat(q, grid['start'][:-1][filled])
-    with np.errstate(invalid='ignore', divide='ignore'):
-        weaker = np.nan_to_num(1.0 - q / largest[slot], nan=1.0)
-    order = sort_keys(slot * 65536 + np.rint(np.clip(weaker, 0, 1) * 65535).astype(np.int64))
+    order = np.argsort(slot + (1.0 - 0.5 * q / np.where(largest > 0, largest, 1.0)[slot]))
     return grid['fixtures'][order], geometry[order]
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from ..tables import table, upload
 from . import Selection
 
-__all__ = ['build_light_grid', 'sort_keys', 'LightGrid', 'GridSelection', 'GRID_CELLS', 'GRID_MARGIN']
+__all__ = ['build_light_grid', 'LightGrid', 'GridSelection', 'GRID_CELLS', 'GRID_MARGIN']
 
 #: About how many cells the light grid has over the scene's box (see build_light_grid).
 GRID_CELLS = 4096
@@ -76,22 +76,6 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture}
 
 
-def sort_keys(keys):
-    """The stable order of non-negative integer ``keys`` (NumPy): by 16-bit digits from the lowest,
-    each a stable sort that NumPy does by radix (O(N) a digit, where a comparison sort of 2.4 million
-    list entries took 0.1 s)."""
-    keys = np.asarray(keys, np.int64)
-    order = np.arange(len(keys))
-    top = int(keys.max()) if len(keys) else 0
-    shift = 0
-    while True:
-        digit = ((keys[order] >> shift) & 0xFFFF).astype(np.uint16)
-        order = order[np.argsort(digit, kind='stable')]
-        shift += 16
-        if top >> shift == 0:
-            return order
-
-
 #: Widening of the cone test in float32 (radians, and relative for the distances), far above its
 #: rounding: a pair listed too many costs time only, one missed would be a bias.
 PAIR_MARGIN = (1e-4, 1e-5)
@@ -119,7 +103,7 @@ def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords, by_fami
         cell, fixture = _cone_meets_sphere(positions, axes, theta_e, centres, everywhere)
         rank = np.empty(len(by_family), np.int64)
         rank[by_family] = np.arange(len(by_family))
-        order = sort_keys(cell * len(rank) + rank[fixture])
+        order = np.argsort(cell * len(rank) + rank[fixture], kind='stable')
         return cell[order], fixture[order]
     block_id = block[:, 0] + counts[0] * (block[:, 1] + counts[1] * block[:, 2])
     blocks = int(np.prod(counts))
