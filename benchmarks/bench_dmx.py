@@ -246,9 +246,13 @@ def bench_render(quick=False, log=print):
                 dr.sync_thread()
                 return time.perf_counter() - t0
             return run
-        cases = {f'{k} {part}': case(v, part) for k, v in stages.items() for part in ('set', 'update', 'applied')}
-        cases.update({f'{k} update, intensities only': dimmers(v) for k, v in stages.items()})
-        times = interleave(cases, reps=5 if quick else 15, warmup=2)
+        # Each plot's cases interleaved among themselves (a big frame's buffers and grid build next
+        # to a theatre frame made the theatre's update 2-4x slower than alone, on this shared machine).
+        times = {}
+        for k, v in stages.items():
+            cases = {f'{k} {part}': case(v, part) for part in ('set', 'update', 'applied')}
+            cases[f'{k} update, intensities only'] = dimmers(v)
+            times.update(interleave(cases, reps=5 if quick else 15, warmup=2))
         out['times'] = {k: summary(v) for k, v in times.items()}
         for k, v in out['times'].items():
             log(f"{k:16s} {v['median'] * 1e3:8.3f} ms [{v['q1'] * 1e3:.3f}-{v['q3'] * 1e3:.3f}]")
@@ -328,7 +332,8 @@ the one mode a plot uses {m['one']:.2f} s, all modes {m['all']:.2f} s ({m['all']
         text += f"""
 ## DMX frame to `params.update()` done (`--render`, llvm_ad_rgb, the beams in one quadrig)
 
-`DMXStage.apply` of a random DMX state in every universe: `set` (decode, program, binding, intensities
+`DMXStage.apply` of a random DMX state in every universe (each plot's cases interleaved among
+themselves, 2 cores shared with other jobs): `set` (decode, program, binding, intensities
 with the flux kept, pan/tilt frames, the rig's four traverse keys written), `update` (the rig's
 `params.update()`, `dr.sync_thread()`: the emitter's validation, light tree and grid) and `applied`
 (both, timed on its own); theatre {r['beams']['theatre']} beams, big {r['beams']['big']} beams; goals 5 ms

@@ -233,8 +233,14 @@ class DMXStage:
         p = self.params
         if self.rig:
             for key, value in self.rig_values(v).items():
-                p[key] = (type(p[key])(mi.Matrix4f(value)) if key.endswith('.to_world') else
-                          mi.Color3f(value) if key.endswith('.intensity') else mi.Float(value))
+                if key.endswith('.to_world'):
+                    # With its inverse transpose from NumPy: a transform made from the matrix alone
+                    # inverts it in a kernel at params.update() (a launch per frame).
+                    inverse_t = np.linalg.inv(value.transpose(2, 0, 1).astype(np.float64)).transpose(2, 1, 0)
+                    p[key] = type(p[key])(mi.Matrix4f(value),
+                                          mi.Matrix4f(np.ascontiguousarray(inverse_t, dtype=np.float32)))
+                else:
+                    p[key] = mi.Color3f(value) if key.endswith('.intensity') else mi.Float(value)
         else:
             for i, name in enumerate(self.names):
                 self._set_quadspot(name, i, v)
