@@ -37,6 +37,9 @@ CELL_EXACT_MAX = 128
 CELL_CANDIDATES = 5
 #: The smallest weight of a listed fixture in its cell's distribution, relative to the largest.
 CELL_FLOOR = 1e-3
+#: Relative widening of each cdf value where the guide table places it (far above float32's rounding
+#: of ``xi L``, 6e-8): a bucket within it of an entry's edge starts one entry early (a step more).
+GUIDE_SLACK = 1e-6
 
 
 def cell_geometry(grid, importance, kind, domain):
@@ -147,17 +150,16 @@ def cell_cdf(start, q):
     cdf = cdf.astype(np.float32)  # the values the kernel compares
     # Entry j takes the buckets b with cdf[j - 1] L <= b < cdf[j] L (cdf[-1] = 0 at a cell's first):
     # their count is ceil(cdf[j] L) - ceil(cdf[j - 1] L), so the table is each entry repeated so often.
+    # (With cdf L raised by GUIDE_SLACK: a bucket on the edge of two entries starts at the earlier, so
+    # that no float32 rounding of the kernel's xi L puts a search's start past its answer.)
     length = np.diff(start)[cell].astype(np.float64)
-    reach = np.ceil(cdf.astype(np.float64) * length)
+    reach = np.minimum(np.ceil(cdf.astype(np.float64) * length * (1 + GUIDE_SLACK)), length)
     first = np.zeros(entries, bool)
     first[start[:-1][listing]] = True
     below = np.where(first, 0.0, np.concatenate([[0.0], reach[:-1]]))
     counts = np.clip(reach - below, 0, None).astype(np.int64)
-    # Each cell gets exactly L buckets (the counts telescope to ceil(L) - 0, its last cdf being 1).
-    guide = np.repeat(np.arange(entries), counts)
-    # One entry earlier (within the cell): the search then takes a step more where the float
-    # rounding of b / L put a start late, and never starts past its answer.
-    return cdf, np.maximum(guide - 1, start[:-1][cell])
+    # Each cell gets exactly L buckets (the counts telescope to L - 0, its last cdf being 1).
+    return cdf, np.repeat(np.arange(entries), counts)
 
 
 class CellDistribution(Selection):
