@@ -59,8 +59,12 @@ class Family:
         values = {n: np.where(mask, angles[n], SAFE_ANGLES[n]) for n in self.names}
         built = profiles.make_profile(self.profile, check=False, **values)
         width = len(mask)
-        state = {k: upload(v) for k, v in vars(built).items()
-                 if isinstance(v, np.ndarray) and v.shape == (width,)}
+        tables, state = {}, {}  # one table per array: a profile's u_end is often its u_support itself,
+        for k, v in vars(built).items():  # and one table gathers once where two would gather twice
+            if isinstance(v, np.ndarray) and v.shape == (width,):
+                if id(v) not in tables:
+                    tables[id(v)] = upload(v)
+                state[k] = tables[id(v)]
         skeleton = copy.copy(built)
         for key, value in state.items():  # the Dr.Jit tables, not NumPy, wherever a kernel reads them
             setattr(skeleton, key, value)

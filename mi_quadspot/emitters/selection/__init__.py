@@ -107,10 +107,9 @@ class Importance:
         r2 = dr.squared_norm(to_point)
         falloff = self.falloff(fam, dr.select(active, j, 0), to_point, r2)
         cos = dr.select(point.has_n, dr.abs(dr.dot(point.n, to_point)) * dr.rsqrt(r2), 1.0)
-        value = falloff * cos / r2
         if weighted:
-            value = dr.gather(mi.Float, self.tables['lum'], j, active) * value
-        return dr.select(active & (r2 > 0), value, 0.0)
+            falloff = dr.gather(mi.Float, self.tables['lum'], j, active) * falloff
+        return dr.select(active & (r2 > 0), falloff * cos / r2, 0.0)
 
     def all_fixtures(self, active):
         """The segments (see :func:`reservoir.scan`) of every fixture, one per family."""
