@@ -643,7 +643,7 @@ class QuadRig(DeltaLight):
             self.m_total_flux = self.m_emission.total
             # The beam table (beam_cones): Y of the axis intensity, and the outer cone as given.
             y = np.array([0.212671, 0.715160, 0.072169]) @ intensity if len(intensity) == 3 else intensity[0]
-            self.m_beam_weight = upload(y * scale)
+            self.m_beam_weight = mi.Float(np.asarray(y * scale, np.float32))  # N entries, as the cones
         cones_changed = first or angles_changed or 'to_world' in changed
         if cones_changed:
             m = values['to_world']

@@ -257,8 +257,8 @@ def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_pat
     means = [float(np.mean(exr.read_exr(tmp_path / 'out' / entry['file'])[0])) for entry in looks]
     assert len(means) == 6 and means[0] == 0 and all(b > a for a, b in zip(means, means[1:])), means
     assert all(entry['render_kernel'] == looks[0]['render_kernel'] for entry in looks)
-    # Only the first look rendered traces the render kernel; the others trace at most a few of the rig's
-    # own small update kernels (value dependent, and one on every update: test05), never the render.
+    # Only the first look rendered traces the render kernel; the others trace at most a few small
+    # kernels of their own (a worker's first update of a kind), never the render.
     first = max(looks, key=lambda e: e['kernels_new'])
     later = [size for e in looks if e is not first for size in e['kernels_new_sizes']]
     assert max(later, default=0) < first['render_kernel_ops'] / 2, (later, first['render_kernel_ops'])

@@ -149,7 +149,9 @@ class Selection:
     ``fixture_intensity(...) / pmf`` is unbiased; the pmfs sum to 1 over the fixtures (or to 0
     where no cone meets the segment, where ``sample_segment`` returns pmf 0); frequencies of
     ``sample_segment`` equal ``pmf_segment`` (the chi-square test of tests/emitters/test_quadrig.py
-    runs over every strategy that offers it); the choice carries no derivative.
+    runs over every strategy that offers it); the choice carries no derivative. (``quadvolpath``
+    has its segment query in :mod:`mi_quadspot.integrators.beamtree`: one light tree, built by
+    :func:`.bvh.build_light_tree`, over the fixtures of every beam emitter of a scene.)
     """
 
     marginal = True

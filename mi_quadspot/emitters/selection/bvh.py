@@ -33,12 +33,13 @@ TREE_CANDIDATES = 4
 TREE_CONES = 16
 
 
-def build_light_tree(positions, axes, theta_e, phi):
+def build_light_tree(positions, axes, theta_e, phi, direction_weight=DIRECTION_WEIGHT):
     """A binary BVH over point fixtures whose nodes bound position and emission directions.
 
     Parameter ``positions`` (N x 3), ``axes`` (N x 3, unit beam axes),
     ``theta_e`` (N, the outer cone half-angles in radians), ``phi`` (N, the
-    largest radiant intensity of each fixture, W/sr; a node's is the sum).
+    largest radiant intensity of each fixture, W/sr; a node's is the sum),
+    ``direction_weight`` (the axes' weight in the split, :data:`DIRECTION_WEIGHT`).
 
     Each node stores an axis-aligned box of its fixtures' positions and a
     cone (pbrt-v4's ``LightBounds``): ``axis`` with spread ``theta_o``
@@ -61,7 +62,7 @@ def build_light_tree(positions, axes, theta_e, phi):
             'leaf_of': np.zeros(n, np.int64), 'first': np.zeros(count, np.int64),
             'count': np.zeros(count, np.int64), 'leaves': np.zeros(n, np.int64)}
     extent = positions.max(axis=0) - positions.min(axis=0)
-    direction_scale = DIRECTION_WEIGHT * float(np.linalg.norm(extent)) or 1.0
+    direction_scale = direction_weight * float(np.linalg.norm(extent)) or 1.0
     features = np.concatenate([positions, direction_scale * axes], axis=1)
     next_free = [1]
     depth = 0
