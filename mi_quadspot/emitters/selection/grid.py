@@ -130,8 +130,8 @@ def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords, by_fami
 def _cone_meets_sphere(positions, axes, theta_e, centres, radius, pairs=None):
     """``(cell, fixture)`` NumPy index arrays of every pair where fixture's cone (apex ``positions``,
     unit ``axes``, half-angle ``theta_e``) meets the sphere of radius ``radius[cell]`` about centre
-    ``centres[cell]``: ``angle <= theta_e + asin(radius / d)`` or ``d <= radius``; of every pair, or of
-    the pairs ``(fixture, cell)`` given (fixture-major); fixture-major, in the pairs' order. In Dr.Jit
+    ``centres[cell]``: ``angle <= theta_e + asin(radius / d)`` or ``d <= radius``; of every pair
+    (fixture-major, cells ascending), or of the pairs ``(fixture, cell)`` given (in their order). In Dr.Jit
     (float32, on every core), the angle as ``atan2(|w x v|, w . v)``, accurate at every angle, and
     widened by ``PAIR_MARGIN``."""
     cells = len(centres)
