@@ -175,16 +175,16 @@ def test04_a_second_frame_renders_with_the_first_frames_kernel(stage):
     assert render[0]['operation_count'] > 500 and render[0]['hash'] == render[1]['hash']
 
 
-@pytest.mark.xfail(strict=False, reason='the quadrig traced one update kernel (281 operations) anew on '
-                                        'params.update() in most runs (load alignments differ); in the CI '
-                                        'order it did not: open in issue 19, not yet a guarantee')
 def test05_a_second_frame_compiles_nothing(stage):
-    """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history)."""
+    """The issue's goal: no new kernel at all on a second DMX frame (Dr.Jit's kernel history): every
+    kernel the second frame launches (its update and its render) is one the first launched, found in
+    the in-memory kernel cache."""
     s, _, _ = stage
     frame = _frames(s)
     first = {k['hash'] for k in frame(*A)}
-    second = {k['hash'] for k in frame(*B)}
-    assert second <= first, len(second - first)
+    second = frame(*B)
+    assert {k['hash'] for k in second} <= first, len({k['hash'] for k in second} - first)
+    assert all(k['cache_hit'] for k in second), [k['operation_count'] for k in second if not k['cache_hit']]
 
 
 def test06_list_json_fields_against_the_gdtf(stage, tmp_path, capsys):
@@ -257,8 +257,8 @@ def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_pat
     means = [float(np.mean(exr.read_exr(tmp_path / 'out' / entry['file'])[0])) for entry in looks]
     assert len(means) == 6 and means[0] == 0 and all(b > a for a, b in zip(means, means[1:])), means
     assert all(entry['render_kernel'] == looks[0]['render_kernel'] for entry in looks)
-    # Only the first look rendered traces the render kernel; the others trace at most a few of the rig's
-    # own small update kernels (value dependent, and one on every update: test05), never the render.
+    # Only the first look rendered traces the render kernel; the others trace at most a few small
+    # kernels of their own (a worker's first update of a kind), never the render.
     first = max(looks, key=lambda e: e['kernels_new'])
     later = [size for e in looks if e is not first for size in e['kernels_new_sizes']]
     assert max(later, default=0) < first['render_kernel_ops'] / 2, (later, first['render_kernel_ops'])
