@@ -52,8 +52,9 @@ def test_scene_loads_and_renders_tiny(variant_llvm, path):
     # A quadrig (issue 11) holds its quadspots as fixtures, not as emitters of the scene.
     in_rigs = sum(1 for rig in root.iter('emitter') if rig.get('type') == 'quadrig'
                   for e in rig if e.tag == 'emitter' and e.get('type') == 'quadspot')
-    quadspots = [e for e in scene.emitters() if hasattr(e, 'm_profile')]
-    fixtures = sum(len(e.fixture_names()) for e in scene.emitters() if hasattr(e, 'm_fixture_names'))
+    from mi_quadspot.emitters import is_ours, is_rig  # our emitters: quadspot and quadrig
+    quadspots = [e for e in scene.emitters() if is_ours(e) and not is_rig(e)]
+    fixtures = sum(len(e.fixture_names()) for e in scene.emitters() if is_rig(e))
     assert declared > 0 and len(quadspots) + fixtures == declared and fixtures == in_rigs, \
         (path.name, declared, len(quadspots), fixtures)
     assert image.shape == (24, 32, 3), image.shape
