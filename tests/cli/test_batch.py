@@ -47,17 +47,23 @@ def test_cli_batch_runs_an_embedded_cluster_and_rejects_bad_jobs(tmp_path):
     assert not (tmp_path / 'out2').exists()
 
 
+def _default_sigint():
+    """In the child: SIGINT's default action, so that Python installs its KeyboardInterrupt handler. A
+    test run started in the background by a non-interactive shell (``pytest ... &``) has SIGINT ignored,
+    every child inherits that, and Python then leaves it ignored: the batch would never see Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_the_job_and_keeps_what_is_done(tmp_path):
-    # Enough looks that the job cannot finish between the fourth file and the signal (24 once did,
-    # on a warm kernel cache): the rerun below renders the rest.
-    looks = 48
-    job = {'scene': str(STAGE), 'spp': 64, 'resolution': [64, 36],
+    looks = 24
+    job = {'scene': str(STAGE), 'spp': 16, 'resolution': [64, 36],
            'looks': [{'name': 'cue', 'sweep': {'key.field_angle': [14 + 0.25 * k for k in range(looks)]}}]}
     (tmp_path / 'show.json').write_text(json.dumps(job))
     out = tmp_path / 'out'
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     proc = subprocess.Popen([sys.executable, '-m', 'mi_quadspot', 'batch', tmp_path / 'show.json', '-o', out,
-                             '--workers', '2', '-q'], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+                             '--workers', '2', '-q'], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     while not (out / 'cue_03.exr').exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
