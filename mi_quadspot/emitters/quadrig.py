@@ -684,7 +684,7 @@ class QuadRig(DeltaLight):
         self.m_importance.similar = self.m_similar
         if cones_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative)
-            self._build_selection()
+            self._build_selection(incremental=True)
         elif lum_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative, cones=False)
             self.m_grid.reweigh(self.m_relative)
@@ -707,13 +707,20 @@ class QuadRig(DeltaLight):
         self.m_domain = domain
         self._build_selection()
 
-    def _build_selection(self):
+    def _build_selection(self, incremental=False):
         """The strategy ``sampler`` names (``auto``: by size and box) over the tree and, where it
-        uses one, the light grid over ``m_domain`` (one place)."""
+        uses one, the light grid over ``m_domain`` (one place); ``incremental``: the grid over the
+        same box updated for the fixtures whose to_world or angles changed (LightGrid.update)."""
         self.m_sampler = selection.resolve(self.m_sampler_option, self.m_count, self.m_domain is not None)
         needs_grid = selection.STRATEGIES[self.m_sampler].needs_box
-        self.m_grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np,
-                                self.m_domain if needs_grid else None, self.m_relative)
+        # What decides a fixture's cone and its weights in the cells: its to_world and its angles.
+        n = self.m_count
+        signature = np.concatenate([self.m_values['to_world'][:3].reshape(12, n)] +
+                                   [np.reshape(self.m_values[k], (1, n)) for k in self.m_angles]).T
+        if not (incremental and self.m_grid.boxed == (needs_grid and self.m_domain is not None)
+                and self.m_grid.update(self.m_cones, self.m_relative, signature)):
+            self.m_grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np,
+                                    self.m_domain if needs_grid else None, self.m_relative, signature)
         self.m_grid_stats = self.m_grid.stats
         self.m_selection = selection.make(self.m_sampler, self.m_importance, self.m_tree, self.m_grid)
 

@@ -17,7 +17,7 @@ import numpy as np
 from . import Point, Selection, reservoir
 from .bvh import TREE_CANDIDATES
 
-__all__ = ['cell_geometry', 'cell_distribution', 'cell_cdf', 'CellDistribution', 'ResampledGrid', 'CELL_EXACT_MAX', 'CELL_CANDIDATES',
+__all__ = ['cell_geometry', 'entry_geometry', 'cell_distribution', 'cell_cdf', 'CellDistribution', 'ResampledGrid', 'CELL_EXACT_MAX', 'CELL_CANDIDATES',
            'CELL_FLOOR']
 
 #: A cell listing at most this many fixtures chooses among them exactly; a longer list is
@@ -53,10 +53,13 @@ def cell_geometry(grid, importance, kind, domain):
     plane's normal; without it 3.0x the exact selection's RMSE at 300 fixtures, with it 1.7x,
     at 4 draws, bench_rig's scene), none in a 3D box.
     """
-    families = len(importance.families)
-    start = grid['start'][::families]  # the cells' ranges over all their families
-    entries = int(start[-1])
-    cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    return entry_geometry(grid, grid['cell'], grid['fixtures'], importance, kind, domain)
+
+
+def entry_geometry(grid, cell, fixtures, importance, kind, domain):
+    """:func:`cell_geometry` of the entries ``(cell, fixtures)`` (NumPy index arrays) of ``grid``'s
+    cells: each entry's weight reads its fixture and cell only."""
+    entries = len(cell)
     res = grid['res']
     corners = np.array([[0.5, 0.5, 0.5]] + [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
     if np.any(res == 1):  # a flat axis: its corners are the cell's own plane (the box's)
@@ -72,12 +75,12 @@ def cell_geometry(grid, importance, kind, domain):
     lo_cell = dr.opaque(mi.Point3f, [float(v) for v in grid['lo']])
     size = dr.opaque(mi.Vector3f, [float(v) for v in grid['size']])
     g = np.zeros(entries)
-    entry_kind = kind[grid['fixtures']]
+    entry_kind = kind[fixtures]
     for f, family in enumerate(importance.families):  # one profile per kernel, not every family per lane
         members = np.nonzero(entry_kind == f)[0]
         if not len(members):
             continue
-        fixture = mi.UInt32(grid['fixtures'][members].astype(np.uint32))
+        fixture = mi.UInt32(fixtures[members].astype(np.uint32))
         c = mi.UInt32(cell[members].astype(np.uint32))  # the entry's cell as integer coordinates
         index = mi.Point3f(mi.Float(c % rx), mi.Float((c // rx) % ry), mi.Float(c // rxy))
         weight = mi.Float(0.0)
@@ -91,19 +94,20 @@ def cell_geometry(grid, importance, kind, domain):
     return g
 
 
-def cell_distribution(grid, importance, kind, domain, lum):
+def cell_distribution(grid, importance, kind, domain, lum, geometry=None):
     """Each cell's distribution over its list: the cdf per entry, 1 at a cell's last.
 
     Parameter ``grid``, ``importance``, ``kind``, ``domain``: as :func:`cell_geometry`; ``lum``
     (NumPy, each fixture's relative luminance). An entry weighs the fixture's luminance times
-    its :func:`cell_geometry`, and at least ``CELL_FLOOR`` of the cell's largest weight: every
+    its :func:`cell_geometry` (``geometry``, in the order of ``grid['fixtures']``: computed when
+    None), and at least ``CELL_FLOOR`` of the cell's largest weight: every
     listed fixture can be drawn, as unbiased resampling needs wherever it may light a point of
     the cell.
 
     Returns → (the lists in the drawing order: by cell, family, then weight, strongest
     first; the geometry of each entry in that order, which :func:`cell_cdf` reweighs).
     """
-    geometry = cell_geometry(grid, importance, kind, domain)
+    geometry = cell_geometry(grid, importance, kind, domain) if geometry is None else geometry
     q = lum[grid['fixtures']] * geometry
     # By family, strongest first within each: the stratified draws of resample then fall one
     # in each band of weight, and mostly in one family across neighbouring lanes (one profile

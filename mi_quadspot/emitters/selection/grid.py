@@ -47,9 +47,18 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     ``fixtures[start[k F]:start[(k + 1) F]]``) and ``fixtures`` (the lists,
     fixture indices).
     """
-    a = np.asarray(positions, dtype=np.float64)
-    w = np.asarray(axes, dtype=np.float64)
-    te = np.asarray(theta_e, dtype=np.float64)
+    layout = grid_layout(domain, cells)
+    kind = np.zeros(len(positions), np.int64) if kind is None else np.asarray(kind, np.int64)
+    return grid_lists(layout, *cone_cell_pairs(layout, positions, axes, theta_e, kind), kind)
+
+
+def grid_layout(domain, cells=None):
+    """The cells of :func:`build_light_grid` over ``domain`` (``(lo, hi)``), about ``cells`` of them.
+
+    Returns → dict ``lo``, ``size``, ``res`` (as :func:`build_light_grid`), ``centres`` (cells x 3, in
+    the kernel's order: x fastest), ``radius`` (of every cell's bounding sphere) and ``coords``
+    (each cell's integer coordinates).
+    """
     lo, hi = (np.asarray(v, dtype=np.float64) for v in domain)
     cells = GRID_CELLS if cells is None else int(cells)
     extent = hi - lo
@@ -63,17 +72,36 @@ def build_light_grid(positions, axes, theta_e, domain, cells=None, kind=None):
     order = grid[:, 0] + res[0] * (grid[:, 1] + res[1] * grid[:, 2])  # x fastest, as the kernel indexes
     centres = np.empty((len(grid), 3))
     centres[order] = lo + (grid + 0.5) * size
-    radius = 0.5 * float(np.linalg.norm(size))
     coords = np.empty((len(grid), 3), np.int64)
     coords[order] = grid
-    kind = np.zeros(len(a), np.int64) if kind is None else np.asarray(kind, np.int64)
+    return {'lo': lo, 'size': size, 'res': res, 'centres': centres, 'radius': 0.5 * float(np.linalg.norm(size)),
+            'coords': coords}
+
+
+def cone_cell_pairs(layout, positions, axes, theta_e, kind, only=None):
+    """``(cell, fixture)`` of every pair where a fixture's cone meets a cell of ``layout``
+    (:func:`grid_layout`), of every fixture or of the fixtures ``only`` (ascending indices), in
+    the lists' order: by cell, family (``kind``), fixture. A pair's test reads that fixture and
+    cell only, so the pairs of some fixtures are those of every fixture's restricted to them."""
+    a = np.asarray(positions, dtype=np.float64)
+    w = np.asarray(axes, dtype=np.float64)
+    te = np.asarray(theta_e, dtype=np.float64)
+    only = np.arange(len(a)) if only is None else np.asarray(only, np.int64)
+    cell, fixture = _cone_meets_cells(a[only], w[only], te[only], layout['centres'], layout['radius'],
+                                      layout['coords'], np.argsort(kind[only], kind='stable'))
+    return cell, only[fixture]
+
+
+def grid_lists(layout, cell, fixture, kind):
+    """:func:`build_light_grid`'s dict from the pairs ``(cell, fixture)`` in the lists' order (and
+    ``cell``: each entry's cell)."""
     families = int(kind.max()) + 1 if len(kind) else 1
-    # The pairs come in the lists' order: by cell, family, fixture (the fixtures by family).
-    cell, fixture = _cone_meets_cells(a, w, te, centres, radius, coords, np.argsort(kind, kind='stable'))
     slot = cell * families + kind[fixture]  # (cell, family), cell-major
-    start = np.zeros(len(centres) * families + 1, np.int64)
-    np.cumsum(np.bincount(slot, minlength=len(centres) * families), out=start[1:])
-    return {'lo': lo, 'size': size, 'res': res, 'start': start, 'fixtures': fixture}
+    cells = len(layout['centres'])
+    start = np.zeros(cells * families + 1, np.int64)
+    np.cumsum(np.bincount(slot, minlength=cells * families), out=start[1:])
+    return {'lo': layout['lo'], 'size': layout['size'], 'res': layout['res'], 'start': start,
+            'fixtures': fixture, 'cell': cell}
 
 
 #: Widening of the cone test in float32 (radians, and relative for the distances), far above its
@@ -209,42 +237,94 @@ class LightGrid:
     its list (:func:`.cells.cell_distribution`), which orders the lists for drawing.
     """
 
-    def __init__(self, importance, cones, kind, domain, lum=None):
-        from .cells import cell_distribution
+    def __init__(self, importance, cones, kind, domain, lum=None, signature=None):
         self.importance, self.families = importance, len(importance.families)
         self.boxed = domain is not None
+        self.kind, self.domain = np.asarray(kind, np.int64), domain
         if domain is None:
             # No point is inside (lo > hi): every lane takes the tree.
             grid = {'lo': np.full(3, np.inf), 'size': np.ones(3), 'res': np.ones(3, np.int64),
                     'start': np.zeros(self.families + 1, np.int64), 'fixtures': np.zeros(1, np.int64)}
             inner = (np.full(3, np.inf), np.full(3, -np.inf))
+            self.layout = None
         else:
             lo, hi = domain
             margin = GRID_MARGIN[0] * float(np.linalg.norm(hi - lo)) + GRID_MARGIN[1]
-            grid = build_light_grid(*cones, (lo - margin, hi + margin), kind=kind)
+            self.layout = grid_layout((lo - margin, hi + margin))
+            grid = grid_lists(self.layout, *cone_cell_pairs(self.layout, *cones, self.kind), self.kind)
             inner = (lo - 0.5 * margin, hi + 0.5 * margin)
-        self.stats = {'cells': int(np.prod(grid['res'])), 'entries': int(grid['start'][-1])}
 
         def point(v):
             return mi.Point3f(*[mi.Float([float(v[k])]) for k in range(3)])
         self.g = {'lo': point(grid['lo']), 'size': point(grid['size']),
                   'res': mi.Point3u(*[mi.UInt32([int(grid['res'][k])]) for k in range(3)]),
-                  'dmin': point(inner[0]), 'dmax': point(inner[1]),
-                  'start': table(mi.UInt32(grid['start']))}
+                  'dmin': point(inner[0]), 'dmax': point(inner[1])}
         for value in self.g.values():  # parameters of the kernels, never literals
             dr.make_opaque(value)
+        # The pairs in the lists' order with each one's geometry (cells.cell_geometry), kept for update.
+        self.signature = None if signature is None else np.array(signature)
+        geometry = None
+        if grid['start'][-1] > 0:
+            from .cells import cell_geometry
+            geometry = cell_geometry(grid, importance, self.kind, domain)
+        self._lists(grid, geometry, lum)
+
+    def _lists(self, grid, geometry, lum):
+        """Take the lists ``grid`` (:func:`grid_lists`; ``geometry`` per entry) as kernel tables, with
+        each cell's distribution for luminances ``lum``."""
+        from .cells import cell_distribution
+        self.grid = grid
+        self.pair_geometry = geometry
+        self.stats = {'cells': int(np.prod(grid['res'])), 'entries': int(grid['start'][-1])}
+        self.g['start'] = table(mi.UInt32(grid['start']))
         # The lists in the drawing order of the cells' distributions, which keeps each cell's
         # families contiguous (the segments of ``start``) and orders only within them; each
         # entry's weight without the luminance kept for reweigh.
         self.cell_start = grid['start'][::self.families]
-        lum = np.ones(len(kind)) if lum is None else np.asarray(lum, np.float64)
+        lum = np.ones(len(self.kind)) if lum is None else np.asarray(lum, np.float64)
         if grid['start'][-1] > 0:
-            fixtures, self.geometry = cell_distribution(grid, importance, kind, domain, lum)
+            fixtures, self.geometry = cell_distribution(grid, self.importance, self.kind, self.domain, lum, geometry)
         else:
             fixtures, self.geometry = np.zeros(1, np.int64), None
         self.drawn = np.asarray(fixtures, np.int64)
         self.g['fixtures'] = upload(self.drawn, mi.UInt32)
         self.reweigh(lum)
+
+    def update(self, cones, lum, signature):
+        """The grid for new cones ``cones`` (positions, axes, theta_e of every fixture) and luminances
+        ``lum``, where only the fixtures whose ``signature`` row (whatever decides a fixture's cone and
+        profile: its to_world and angles) differs from the last moved: their pairs and geometry are
+        computed anew (:func:`cone_cell_pairs`, :func:`.cells.entry_geometry`), the others' kept, and
+        the lists merged in their order, so the lists and distributions are a fresh build's (each pair's
+        test and weight read its fixture and cell only). Returns → False where it cannot (no box, no
+        signature kept, most fixtures moved: a fresh build is as fast), having changed nothing."""
+        from .cells import entry_geometry
+        signature = np.asarray(signature)
+        if self.layout is None or self.signature is None or self.signature.shape != signature.shape:
+            return False
+        moved = np.nonzero(np.any(signature != self.signature, axis=1))[0]
+        if 2 * len(moved) > len(signature):
+            return False
+        self.signature = np.array(signature)
+        grid, n = self.grid, len(self.kind)
+        cell, fixture = cone_cell_pairs(self.layout, *cones, self.kind, only=moved)
+        geometry = entry_geometry(grid, cell, fixture, self.importance, self.kind, self.domain)
+        old = grid.get('cell', np.zeros(0, np.int64))
+        kept = np.ones(n, bool)
+        kept[moved] = False
+        keep = kept[grid['fixtures']]
+        rank = np.empty(n, np.int64)
+        rank[np.argsort(self.kind, kind='stable')] = np.arange(n)  # the lists' order: by family, fixture
+        # Both parts are in the lists' order (cell, then rank): a stable sort of the two merges them
+        # (timsort finds the two runs), and no pair is in both.
+        cells = np.concatenate([old[keep], cell])
+        fixtures = np.concatenate([grid['fixtures'][keep], fixture])
+        order = np.argsort(cells * n + rank[fixtures], kind='stable')
+        old_geometry = self.pair_geometry if self.pair_geometry is not None else np.zeros(0)
+        geometry = np.concatenate([old_geometry[keep], geometry])[order]
+        merged = grid_lists(self.layout, cells[order], fixtures[order], self.kind)
+        self._lists(merged, geometry if len(geometry) else None, lum)
+        return True
 
     def reweigh(self, lum):
         """The cells' distributions for new luminances ``lum`` (NumPy, per fixture) over the same
