@@ -112,6 +112,16 @@ def _rotations(axis, degrees):
     return m
 
 
+def _affine_inverse(m):
+    """The inverses of affine 4 x 4 matrices ``m`` (n x 4 x 4, last row 0 0 0 1): ``[A^-1, -A^-1 t]``."""
+    from ..emitters.fixture import linear_inverse
+    inverse = np.zeros_like(m)
+    inverse[:, :3, :3] = linear_inverse(m[:, :3, :3])[0]
+    inverse[:, :3, 3] = -np.einsum('nij,nj->ni', inverse[:, :3, :3], m[:, :3, 3])
+    inverse[:, 3, 3] = 1.0
+    return inverse
+
+
 def look_at_matrices(frame):
     """``(position, direction, up, to_world)`` of beam frames (n, 4, 4), as the stage reader places a
     beam: the nearest rotation (``frames.nearest_rotation``; MVR matrices may scale), the beam along
@@ -157,6 +167,7 @@ class DMXStage:
         self.placed = np.array([
             (b.world if b.world is not None else np.eye(4)) @ b.chain.transform(b.pan, b.tilt)
             if b.chain is not None else _frame_of(b) for b in beams]).reshape(-1, 4, 4)
+        self.placed_look = look_at_matrices(self.placed)
         # Profile families: (profile, defining angle names) -> beam indices; the other angles fixed.
         self.groups = {}
         for i, b in enumerate(beams):
@@ -208,7 +219,11 @@ class DMXStage:
                     render[key][idx] = np.degrees(2 * np.arctan(k[idx] * np.tan(np.radians(given[key]) / 2)))
         intensity = (v['power_W'] / flux)[:, None] * v['rgb'] * self.gel
         placed = self.chains.frames(v['pan'], v['tilt'], self.placed)
-        position, direction, up, to_world = look_at_matrices(placed)
+        # The beams that cannot move keep their placed frames: only the moving ones' nearest rotations.
+        position, direction, up, to_world = (a.copy() for a in self.placed_look)
+        moving = self.chains.moving
+        for out, new in zip((position, direction, up, to_world), look_at_matrices(placed[moving])):
+            out[moving] = new
         v.update(intensity=intensity, beam_angle=listed_b, field_angle=listed_f, render_angles=render,
                  to_world=to_world, position_m=position, direction=direction, up=up, frame=frame)
         return v
@@ -236,7 +251,7 @@ class DMXStage:
                 if key.endswith('.to_world'):
                     # With its inverse transpose from NumPy: a transform made from the matrix alone
                     # inverts it in a kernel at params.update() (a launch per frame).
-                    inverse_t = np.linalg.inv(value.transpose(2, 0, 1).astype(np.float64)).transpose(2, 1, 0)
+                    inverse_t = _affine_inverse(value.transpose(2, 0, 1).astype(np.float64)).transpose(2, 1, 0)
                     p[key] = type(p[key])(mi.Matrix4f(value),
                                           mi.Matrix4f(np.ascontiguousarray(inverse_t, dtype=np.float32)))
                 else:

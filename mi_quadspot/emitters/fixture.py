@@ -132,10 +132,21 @@ def check_to_world(matrix, where='', names=None):
                            f"rotation, with a scale if any")
 
 
+def linear_inverse(linear):
+    """The inverses and determinants of ``linear`` (n x 3 x 3, float64): the adjugate over the
+    determinant, its rows the cross products of the columns (``A^-1 = [a1 x a2, a2 x a0, a0 x a1]^T / det``,
+    ``det = a0 . (a1 x a2)``), vectorised (np.linalg.inv and det took 3 and 1 ms for 5000)."""
+    a0, a1, a2 = linear[:, :, 0], linear[:, :, 1], linear[:, :, 2]
+    rows = np.stack([np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)], axis=1)
+    det = np.einsum('nk,nk->n', a0, rows[:, 0])
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return rows / det[:, None, None], det
+
+
 def _singular(columns):
     """Which 4 x 4 x N transforms have a singular 3 x 3 part (relative to their largest entry)."""
     linear = np.transpose(columns[:3, :3, :], (2, 0, 1))
-    det = np.linalg.det(linear)
+    det = linear_inverse(linear)[1]
     scale = np.max(np.abs(linear), axis=(1, 2)) ** 3
     return ~(np.abs(det) > 1e-12 * np.maximum(scale, 1e-300))
 

@@ -23,7 +23,7 @@ from ..names import did_you_mean
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from . import selection
 from .delta import DeltaLight
-from .fixture import (Fixture, check_intensity, check_power, check_sampling_weight,
+from .fixture import (Fixture, linear_inverse, check_intensity, check_power, check_sampling_weight,
                       check_to_world, gobo_uv)
 from ..profiles import check_representable
 from ..xp import FLOAT32_MAX
@@ -660,7 +660,7 @@ class QuadRig(DeltaLight):
             # What the selection loops read per fixture: its position and world-to-local linear map
             # (inverted here once, not per loop step).
             linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
-            to_local = np.linalg.inv(linear)
+            to_local = linear_inverse(linear)[0]  # (check_to_world: none is singular)
             self.m_fixture_tables = {
                 'position': upload(positions.T, mi.Point3f), 'axis': upload(axes.T, mi.Vector3f),
                 'to_local': upload(to_local.transpose(1, 2, 0).reshape(9, n), mi.Matrix3f)}

@@ -385,18 +385,22 @@ def test_light_tree_nodes_bound_their_fixtures():
         assert tree['count'][c] <= TREE_CLUSTER and (c == 0 or tree['count'][tree['parent'][c]] > TREE_CLUSTER)
 
 
-def _updated_rows(rows, seed, zoom, move):
+def _updated_rows(rows, seed, zoom, move, only=None):
     """``rows`` with other intensities, with ``zoom`` other angles (the same profiles), with ``move``
-    other aims too."""
+    other aims too; zoom and move of the rows ``only`` (indices; None: all)."""
     rng = np.random.default_rng(seed)
     out = []
-    for row in rows:
+    for k, row in enumerate(rows):
         row = dict(row, intensity=float(rng.uniform(0.1, 3)))
         factor = float(rng.uniform(0.8, 1.1))  # one zoom per fixture: each profile's limits still hold
+        if only is not None and k not in only:
+            zoom_k = move_k = False
+        else:
+            zoom_k, move_k = zoom, move
         for key in ('field_angle', 'beam_angle', 'exponent'):
-            if key in row and zoom:
+            if key in row and zoom_k:
                 row[key] = row[key] * factor
-        if move:
+        if move_k:
             row['target'] = rng.uniform([-1, -1, 0], [1, 1, 0]).tolist()
             row['position'] = (np.array(row['position']) + rng.uniform(-0.2, 0.2, 3)).tolist()
         out.append(row)
@@ -419,7 +423,9 @@ def _cell_pmfs(grid):
 
 def test_an_updated_rig_selects_as_one_built_with_its_final_values(variant_llvm):
     """A rig updated in place by ``params.update()`` (intensities, then angles, then every aim) chooses its
-    fixtures with the pmf of a rig built fresh from the final table, for every marginal strategy.
+    fixtures with the pmf of a rig built fresh from the final table, for every marginal strategy; last, a
+    third of the fixtures zoomed and moved, the others kept (the grid updates only the moved fixtures'
+    pairs and weights and merges them with the kept ones: LightGrid.update).
 
     Reference: an independent rig loaded from the final rows (rig_dict) and attached; its values are
     what the updated rig is given. ``exact`` and ``grid`` (the cells' lists and exact choice) match it
@@ -451,8 +457,12 @@ def test_an_updated_rig_selects_as_one_built_with_its_final_values(variant_llvm)
     def pmfs(rig, name, it):
         index = dr.arange(mi.UInt32, dr.width(it.p)) % n
         return np.array(rig.strategy(name).pmf(Point.of(it), index, mi.Bool(True)), dtype=np.float64).reshape(-1, n)
-    for step, (zoom, move) in enumerate(((False, False), (True, False), (True, True))):
-        final = _updated_rows(rows, 10 + step, zoom, move)
+    some = set(range(0, n, 3))
+    for step, (zoom, move, only) in enumerate(((False, False, None), (True, False, None), (True, True, None),
+                                               (True, True, some))):
+        # (The partial move from the last step's rows: the other fixtures keep their cones.)
+        final = _updated_rows(rows if only is None else final, 10 + step, zoom, move, only)
+        grid_before = rig_a.m_grid
         fresh, fresh_params = attached(final)
         keys = [k for k in fresh_params.keys() if k.startswith('rig.')]
         assert {'rig.intensity', 'rig.to_world', 'rig.field_angle'} <= set(keys)
@@ -470,6 +480,12 @@ def test_an_updated_rig_selects_as_one_built_with_its_final_values(variant_llvm)
         (keys_a, cells_a), (keys_b, cells_b) = _cell_pmfs(rig_a.m_grid), _cell_pmfs(fresh.m_grid)
         assert np.array_equal(keys_a, keys_b) and len(keys_a) > 100
         assert np.max(np.abs(cells_a - cells_b)) < 1e-5
+        # Each cell's list equal to the fresh build's, entry by entry in the lists' order (by family,
+        # fixture); the intensities reweighed and the partial move updated in place, the zoom and move
+        # of every fixture built anew.
+        assert np.array_equal(rig_a.m_grid.grid['start'], fresh.m_grid.grid['start'])
+        assert np.array_equal(rig_a.m_grid.grid['fixtures'], fresh.m_grid.grid['fixtures'])
+        assert (rig_a.m_grid is grid_before) == (not zoom or only is not None), step
         if move:
             exact = pmfs(rig_a, 'exact', air)
             for name in ('bvh', 'grid'):
