@@ -117,16 +117,19 @@ GRID_BLOCK = 4
 
 def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords, by_family):
     """:func:`_cone_meets_sphere` of every fixture and cell (``coords``: each cell's integer
-    coordinates), in two passes: first against blocks of ``GRID_BLOCK`` cubed cells, each
-    block's sphere holding its cells' spheres (centre the middle of its cells' centres, radius
-    the farthest cell centre plus ``radius``), then each cell of a block a cone meets. A cone
-    that meets a cell's sphere meets its block's, so the lists are those of the one pass over
-    every pair (bench_rig: a beam reaches a fifth of the cells, and the second pass tests a
-    third of the pairs). Returns → ``(cell, fixture)`` by cell, then in the order ``by_family``
-    (the fixtures sorted by family): the lists' order, with no sort of the pairs."""
+    coordinates; ``radius``: of every cell's sphere, or one for all), in passes: first against
+    blocks of ``GRID_BLOCK`` cubed cells, each block's sphere holding its cells' spheres (centre
+    the middle of its cells' centres, radius the largest distance to a cell centre plus that
+    cell's radius), found the same way (blocks of blocks, while there are 8 or more), then each
+    cell of a block a cone meets. A cone that meets a cell's sphere meets its block's, so the
+    lists are those of the one pass over every pair (bench_rig: a beam reaches a fifth of the
+    cells, and the second pass tests a third of the pairs; bench_dmx's plot, 1078 x 4 cells: the
+    blocks of blocks cut the tests of the blocks 4-fold). Returns → ``(cell, fixture)`` by cell,
+    then in the order ``by_family`` (the fixtures sorted by family): the lists' order, with no sort
+    of the pairs."""
     block = coords // GRID_BLOCK
     counts = block.max(axis=0) + 1
-    everywhere = np.full(len(centres), radius)
+    everywhere = np.broadcast_to(np.asarray(radius, np.float64), (len(centres),))
     if np.prod(counts) < 8:
         cell, fixture = _cone_meets_sphere(positions, axes, theta_e, centres, everywhere)
         rank = np.empty(len(by_family), np.int64)
@@ -141,13 +144,15 @@ def _cone_meets_cells(positions, axes, theta_e, centres, radius, coords, by_fami
     np.maximum.at(hi, block_id, centres)
     middle = 0.5 * (lo + hi)
     reach = np.zeros(blocks)
-    np.maximum.at(reach, block_id, np.linalg.norm(centres - middle[block_id], axis=1))
-    # The blocks' lists (the coarse pass's fixtures in family order, block after block), then for
-    # each cell, ascending, its block's list.
-    hit, fixture = _cone_meets_sphere(positions[by_family], axes[by_family], theta_e[by_family], middle,
-                                      reach + radius)
-    hits = np.argsort(hit, kind='stable')  # the fixtures stay in family order within each block
-    listed = by_family[fixture[hits]]
+    np.maximum.at(reach, block_id, np.linalg.norm(centres - middle[block_id], axis=1) + everywhere)
+    grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing='ij'), axis=-1).reshape(-1, 3)
+    block_coords = np.empty((blocks, 3), np.int64)
+    block_coords[grid[:, 0] + counts[0] * (grid[:, 1] + counts[1] * grid[:, 2])] = grid
+    # The blocks' lists (the fixtures in family order, block after block; blocks as cells, one
+    # level up), then for each cell, ascending, its block's list.
+    hit, fixture = _cone_meets_cells(positions[by_family], axes[by_family], theta_e[by_family], middle, reach,
+                                     block_coords, np.arange(len(by_family)))
+    listed = by_family[fixture]
     bstart = np.concatenate([[0], np.cumsum(np.bincount(hit, minlength=blocks))])
     size = bstart[block_id + 1] - bstart[block_id]
     offset = np.repeat(bstart[block_id] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
