@@ -189,6 +189,19 @@ def _cut_point(sample):
     return mi.Point2f(x, selection.reservoir.next_uniform(selection.reservoir.seed(x))[1])
 
 
+def _unique_rows(rows):
+    """``np.unique(rows, axis=0, return_index=True, return_inverse=True)`` of float rows (n x k), by
+    one stable lexicographic sort (np.unique's axis=0 took 2-4 ms for 1500 rows of two angles):
+    ``(keys, first, inverse)``, ``first`` each key's first row; rows equal as floats share a key."""
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.ones(len(rows), bool)
+    new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    inverse = np.empty(len(rows), np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], order[new], inverse
+
+
 class QuadRig(DeltaLight):
     r"""
     .. _emitter-quadrig:
@@ -490,16 +503,17 @@ class QuadRig(DeltaLight):
             # Fixtures of equal angles are checked once, their intensities together; groups in the
             # order of their first fixture, as the messages name the first.
             if fam.names:
-                rows = np.stack([angles[k][members] for k in fam.names], axis=1)
-                keys, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-                inverse = inverse.reshape(-1)
+                keys, first, inverse = _unique_rows(np.stack([angles[k][members] for k in fam.names], axis=1))
             else:  # a measured table: one group
                 keys, first, inverse = np.zeros((1, 0)), np.zeros(1, np.int64), np.zeros(len(members), np.int64)
             rank = np.argsort(first)
             by_group = np.argsort(inverse, kind='stable')
-            bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=len(keys)))])
-            for u in rank:
-                key = tuple(float(v) for v in keys[u])
+            bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=len(keys)))]).tolist()
+            rows = keys.tolist()
+            # Each group's flux and peak, set per fixture at once (NaN for groups past a failure).
+            values = np.full((len(keys), 2), np.nan)
+            for u in rank.tolist():
+                key = tuple(rows[u])
                 index = members[by_group[bounds[u]:bounds[u + 1]]]
                 memo = passed.get((g, key))
                 if memo is None:
@@ -510,7 +524,8 @@ class QuadRig(DeltaLight):
                         break
                     passed[(g, key)] = memo
                 groups.append((g, key, index, memo[0]))
-                flux[index], peak[index] = memo[1], memo[2]
+                values[u] = memo[1], memo[2]
+            flux[members], peak[members] = values[inverse, 0], values[inverse, 1]
             if failure is not None:
                 break
         return {'groups': groups, 'flux': flux, 'peak': peak, 'failure': failure}
