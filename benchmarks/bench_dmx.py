@@ -34,6 +34,7 @@ Writes benchmarks/RESULTS_dmx.md.
 
 import argparse
 import platform
+import os
 import sys
 import tempfile
 import time
@@ -206,7 +207,7 @@ def bench_render(quick=False, log=print):
     from mi_quadspot.stage import load_stage, read_mvr
     set_variant('llvm_ad_rgb')
     rng = numpy.random.default_rng(2)
-    out = {}
+    out = {'load': [os.getloadavg()[0]]}
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         big_path, _ = big_plot(folder / 'big.mvr', 300 if quick else 3000)
@@ -292,6 +293,7 @@ def bench_render(quick=False, log=print):
             f"{s['separate']} calls in {s['separate_s']:.1f} s ({s['separate_fps']:.2f} fps): "
             f"{s['batch_fps'] / s['separate_fps']:.1f}x")
     out['beams'] = {k: v.n for k, v in stages.items()}
+    out['load'].append(os.getloadavg()[0])
     return out
 
 
@@ -355,8 +357,10 @@ Against the goals (5 ms theatre, 50 ms big): the DMX side (`set`) takes {t2['the
 {t2['big update']['median'] * 1e3:.1f} ms; the whole frame (`applied`) {t2['theatre applied']['median'] * 1e3:.1f} ms and
 {t2['big applied']['median'] * 1e3:.1f} ms. The update checks and rebuilds only what changed (QuadRig.parameters_changed):
 the theatre's frames change dimmers only (weights, light tree energies, cells' distributions, in NumPy); the big plot's
-random frames also pan, tilt, zoom and iris 1500 of its beams, whose cones then rebuild the light grid (its cone test
-and cell weights: kernels from the cache). `update, intensities only`: the rig's intensities alone set at random (a
+random frames also pan, tilt, zoom and iris 1500 of its beams, whose cones then update the light grid (LightGrid.update:
+the moved fixtures' cone-vs-cell pairs and cell weights computed anew, kernels from the cache, the others' kept and
+merged: the lists of a fresh build). Machine load (1-minute average) at the start and end of `--render`:
+{r['load'][0]:.1f} and {r['load'][1]:.1f}. `update, intensities only`: the rig's intensities alone set at random (a
 dimmer and colour frame) and updated: {t2['theatre update, intensities only']['median'] * 1e3:.1f} ms and
 {t2['big update, intensities only']['median'] * 1e3:.1f} ms.
 """

@@ -696,10 +696,12 @@ class QuadRig(DeltaLight):
             dr.make_opaque(self.m_kind, self.m_by_power)
             return
         self.m_importance.tables.update(tables)
+        # (The grid's kept weights were evaluated by the same falloff rule: Importance.similar kept.)
+        kept_rule = self.m_importance.similar == self.m_similar
         self.m_importance.similar = self.m_similar
         if cones_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative)
-            self._build_selection(incremental=True)
+            self._build_selection(incremental=kept_rule)
         elif lum_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative, cones=False)
             self.m_grid.reweigh(self.m_relative)

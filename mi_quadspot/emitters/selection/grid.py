@@ -312,6 +312,9 @@ class LightGrid:
             return False
         self.signature = np.array(signature)
         grid, n = self.grid, len(self.kind)
+        if not len(moved):  # (e.g. an angle the selection does not read): the lists kept, reweighed
+            self._lists(grid, self.pair_geometry, lum)
+            return True
         cell, fixture = cone_cell_pairs(self.layout, *cones, self.kind, only=moved)
         geometry = entry_geometry(grid, cell, fixture, self.importance, self.kind, self.domain)
         old = grid.get('cell', np.zeros(0, np.int64))
