@@ -23,7 +23,7 @@ from ..names import did_you_mean
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from . import selection
 from .delta import DeltaLight
-from .fixture import (Fixture, check_intensity, check_power, check_sampling_weight,
+from .fixture import (Fixture, linear_inverse, check_intensity, check_power, check_sampling_weight,
                       check_to_world, gobo_uv)
 from ..profiles import check_representable
 from ..xp import FLOAT32_MAX
@@ -187,6 +187,19 @@ def _cut_point(sample):
         return sample
     x = mi.Float(sample)
     return mi.Point2f(x, selection.reservoir.next_uniform(selection.reservoir.seed(x))[1])
+
+
+def _unique_rows(rows):
+    """``np.unique(rows, axis=0, return_index=True, return_inverse=True)`` of float rows (n x k), by
+    one stable lexicographic sort (np.unique's axis=0 took 2-4 ms for 1500 rows of two angles):
+    ``(keys, first, inverse)``, ``first`` each key's first row; rows equal as floats share a key."""
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.ones(len(rows), bool)
+    new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    inverse = np.empty(len(rows), np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], order[new], inverse
 
 
 class QuadRig(DeltaLight):
@@ -490,16 +503,17 @@ class QuadRig(DeltaLight):
             # Fixtures of equal angles are checked once, their intensities together; groups in the
             # order of their first fixture, as the messages name the first.
             if fam.names:
-                rows = np.stack([angles[k][members] for k in fam.names], axis=1)
-                keys, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-                inverse = inverse.reshape(-1)
+                keys, first, inverse = _unique_rows(np.stack([angles[k][members] for k in fam.names], axis=1))
             else:  # a measured table: one group
                 keys, first, inverse = np.zeros((1, 0)), np.zeros(1, np.int64), np.zeros(len(members), np.int64)
             rank = np.argsort(first)
             by_group = np.argsort(inverse, kind='stable')
-            bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=len(keys)))])
-            for u in rank:
-                key = tuple(float(v) for v in keys[u])
+            bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=len(keys)))]).tolist()
+            rows = keys.tolist()
+            # Each group's flux and peak, set per fixture at once (NaN for groups past a failure).
+            values = np.full((len(keys), 2), np.nan)
+            for u in rank.tolist():
+                key = tuple(rows[u])
                 index = members[by_group[bounds[u]:bounds[u + 1]]]
                 memo = passed.get((g, key))
                 if memo is None:
@@ -510,7 +524,8 @@ class QuadRig(DeltaLight):
                         break
                     passed[(g, key)] = memo
                 groups.append((g, key, index, memo[0]))
-                flux[index], peak[index] = memo[1], memo[2]
+                values[u] = memo[1], memo[2]
+            flux[members], peak[members] = values[inverse, 0], values[inverse, 1]
             if failure is not None:
                 break
         return {'groups': groups, 'flux': flux, 'peak': peak, 'failure': failure}
@@ -660,7 +675,7 @@ class QuadRig(DeltaLight):
             # What the selection loops read per fixture: its position and world-to-local linear map
             # (inverted here once, not per loop step).
             linear = np.transpose(m[:3, :3, :], (2, 0, 1))  # (n, 3, 3)
-            to_local = np.linalg.inv(linear)
+            to_local = linear_inverse(linear)[0]  # (check_to_world: none is singular)
             self.m_fixture_tables = {
                 'position': upload(positions.T, mi.Point3f), 'axis': upload(axes.T, mi.Vector3f),
                 'to_local': upload(to_local.transpose(1, 2, 0).reshape(9, n), mi.Matrix3f)}
@@ -681,10 +696,12 @@ class QuadRig(DeltaLight):
             dr.make_opaque(self.m_kind, self.m_by_power)
             return
         self.m_importance.tables.update(tables)
+        # (The grid's kept weights were evaluated by the same falloff rule: Importance.similar kept.)
+        kept_rule = self.m_importance.similar == self.m_similar
         self.m_importance.similar = self.m_similar
         if cones_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative)
-            self._build_selection()
+            self._build_selection(incremental=kept_rule)
         elif lum_changed:
             self.m_tree.refit(*self.m_cones, self.m_relative, cones=False)
             self.m_grid.reweigh(self.m_relative)
@@ -707,13 +724,20 @@ class QuadRig(DeltaLight):
         self.m_domain = domain
         self._build_selection()
 
-    def _build_selection(self):
+    def _build_selection(self, incremental=False):
         """The strategy ``sampler`` names (``auto``: by size and box) over the tree and, where it
-        uses one, the light grid over ``m_domain`` (one place)."""
+        uses one, the light grid over ``m_domain`` (one place); ``incremental``: the grid over the
+        same box updated for the fixtures whose to_world or angles changed (LightGrid.update)."""
         self.m_sampler = selection.resolve(self.m_sampler_option, self.m_count, self.m_domain is not None)
         needs_grid = selection.STRATEGIES[self.m_sampler].needs_box
-        self.m_grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np,
-                                self.m_domain if needs_grid else None, self.m_relative)
+        # What decides a fixture's cone and its weights in the cells: its to_world and its angles.
+        n = self.m_count
+        signature = np.concatenate([self.m_values['to_world'][:3].reshape(12, n)] +
+                                   [np.reshape(self.m_values[k], (1, n)) for k in self.m_angles]).T
+        if not (incremental and self.m_grid.boxed == (needs_grid and self.m_domain is not None)
+                and self.m_grid.update(self.m_cones, self.m_relative, signature)):
+            self.m_grid = LightGrid(self.m_importance, self.m_cones, self.m_kind_np,
+                                    self.m_domain if needs_grid else None, self.m_relative, signature)
         self.m_grid_stats = self.m_grid.stats
         self.m_selection = selection.make(self.m_sampler, self.m_importance, self.m_tree, self.m_grid)
 
