@@ -20,12 +20,16 @@ _PLANES = {'x': (1, 2), 'y': (2, 0), 'z': (0, 1)}
 def rotation(axis, degrees):
     """4x4 rotation about the x, y or z axis by ``degrees`` (right-handed: x turns toward y about z).
 
-    Parameter ``axis`` (str): ``'x'``, ``'y'`` or ``'z'``.  Returns → (4, 4) float array.
+    Parameter ``axis`` (str): ``'x'``, ``'y'`` or ``'z'``.  Parameter ``degrees``: a number, or an
+    array of n angles (the n rotations at once).  Returns → (4, 4) float array, or (n, 4, 4).
     """
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
-    m = np.eye(4)
+    if np.ndim(degrees) == 0:
+        c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    else:
+        c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    m = np.tile(np.eye(4), np.shape(c) + (1, 1))
     i, j = _PLANES[axis]
-    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+    m[..., i, i], m[..., i, j], m[..., j, i], m[..., j, j] = c, -s, s, c
     return m
 
 
@@ -34,21 +38,21 @@ def polar(m):
 
     ``rotation = u vt`` is the rotation nearest to ``m`` (Frobenius norm); where
     ``m`` mirrors (``det < 0``) the mirror is kept in the stretch, so that
-    ``rotation`` is always proper (``det = +1``).
-    Returns → ``(rotation, stretch)``, two (3, 3) arrays.
+    ``rotation`` is always proper (``det = +1``). ``m`` may also be a stack
+    (..., 3, 3), each decomposed alike.
+    Returns → ``(rotation, stretch)``, two arrays of ``m``'s shape.
     """
     m = np.asarray(m, dtype=np.float64)
     u, _, vt = np.linalg.svd(m)
+    flip = np.linalg.det(u @ vt) < 0
+    u[..., -1] *= np.where(flip, -1.0, 1.0)[..., None]
     r = u @ vt
-    if np.linalg.det(r) < 0:
-        u[:, -1] *= -1
-        r = u @ vt
-    return r, r.T @ m
+    return r, np.swapaxes(r, -1, -2) @ m
 
 
 def nearest_rotation(m):
-    """The proper rotation nearest to a 3x3 matrix ``m`` (:func:`polar`'s rotation): a placement
-    matrix with a scale or a small skew made orthonormal.  Returns → (3, 3) array."""
+    """The proper rotation nearest to a 3x3 matrix ``m`` (or to each of a stack (..., 3, 3)):
+    :func:`polar`'s rotation, a placement matrix with a scale or a small skew made orthonormal."""
     return polar(m)[0]
 
 

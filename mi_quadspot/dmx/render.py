@@ -42,7 +42,7 @@ has no traverse key: its intensity cannot change without a reload).
 
 import numpy as np
 
-from .. import profiles
+from .. import frames, profiles
 from ..stage.scene import fixture_dicts
 from .decode import Decoder
 from .light import BeamProgram, StageBinding, fixture_beams
@@ -92,7 +92,7 @@ class _Chains:
         if not len(i):
             return out
         m = self.world[i]
-        rotation = {1: _rotations(2, pan[i]), 2: _rotations(0, tilt[i])}  # about z (pan), x (tilt)
+        rotation = {1: frames.rotation('z', pan[i]), 2: frames.rotation('x', tilt[i])}  # about z (pan), x (tilt)
         for k in range(self.links.shape[1]):
             m = m @ self.links[i, k]
             for code, r in rotation.items():
@@ -101,15 +101,6 @@ class _Chains:
                     m[sel] = m[sel] @ r[sel]
         out[i] = m
         return out
-
-
-def _rotations(axis, degrees):
-    """(n, 4, 4) rotations about ``axis`` (0 x, 2 z) by ``degrees``: ``frames.rotation``, vectorised."""
-    a, b = {0: (1, 2), 2: (0, 1)}[axis]
-    c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
-    m = np.tile(np.eye(4), (len(c), 1, 1))
-    m[:, a, a], m[:, a, b], m[:, b, a], m[:, b, b] = c, -s, s, c
-    return m
 
 
 def _affine_inverse(m):
@@ -127,10 +118,7 @@ def look_at_matrices(frame):
     beam: the nearest rotation (``frames.nearest_rotation``; MVR matrices may scale), the beam along
     its -Z, and the emitter's ``look_at`` matrix (columns left, up, direction, position: Mitsuba's
     ``Transform4f.look_at``, the light along local +z)."""
-    u, _, vt = np.linalg.svd(frame[:, :3, :3])
-    flip = np.linalg.det(u @ vt) < 0
-    u[flip, :, -1] *= -1
-    r = u @ vt
+    r = frames.nearest_rotation(frame[:, :3, :3])
     position = frame[:, :3, 3]
     direction = -r[:, :, 2] + 0.0
     up = r[:, :, 1]
