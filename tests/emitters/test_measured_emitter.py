@@ -17,6 +17,14 @@ from references import run_chi2
 from support_measured import FILES, SHARED, needs_files, real, scene_xml, sphere_flux, synthetic
 
 
+def lone_measured_scene(path, extra):
+    """A scene of one measured quadspot ``lamp`` at the origin, aimed along +z (no to_world), and ``extra``."""
+    import mitsuba as mi
+    return mi.load_string('<scene version="3.0.0"><emitter type="quadspot" id="lamp">'
+                          f'<string name="profile" value="measured"/><string name="filename" value="{path}"/>'
+                          f'{extra}</emitter></scene>')
+
+
 def measured_emitter(path, extra='', distance=3.0):
     return (f'<emitter type="quadspot"><string name="profile" value="measured"/>'
             f'<string name="filename" value="{path}"/>{extra}'
@@ -30,10 +38,7 @@ def test_emitter_chi2_and_zero_variance(variant_llvm, name):
     """mitsuba.chi2 on ``sample_ray`` against the file's I / (trapezoid flux); every ray's weight is the flux."""
     import mitsuba as mi
     table = real(name)
-    scene = mi.load_string(
-        '<scene version="3.0.0"><emitter type="quadspot"><string name="profile" value="measured"/>'
-        f'<string name="filename" value="{SHARED / name}"/><float name="efficacy" value="1"/>'
-        '</emitter></scene>')
+    scene = lone_measured_scene(SHARED / name, '<float name="efficacy" value="1"/>')
     emitter = scene.emitters()[0]
     flux = sphere_flux(table)
     theta_max = math.radians(table.vertical_angles[-1])
@@ -142,10 +147,7 @@ def test_power_and_parameter_update(variant_llvm):
     import mitsuba as mi
     name = 'dt106_led_track.ies' if 'dt106_led_track.ies' in FILES else FILES[0]
     table = real(name)
-    scene = mi.load_string(
-        '<scene version="3.0.0"><emitter type="quadspot" id="lamp"><string name="profile" value="measured"/>'
-        f'<string name="filename" value="{SHARED / name}"/><float name="power" value="10"/>'
-        '</emitter></scene>')
+    scene = lone_measured_scene(SHARED / name, '<float name="power" value="10"/>')
     emitter = scene.emitters()[0]
     flux = sphere_flux(table)  # lm; the efficacy cancels
 
