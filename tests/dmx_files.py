@@ -12,6 +12,7 @@ import io
 import zipfile
 
 import dpkt
+import numpy as np
 
 from stage_files import write_mvr
 
@@ -96,6 +97,34 @@ def wash():
 
 COLOR_SLOTS = [('Open', None), ('Red', (0.64, 0.33, 21.26)), ('Blue', (0.15, 0.06, 7.22))]
 GOBO_SLOTS = [('Open', None), ('Dots', 'dots'), ('Star', 'star')]
+#: The side (pixels) of the spot's gobo images.
+GOBO_SIDE = 32
+
+
+def gobo_pixels(name):
+    """The 8-bit grey pixels (row 0 first) of a test gobo: no symmetry, so that a turn or a mirror shows.
+
+    ``dots``: three open discs of different sizes off the centre and a half-open (128) one;
+    ``star``: open above a line through the centre, one corner at 200, the rest metal.
+    """
+    y, x = (np.mgrid[0:GOBO_SIDE, 0:GOBO_SIDE] + 0.5) / GOBO_SIDE
+    out = np.zeros((GOBO_SIDE, GOBO_SIDE))
+    if name == 'dots':
+        for cx, cy, r, value in ((0.3, 0.3, 0.12, 255), (0.7, 0.35, 0.08, 255), (0.45, 0.72, 0.15, 255),
+                                 (0.75, 0.75, 0.1, 128)):
+            out[np.hypot(x - cx, y - cy) < r] = value
+    else:
+        out[y < 0.5 + 0.3 * (x - 0.5)] = 255
+        out[(x > 0.75) & (y > 0.75)] = 200
+    return out.astype(np.uint8)
+
+
+def gobo_png(name):
+    """The PNG bytes (8-bit grey, written by Pillow) of :func:`gobo_pixels`."""
+    from PIL import Image
+    buffer = io.BytesIO()
+    Image.fromarray(gobo_pixels(name)).save(buffer, format='PNG')
+    return buffer.getvalue()
 
 
 def spot():
@@ -129,7 +158,7 @@ def spot():
                 + channel('Base', 'Dimmer', '9', dimmer)
                 + channel('Base', 'Control1', '10')
                 + channel('Base', 'Prism1', '11') + channel('Base', 'Frost1', '12'))
-    files = {f'wheels/{m}.png': f'PNG-{m}'.encode() for _, m in GOBO_SLOTS if m}
+    files = {f'wheels/{m}.png': gobo_png(m) for _, m in GOBO_SLOTS if m}
     return archive(description('Spot', geometries, channels, wheels=wheels), files)
 
 

@@ -63,7 +63,7 @@ __all__ = ['SceneDescription', 'KeyInfo', 'FixtureAdapter', 'ATTRIBUTES', 'LookE
 KINDS = {'Float': 'float', 'Float32': 'float', 'Float64': 'float',
          'Color3f': 'color', 'Color3d': 'color', 'Color1f': 'float',
          'AffineTransform4f': 'transform', 'AffineTransform4d': 'transform',
-         'float': 'scalar', 'int': 'scalar'}
+         'Int': 'index', 'Int32': 'index', 'float': 'scalar', 'int': 'scalar'}
 
 
 class LookError(ValueError):
@@ -72,7 +72,8 @@ class LookError(ValueError):
 
 @dataclass
 class KeyInfo:
-    """A traverse key: ``kind`` (``float``, ``color``, ``transform``, ``scalar``, or None: not settable), ``type`` name, loaded ``value``."""
+    """A traverse key: ``kind`` (``float``, ``color``, ``transform``, ``scalar``, ``index`` (whole numbers per
+    entry: a rig's ``gobo_slot``), or None: not settable), ``type`` name, loaded ``value``."""
     kind: object
     type: str
     value: object = None
@@ -133,7 +134,7 @@ def describe_scene(scene, params):
         kind = KINDS.get(type(value).__name__)
         if kind == 'transform':
             copy = np.array(value.matrix, dtype=np.float64)
-        elif kind in ('float', 'color'):
+        elif kind in ('float', 'color', 'index'):
             copy = np.array(value, dtype=np.float64)
         elif kind == 'scalar':
             copy = float(value)
@@ -194,7 +195,9 @@ def to_array(info, value, where):
         if array.ndim:
             raise LookError(f"{where} = {value!r}: expected a number")
         return float(array)
-    if info.kind == 'float':
+    if info.kind == 'index' and not np.all(array == np.round(array)):
+        raise LookError(f"{where} = {value!r}: expected whole numbers (a slot index)")
+    if info.kind in ('float', 'index'):
         if array.ndim == 0 or array.shape == (n,):
             return np.broadcast_to(array, (n,)).copy()
         raise LookError(f"{where} = {value!r}: expected a number" + (f" or {n} numbers" if n > 1 else ''))
@@ -387,6 +390,8 @@ def interpolate(a, b, t, description):
         vb = b[key] if key in b else info.value
         if info.kind == 'transform':
             frame[key] = _interpolate_transform(np.asarray(va), np.asarray(vb), t)
+        elif info.kind == 'index':  # a slot does not fade: the wheel turns to the next one halfway
+            frame[key] = np.asarray(va if t < 0.5 else vb)
         else:
             frame[key] = (1 - t) * np.asarray(va) + t * np.asarray(vb)
             if info.kind == 'scalar':

@@ -43,12 +43,12 @@ class _LoadedScene:
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
         resolution = tuple(settings['resolution']) if settings['resolution'] else None
-        self.scene = _load(settings, resolution)
+        self.dmx = _dmx_show(settings, resolution) if settings.get('dmx') else None
+        self.scene = self.dmx[0].scene if self.dmx else _load(settings, resolution)
         self.params = mi.traverse(self.scene)
         self.description = describe_scene(self.scene, self.params)
         self.touched = set()
         self.hashes = set()   # JIT kernels this process has run for the job (kernel history)
-        self.dmx = _dmx_show(settings, self.scene) if settings.get('dmx') else None
         self.seen_kernels()
 
     def dmx_values(self, t):
@@ -73,7 +73,7 @@ class _LoadedScene:
             return type(current)(mi.Matrix4f(np.asarray(value, dtype=np.float32)))
         if kind == 'scalar':
             return type(current)(value)
-        return type(current)(np.asarray(value, dtype=np.float32))
+        return type(current)(np.asarray(value, dtype=np.int32 if kind == 'index' else np.float32))
 
     def apply(self, values):
         """Reset what the previous look changed, set ``values`` (key -> array), one ``params.update()``."""
@@ -90,6 +90,10 @@ class _LoadedScene:
         self.touched = set(values)
 
 
+def _stage_options(settings, resolution):
+    return {'resolution': resolution or (640, 480), 'spp': settings['spp']}
+
+
 def _load(settings, resolution):
     """The job's scene: a Mitsuba XML file (``load_scene`` sets the variant, registers the emitters,
     loads), or an MVR stage plot, its beams in one quadrig where the variant runs it (``load_stage``)."""
@@ -98,16 +102,18 @@ def _load(settings, resolution):
     from ..scene import set_variant
     from ..stage import load_stage, read_mvr
     set_variant(settings['variant'])
-    return load_stage(read_mvr(settings['scene']), resolution=resolution or (640, 480),
-                      spp=settings['spp'])
+    return load_stage(read_mvr(settings['scene']), **_stage_options(settings, resolution))
 
 
-def _dmx_show(settings, scene):
-    """``(DMXStage, show)``: the MVR plot's beams bound to the job's DMX snapshot or recording."""
+def _dmx_show(settings, resolution):
+    """``(DMXStage, show)``: the MVR plot loaded with its gobo wheel (:meth:`DMXStage.load`), its
+    beams bound to the job's DMX snapshot or recording."""
     from ..dmx import read_dmx
     from ..dmx.render import DMXStage
+    from ..scene import set_variant
     from ..stage import read_mvr
-    stage = DMXStage(read_mvr(settings['scene'], load_geometry=False), scene)
+    set_variant(settings['variant'])
+    stage = DMXStage.load(read_mvr(settings['scene']), **_stage_options(settings, resolution))
     if not stage.rig:
         raise SceneError(f"variant {settings['variant']!r}: a DMX show renders its beams in one quadrig "
                          f"(a JIT RGB variant such as llvm_ad_rgb)")

@@ -117,7 +117,6 @@ def load(args, resolution):
             raise CLIError(str(error)) from None
     from ..dmx import PatchError
     from ..dmx.render import DMXStage
-    from ..stage import load_stage
     from ..stage.mvr import MVRError, read_mvr
     try:
         plot = read_mvr(path)
@@ -125,8 +124,9 @@ def load(args, resolution):
         raise CLIError(str(error)) from None
     set_variant(args.variant)
     try:
-        scene = load_stage(plot, camera=args.camera, resolution=resolution, spp=args.spp_per_pass, haze=args.haze)
-        return scene, DMXStage(plot, scene)
+        stage = DMXStage.load(plot, camera=args.camera, resolution=resolution, spp=args.spp_per_pass,
+                              haze=args.haze)
+        return stage.scene, stage
     except (PatchError, ValueError) as error:  # a camera that is not there, a spectral variant
         raise CLIError(str(error)) from None
 

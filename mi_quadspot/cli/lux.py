@@ -45,14 +45,14 @@ def _load(args):
         from ..stage import load_stage, read_mvr
         from ..stage.mvr import MVRError
         set_variant(DEFAULT_VARIANT)
+        options = {'resolution': (16, 12), 'spp': 1}
         try:
             plot = read_mvr(str(path))
-            scene = load_stage(plot, resolution=(16, 12), spp=1)
+            if args.dmx:  # the plot's scene with its gobo wheel, the frame set
+                return apply_dmx(args, plot, options)[0].scene
+            return load_stage(plot, **options)
         except (MVRError, ValueError) as error:
             raise CLIError(str(error)) from error
-        if args.dmx:
-            apply_dmx(args, plot, scene)
-        return scene
     if args.dmx or args.at is not None:
         raise CLIError(f"--dmx/--at: {args.scene!r} is not an MVR plot; DMX drives the patched fixtures of a .mvr")
     try:

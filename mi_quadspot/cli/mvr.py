@@ -44,23 +44,27 @@ def _read(args):
         raise CLIError(str(error)) from error
 
 
-def dmx_stage(args, plot, scene=None):
-    """``(DMXStage, state)`` of ``--dmx FILE --at S``; CLIError naming the file otherwise."""
+def dmx_stage(args, plot, load=None):
+    """``(DMXStage, state)`` of ``--dmx FILE --at S``; CLIError naming the file otherwise.
+
+    ``load``: ``load_stage``'s options, to load the plot's scene with its gobo wheel
+    (:meth:`DMXStage.load`), or None (the values and the listing only)."""
     from ..dmx import DMXInputError, PatchError, read_dmx
     from ..dmx.render import DMXStage
     if args.at is not None and not (math.isfinite(args.at) and args.at >= 0):
         raise CLIError(f'--at {args.at}: a time in the recording, in seconds from 0')
     try:
         source = read_dmx(args.dmx)
-        stage = DMXStage(plot, scene)
-    except (DMXInputError, PatchError, ValueError) as error:  # ValueError: a spectral variant
+        stage = DMXStage(plot) if load is None else DMXStage.load(plot, **load)
+    except (DMXInputError, PatchError, ValueError) as error:  # ValueError: a spectral variant, a bad option
         raise CLIError(str(error)) from None
     return stage, source.state_at(args.at or 0.0)
 
 
-def apply_dmx(args, plot, scene):
-    """``(DMXStage, state, values)``: ``--dmx FILE --at S`` set on the loaded ``scene`` (one update)."""
-    stage, state = dmx_stage(args, plot, scene)
+def apply_dmx(args, plot, load):
+    """``(DMXStage, state, values)``: ``--dmx FILE --at S`` set on the plot's scene loaded with
+    ``load_stage``'s options ``load`` (``stage.scene``; one update)."""
+    stage, state = dmx_stage(args, plot, load)
     try:
         return stage, state, stage.apply(state, args.at or 0.0)
     except ValueError as error:  # ProfileError: an angle the beam's profile cannot take
@@ -183,13 +187,15 @@ def run(args):
         if not args.quiet:
             print(f'wrote {path} ({len(plot.beams)} beams)', file=sys.stderr)
     if args.output:
-        try:
-            scene = stage_scene.load_stage(plot, **options)
-        except ValueError as error:
-            raise CLIError(str(error)) from error
         extra = {'mvr_beams': len(plot.beams), 'mvr_skipped': len(plot.skipped)}
-        if args.dmx:
-            stage, state, values = apply_dmx(args, plot, scene)
+        if not args.dmx:
+            try:
+                scene = stage_scene.load_stage(plot, **options)
+            except ValueError as error:
+                raise CLIError(str(error)) from error
+        else:
+            stage, state, values = apply_dmx(args, plot, options)
+            scene = stage.scene
             listing = stage.listing(state, args.at or 0.0, values)
             _dmx_notes({**listing, 'fixtures': [] if args.quiet else listing['fixtures']}, sys.stderr)
             extra.update(dmx=str(Path(args.dmx).resolve()), dmx_at=float(args.at or 0.0))

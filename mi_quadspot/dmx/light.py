@@ -466,7 +466,8 @@ class BeamProgram:
         self.s_filter = np.ones((ns + 1, 3))
         self.s_gobo = np.full(ns + 1, -1, dtype=np.intp)
         self.s_shutter = np.full(ns + 1, -1, dtype=np.intp)
-        self.gobos = []
+        # The slot images: each one's name, and the GDTF type whose archive holds it.
+        self.gobos, self.gobo_types, keys = [], [], {}
         for j, s in enumerate(sets):
             fi = decoder.s_function[j]
             f = functions[fi]
@@ -476,10 +477,13 @@ class BeamProgram:
             if kind == 'wheel' and slot is not None:
                 self.s_filter[j] = _slot_filter(slot)[0]
             elif kind == 'gobo' and slot is not None and str(slot.media_file_name or ''):
-                name = str(slot.media_file_name)
-                if name not in self.gobos:
+                name, gdtf_type = str(slot.media_file_name), self._type_of(decoder.s_channel[j])
+                key = (id(gdtf_type), name)  # one image per archive: two types may each have a 'gobo1'
+                if key not in keys:
+                    keys[key] = len(self.gobos)
                     self.gobos.append(name)
-                self.s_gobo[j] = self.gobos.index(name)
+                    self.gobo_types.append(gdtf_type)
+                self.s_gobo[j] = keys[key]
             elif kind == 'shutter':
                 code = _shutter_code(f, s)
                 self.s_shutter[j] = -1 if code is None else self.SHUTTER.index(code)

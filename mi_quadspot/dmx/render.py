@@ -30,14 +30,20 @@ iris               the profile's angles turned down by the iris:
 to_world           ``world @ chain.transform(pan, tilt)`` (the fixture's GDTF
                    geometry chain, :class:`mi_quadspot.stage.gdtf.BeamChain`),
                    made orthonormal, as the stage reader places a beam
+gobo_slot          the gobo wheel's slot (the rig's atlas tile, -1 open) and
+gobo_rotation      its rotation in degrees (``Gobo1Pos``, or ``Gobo1PosRotate``'s
+                   speed times the time): the rig's gobo wheel
+                   (:mod:`mi_quadspot.emitters.wheel`), its atlas made of the
+                   patch's slot images when the scene is loaded by
+                   :meth:`DMXStage.load` (:func:`.gobos.gobo_wheel`)
 =================  ==========================================================
 
-Not rendered (:data:`NOT_RENDERED`, listed by ``quadspot mvr --dmx --list``):
-gobo wheel slots and their rotation (neither emitter has a texture among its
-traverse keys, so a gobo per frame would mean reloading the scene: the slot's
-image name is listed as ``gobo``), and every attribute :mod:`.light` leaves
-unrendered. Spectral variants are refused (a quadspot's blackbody spectrum
-has no traverse key: its intensity cannot change without a reload).
+Not rendered (listed by ``quadspot mvr --dmx --list``): gobos where the scene
+has no gobo wheel (separate quadspots, or a rig loaded without
+:meth:`DMXStage.load`: the slot's image name is listed as ``gobo``,
+:data:`NOT_RENDERED`), and every attribute :mod:`.light` leaves unrendered.
+Spectral variants are refused (a quadspot's blackbody spectrum has no
+traverse key: its intensity cannot change without a reload).
 """
 
 import numpy as np
@@ -45,16 +51,17 @@ import numpy as np
 from .. import frames, profiles
 from ..stage.scene import fixture_dicts
 from .decode import Decoder
+from .gobos import gobo_wheel
 from .light import BeamProgram, StageBinding, fixture_beams
 from .patch import read_patch
 
 __all__ = ['DMXStage', 'look_at_matrices', 'NOT_RENDERED', 'write_mp4']
 
-#: What a DMX frame may set that the render leaves out (each listed once per plot with its reason).
+#: What a DMX frame may set that a scene without a gobo wheel leaves out (listed once with its reason).
 NOT_RENDERED = {
     'gobo': 'gobo wheel slots and their rotation are listed (the slot image name), not projected: '
-            'the emitters expose no texture among their traverse keys, and a per-frame texture would '
-            'mean reloading the scene',
+            'only a quadrig loaded with the patch\'s gobo wheel projects them (DMXStage.load, as '
+            'quadspot mvr, batch and live load a plot in a JIT RGB variant)',
 }
 
 
@@ -164,9 +171,22 @@ class DMXStage:
         self.fixed = {k: np.array([float(b.angles.get(k, 0.0)) for b in beams])
                       for k in profiles.ANGLE_PARAMETERS}
         self.names = [f['name'] for f in fixture_dicts(plot)]
-        self.params, self.rig = None, False
+        # Whether the scene projects the gobos (None: no scene bound, the listing of values only).
+        self.params, self.rig, self.gobos = None, False, None
+        self.warnings = []  # what loading found (slot images projected open)
         if scene is not None:
             self._bind(scene)
+
+    @classmethod
+    def load(cls, plot, patch=None, **options):
+        """The plot's scene loaded with its gobo wheel, bound: ``load_stage(plot, **options)`` whose rig
+        (JIT RGB variants) carries the patch's slot images (:func:`.gobos.gobo_wheel`), so that DMX
+        frames project them. Parameter ``patch``: as :class:`DMXStage` takes it."""
+        from ..stage import load_stage
+        stage = cls(plot, None, patch)
+        wheel, stage.warnings = gobo_wheel(stage.program)
+        stage._bind(load_stage(plot, gobo_wheel=wheel, **options))
+        return stage
 
     def _bind(self, scene):
         import mitsuba as mi
@@ -174,8 +194,12 @@ class DMXStage:
             raise ValueError(f'variant {mi.variant()!r}: DMX sets each beam\'s intensity, which a spectral '
                              f'variant\'s quadspot holds as a blackbody spectrum without a traverse key; '
                              f'use an RGB variant (llvm_ad_rgb, scalar_rgb)')
+        self.scene = scene
         self.params = mi.traverse(scene)
         self.rig = 'rig.to_world' in self.params
+        # The rig's wheel is this patch's when it has one tile per slot image (DMXStage.load made it).
+        wheel = next((getattr(e, 'm_wheel', None) for e in scene.emitters() if e.id() == 'rig'), None)
+        self.gobos = self.rig and wheel is not None and wheel.tiles == len(self.program.gobos)
 
     # -- the values of a frame ------------------------------------------------
     def evaluate(self, state, t=0.0):
@@ -243,7 +267,7 @@ class DMXStage:
                     p[key] = type(p[key])(mi.Matrix4f(value),
                                           mi.Matrix4f(np.ascontiguousarray(inverse_t, dtype=np.float32)))
                 else:
-                    p[key] = mi.Color3f(value) if key.endswith('.intensity') else mi.Float(value)
+                    p[key] = type(p[key])(value)
         else:
             for i, name in enumerate(self.names):
                 self._set_quadspot(name, i, v)
@@ -258,6 +282,9 @@ class DMXStage:
             if self.params is None or f'rig.{key}' in self.params:
                 out[f'rig.{key}'] = np.ascontiguousarray(v['render_angles'][key], dtype=np.float32)
         out['rig.to_world'] = np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)
+        if self.gobos:
+            out['rig.gobo_slot'] = np.ascontiguousarray(v['gobo'], dtype=np.int32)
+            out['rig.gobo_rotation'] = np.ascontiguousarray(v['gobo_rotation'], dtype=np.float32)
         return out
 
     def _set_quadspot(self, name, i, v):
@@ -319,8 +346,8 @@ class DMXStage:
             fixtures.append({'fixture': f.name, 'uuid': f.uuid,
                              'unrendered': values[0].unrendered if values else []})
         return {'beams': beams, 'skipped': [s.listing() for s in self.plot.skipped], 'fixtures': fixtures,
-                'not_rendered': dict(NOT_RENDERED),
-                'warnings': notes}
+                'not_rendered': dict(NOT_RENDERED) if self.gobos is False else {},
+                'warnings': list(self.warnings) + notes}
 
 
 def write_mp4(pngs, path, fps):

@@ -32,17 +32,23 @@ from .selection.bvh import LightTree
 from .selection.grid import LightGrid
 from .selection.power import Power
 from .tables import SAFE_ANGLES, Family, family_key, per_family, table, upload
+from .wheel import OPEN, GoboWheel, check_slots
 
 __all__ = ['QuadRig', 'rig_dict', 'quadspot_dicts', 'fixture_records', 'attach_scene', 'is_rig']
 
 #: The plain-valued properties a quadrig reads (its fixtures: the ``fixtures`` table, nested
 #: quadspot objects, and the textures the table's rows name).
-KNOWN_PARAMETERS = ('sampler', 'sampling_weight', 'fixtures')
+KNOWN_PARAMETERS = ('sampler', 'sampling_weight', 'fixtures', 'gobo_tiles')
 #: Widening of each fixture's outer cone in the light tree and grid (radians: relative, absolute),
 #: so that float32 rounding of the cone test never gives zero importance where a beam still lights.
 CONE_MARGIN = (1e-3, 1e-3)
 #: The prefix of the rig's properties that hold its table's textures (gobos).
 TEXTURE_PREFIX = 'texture_'
+#: The rig's property that holds its gobo wheel's slot images (:mod:`.wheel`).
+WHEEL_ATLAS = 'gobo_atlas'
+#: The per-fixture parameters of the gobo wheel: not differentiable (a slot is an index; the rotation
+#: moves texels, whose derivative the bilinear lookup gives only piecewise).
+WHEEL_KEYS = ('gobo_slot', 'gobo_rotation')
 
 # Names that moved with the selection's split (issue 17); importable from here for one release.
 _MOVED = {'build_light_tree': ('selection.bvh', 'build_light_tree'),
@@ -124,7 +130,7 @@ def fixture_records(fixtures):
     return records
 
 
-def rig_dict(fixtures, rig_id=None):
+def rig_dict(fixtures, rig_id=None, gobo_wheel=None):
     """A ``quadrig`` dict for :func:`mitsuba.load_dict` from a table of fixtures.
 
     Parameter ``fixtures``: a list of dicts, one per fixture, or a dict of
@@ -140,6 +146,9 @@ def rig_dict(fixtures, rig_id=None):
     ``texture`` a Mitsuba texture dict (gobo). Missing or None entries are
     left to quadspot's defaults.
     Parameter ``rig_id`` (str or None): the rig's id in a scene.
+    Parameter ``gobo_wheel`` (None, or ``(texture dict, tiles)`` as
+    :func:`.wheel.atlas_texture` makes it): the slot images of the fixtures'
+    gobo wheels, selected per fixture by the rig's ``gobo_slot`` parameter.
 
     Returns → dict ``{'type': 'quadrig', 'fixtures': <the table as JSON>, 'texture_<k>': <texture
     dict>, ...}``: the rig reads the table's records directly, with no quadspot built per fixture
@@ -157,6 +166,8 @@ def rig_dict(fixtures, rig_id=None):
             out[key] = record.texture
         rows.append(record.to_row(key))
     out['fixtures'] = json.dumps(rows)
+    if gobo_wheel is not None:
+        out[WHEEL_ATLAS], out['gobo_tiles'] = gobo_wheel[0], int(gobo_wheel[1])
     return out
 
 
@@ -250,6 +261,14 @@ class QuadRig(DeltaLight):
        - The fixtures as a table (JSON rows of :meth:`.fixture.Fixture.to_row`), as
          :func:`rig_dict` writes it; its gobos are the nested textures the rows name.
 
+     * - gobo_atlas, gobo_tiles
+       - |texture|, |int|
+       - A gobo wheel (:mod:`.wheel`): ``gobo_tiles`` square slot images
+         stacked along ``v`` in one texture (linear transmittance; a
+         ``bitmap`` with ``raw`` true), from which every fixture projects
+         the slot its ``gobo_slot`` entry names, turned by its
+         ``gobo_rotation``. (Default: no wheel)
+
     Exposed parameters, one array entry per fixture in the order of
     :meth:`fixture_names` (``<id>.beam_angle`` etc. exist when a fixture
     gives them; entries of fixtures that do not take an angle hold 0
@@ -263,6 +282,9 @@ class QuadRig(DeltaLight):
       |differentiable|
     - ``to_world`` (AffineTransform4f, one per fixture: position and
       aim), |differentiable|
+    - ``gobo_slot`` (Int32: -1 open, else a slot of ``gobo_atlas``) and
+      ``gobo_rotation`` (Float, degrees about the beam axis), only with a
+      gobo wheel; not differentiable
 
     **Sampling.** A delta light has no MIS partner, so any choice of
     fixture with a probability ``p_i > 0`` wherever fixture ``i`` lights
@@ -312,11 +334,13 @@ class QuadRig(DeltaLight):
             raise ProfileError(f"quadrig supports the RGB and monochrome variants without polarization, not "
                                f"{mi.variant()!r}; in spectral and polarized variants use separate quadspot "
                                f"emitters")
-        fixtures, children, textures, table_rows = [], [], {}, []
+        fixtures, children, textures, table_rows, atlas = [], [], {}, [], None
         for key in props.keys():
             kind = props.type(key)
             if kind == mi.Properties.Type.Object:
-                if key.startswith(TEXTURE_PREFIX):
+                if key == WHEEL_ATLAS:
+                    atlas = props.get(key)
+                elif key.startswith(TEXTURE_PREFIX):
                     textures[key] = props.get(key)
                 else:
                     children.append(key)
@@ -326,6 +350,10 @@ class QuadRig(DeltaLight):
                 raise ProfileError(f"quadrig has no parameter '{key}'{did_you_mean(key, KNOWN_PARAMETERS)}; "
                                    f"known parameters: {', '.join(KNOWN_PARAMETERS)} and nested quadspot "
                                    f"fixtures")
+        if 'gobo_tiles' in props and atlas is None:
+            raise ProfileError(f"quadrig: gobo_tiles = {props.get('gobo_tiles')!r} without a gobo wheel: give its "
+                               f"slot images as the texture '{WHEEL_ATLAS}'")
+        self.m_wheel = None if atlas is None else GoboWheel(atlas, props.get('gobo_tiles', 1), 'quadrig')
         measured = {}  # (filename, efficacy) -> the table, read once for all the fixtures that use it
         for row in table_rows:
             record = Fixture.from_table_row(row, textures)
@@ -348,7 +376,7 @@ class QuadRig(DeltaLight):
         self.m_sampler_option = sampler
         self._init_arrays(fixtures)
         self.m_flags = mi.EmitterFlags.DeltaPosition
-        if any(f.texture is not None for f in self.m_families):
+        if self.m_wheel is not None or any(f.texture is not None for f in self.m_families):
             self.m_flags = self.m_flags | mi.EmitterFlags.SpatiallyVarying
         self.m_needs_sample_2 = True
         self.m_needs_sample_3 = False
@@ -387,6 +415,9 @@ class QuadRig(DeltaLight):
         m = np.stack([f.matrix for f in fixtures])  # (n, 4, 4)
         self.m_to_world = mi.AffineTransform4f(mi.Matrix4f(*[mi.Float(m[:, r, c]) for r in range(4)
                                                              for c in range(4)]))
+        if self.m_wheel is not None:  # every fixture's wheel in the open position, not turned
+            self.m_gobo_slot = mi.Int32(np.full(n, OPEN, np.int32))
+            self.m_gobo_rotation = mi.Float(np.zeros(n, np.float32))
 
     # -- parameters -----------------------------------------------------
     def _arrays(self):
@@ -396,11 +427,14 @@ class QuadRig(DeltaLight):
         if self.m_power is not None:
             out['power'] = self.m_power
         out['to_world'] = self.m_to_world
+        if self.m_wheel is not None:
+            out['gobo_slot'], out['gobo_rotation'] = self.m_gobo_slot, self.m_gobo_rotation
         return out
 
     def traverse(self, callback):
         for name, value in self._arrays().items():
-            callback.put(name, value, mi.ParamFlags.Differentiable)
+            callback.put(name, value, mi.ParamFlags.NonDifferentiable if name in WHEEL_KEYS
+                         else mi.ParamFlags.Differentiable)
 
     def _save(self):
         """New references to the current arrays: what a refused update restores."""
@@ -470,6 +504,11 @@ class QuadRig(DeltaLight):
         check = self._check_angles(angles) if angle_names or not hasattr(self, 'm_check') else self.m_check
         if angle_names or check['failure'] is not None or {'intensity', 'power'} & changed:
             self._check_emitted(check, values['intensity'], by_power, power)
+        if self.m_wheel is not None and (set(WHEEL_KEYS) & changed or angle_names):
+            slot = values['gobo_slot']
+            # A gobo's uv spans the outer cone (tan of its half angle): narrower than 180 degrees (versine 1).
+            wide = self._profile_arrays(angles)['u_given'] >= 1 if np.any(slot >= 0) else None
+            check_slots(slot, values['gobo_rotation'], self.m_wheel.tiles, names, wide)
         return check
 
     def _check_angles(self, angles):
@@ -763,14 +802,23 @@ class QuadRig(DeltaLight):
     def _frame(self, matrix, i, active):
         return mi.AffineTransform4f(dr.gather(mi.Matrix4f, matrix, i, active))
 
-    def _gobo(self, fam, prof, d, time, active):
-        """The family's gobo at local direction ``d`` (1 without one)."""
-        if fam.texture is None:
+    def _gobo(self, fam, prof, i, d, time, active):
+        """Fixture ``i``'s gobos at local direction ``d``: its family's texture times its wheel's slot
+        (1 without either)."""
+        if fam.texture is None and self.m_wheel is None:
             return 1.0
-        si = dr.zeros(mi.SurfaceInteraction3f)
-        si.time = time
-        si.uv = gobo_uv(d, prof.cutoff_angle())
-        return fam.texture.eval(si, active)
+        uv = gobo_uv(d, prof.cutoff_angle())
+        value = 1.0
+        if fam.texture is not None:
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.time = time
+            si.uv = uv
+            value = fam.texture.eval(si, active)
+        if self.m_wheel is not None:
+            slot = dr.gather(mi.Int32, self.m_gobo_slot, i, active)
+            rotation = dr.gather(mi.Float, self.m_gobo_rotation, i, active)
+            value = value * self.m_wheel.eval(uv, slot, rotation, time, active)
+        return value
 
     def _flux_of(self, i, angles, active):
         """Flux of fixture ``i``'s distribution (sr), attached when angles are."""
@@ -808,7 +856,7 @@ class QuadRig(DeltaLight):
                 edge, in_band = cutoff_edge(fam.make(angles, lanes, without='cutoff_angle'), u_cutoff,
                                             mi.Float(profiles.versine(d.x, d.y, d.z)))
                 falloff = falloff + edge
-            return falloff * self._gobo(fam, prof, d, time, lanes & ((falloff > 0) | in_band))
+            return falloff * self._gobo(fam, prof, i, d, time, lanes & ((falloff > 0) | in_band))
         value = self._per_family(kind, one, angles, active, index=None if dr.grad_enabled(angles) else i)
         return dr.select(active, self._axis_intensity(i, angles, active) * value, 0.0)
 
@@ -892,7 +940,7 @@ class QuadRig(DeltaLight):
         local = mi.Vector3f(*self._per_family(kind, one, angles, active, index=at))
 
         def gobo(fam, prof, lanes):
-            return mi.Spectrum(self._gobo(fam, prof, local, time, lanes)) * mi.Float(prof.flux())
+            return mi.Spectrum(self._gobo(fam, prof, i, local, time, lanes)) * mi.Float(prof.flux())
         frame = self._frame(self.m_to_world.matrix, i, active)
         # Sampling proportional to D makes I D / pdf the flux of the fixture for every ray.
         weight = self._axis_intensity(i, angles, active) * self._per_family(kind, gobo, angles, active, index=at)

@@ -236,7 +236,7 @@ def haze_integrator():
 
 
 def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480), spp=64,
-               haze=None, max_depth=None, markers=False):
+               haze=None, max_depth=None, markers=False, gobo_wheel=None):
     """The plot as a ``mi.load_dict`` dictionary; meshes are written as PLY into ``mesh_dir``.
 
     Parameter ``plot`` (:class:`.plot.StagePlot`): from :func:`.mvr.read_mvr`.
@@ -258,6 +258,8 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     Parameter ``max_depth`` (int or None): the integrator's path depth (default 4
     with ``path``, 3 in haze).
     Parameter ``markers`` (bool): also render the FocusPoints' marker models.
+    Parameter ``gobo_wheel`` (None or ``(texture dict, tiles)``): the rig's gobo
+    wheel (``mi_quadspot.dmx.gobos.gobo_wheel``; separate quadspots have none).
 
     Returns → dict. Needs a Mitsuba variant to be set.
     """
@@ -324,7 +326,7 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
         rig = dr.is_jit_v(mi.Float) and not mi.is_spectral
     if rig and fixtures:
         from ..emitters.quadrig import rig_dict
-        scene['rig'] = rig_dict(fixtures)
+        scene['rig'] = rig_dict(fixtures, gobo_wheel=gobo_wheel)
     else:
         for fixture, beam in zip(fixtures, plot.beams):
             scene[fixture['name']] = _quadspot(fixture, beam)

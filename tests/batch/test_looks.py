@@ -170,3 +170,18 @@ def test_a_look_starts_from_the_loaded_scene_not_from_the_look_before(variant_ll
     assert np.allclose(np.array(state.params['fill.intensity.value'])[:, 0], STAGE_INTENSITY['fill'])
     assert np.allclose(np.array(state.params['key.to_world'].matrix), description.keys['key.to_world'].value, atol=1e-6)
     assert abs(state.params['back.beam_angle'][0] - 30) < 1e-6
+
+
+def test_a_gobo_slot_is_set_in_whole_numbers_and_switches_halfway_through_a_fade():
+    """A rig's ``gobo_slot`` (an Int32 per fixture, kind ``index``): a look sets whole numbers, 0.5 is a
+    LookError naming the key; a fade holds the first look's slots before its middle and the second's after
+    (a wheel turns from slot to slot, it does not blend them)."""
+    keys = {'rig.gobo_slot': looks.KeyInfo('index', 'Int', np.full(3, -1.0))}
+    description = looks.SceneDescription(keys, {})
+    a = looks.resolve({'rig.gobo_slot': [0, 1, -1]}, description)
+    b = looks.resolve({'rig.gobo_slot': 2}, description)
+    assert a['rig.gobo_slot'].tolist() == [0, 1, -1] and b['rig.gobo_slot'].tolist() == [2, 2, 2]
+    with pytest.raises(looks.LookError, match=r"'rig\.gobo_slot' = 0\.5: expected whole numbers"):
+        looks.resolve({'rig.gobo_slot': 0.5}, description)
+    assert looks.interpolate(a, b, 0.25, description)['rig.gobo_slot'].tolist() == [0, 1, -1]
+    assert looks.interpolate(a, b, 0.75, description)['rig.gobo_slot'].tolist() == [2, 2, 2]

@@ -106,7 +106,7 @@ def test05_gobo_slot_image_and_rotation(rig):
     p, _, _ = rig
     b, = beams(rig, 2, u3={5: 15, 6: 255, 8: 40, 9: 255})
     assert b.gobo == 'dots.png'
-    assert p.fixtures[2].type.media(b.gobo) == b'PNG-dots'
+    assert p.fixtures[2].type.media(b.gobo) == dmx_files.gobo_png('dots')
     assert abs(b.gobo_rotation_speed - 120.0) < 1e-9
     b, = beams(rig, 2, u3={5: 15, 10: 200, 8: 40, 9: 255})
     assert b.gobo is None and any('Gobo1WheelSpin' in w for w in b.warnings)

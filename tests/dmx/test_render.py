@@ -34,12 +34,10 @@ EFFICACY = 683.0  # lm/W (quadspot's W to lm, as the lux grid counts)
 def stage(tmp_path_factory):
     from mi_quadspot.dmx.render import DMXStage
     from mi_quadspot.scene import set_variant
-    from mi_quadspot.stage import load_stage, read_mvr
+    from mi_quadspot.stage import read_mvr
     path, gdtfs = dmx_files.write_plot(tmp_path_factory.mktemp('dmxrender') / 'plot.mvr')
     set_variant('llvm_ad_rgb')
-    plot = read_mvr(path)
-    scene = load_stage(plot, resolution=(32, 24), spp=2)
-    return DMXStage(plot, scene), gdtfs, path
+    return DMXStage.load(read_mvr(path), resolution=(32, 24), spp=2), gdtfs, path
 
 
 def xml(gdtfs, spec):
@@ -145,23 +143,25 @@ def _frames(s):
     """``frame(u1, u3)``: the JIT kernels (kernel history) of one DMX frame applied and rendered."""
     dr.set_flag(dr.JitFlag.KernelHistory, True)
 
-    def frame(u1, u3):
+    def frame(u1, u3, t=0.0):
         dr.kernel_history()
-        s.apply(state(u1=u1, u3=u3))
+        s.apply(state(u1=u1, u3=u3), t)
         dr.eval(mi.render(s.scene, spp=2))
         return [k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT]
     return frame
 
 
-A = ({5: 255, 6: 40, 20: 200, 21: 255, 22: 10, 23: 70, 24: 30, 25: 128}, {1: 10, 7: 30, 8: 40, 9: 200})
+A = ({5: 255, 6: 40, 20: 200, 21: 255, 22: 10, 23: 70, 24: 30, 25: 128},
+     {1: 10, 5: 10, 6: 200, 7: 30, 8: 40, 9: 200})
 
 
 B = ({1: 90, 3: 200, 5: 100, 6: 220, 20: 30, 21: 90, 22: 250, 23: 0, 24: 200, 25: 0},
-     {1: 200, 2: 50, 4: 45, 7: 200, 8: 100, 9: 255})
+     {1: 200, 2: 50, 4: 45, 5: 20, 6: 40, 7: 200, 8: 100, 9: 255}, 0.5)
 
 
 def test04_a_second_frame_renders_with_the_first_frames_kernel(stage):
-    """Two DMX frames changing every kind of value (dimmer, zoom, pan/tilt, colour, iris, shutter): writing
+    """Two DMX frames changing every kind of value (dimmer, zoom, pan/tilt, colour, iris, shutter, gobo
+    slot and rotation): writing
     a frame's traverse keys (``DMXStage.set``) runs no kernel at all, and the second frame renders with the
     first frame's render kernel (Dr.Jit's kernel history; the rig's own update kernels: test05)."""
     s, _, _ = stage
@@ -223,7 +223,7 @@ def test06_list_json_fields_against_the_gdtf(stage, tmp_path, capsys):
     assert spot['shutter'] == 'strobe' and 'strob' in captured.err
     spot_fixture = next(f for f in out['fixtures'] if f['fixture'] == 'Spot 1')
     assert {'Prism1', 'Frost1'} <= set(spot_fixture['unrendered'])
-    assert 'gobo' in out['not_rendered']
+    assert 'gobo' not in out['not_rendered']  # rendered: the rig's gobo wheel (test11)
 
 
 def test07_a_recorded_show_renders_one_image_per_frame_and_an_mp4(stage, tmp_path):
@@ -328,3 +328,75 @@ def test10_show_jobs_are_checked_before_anything_renders(stage, tmp_path):
                           ({'fps': -1}, '"fps"'), ({'dmx': 'none.dmx'}, 'none.dmx')):
         with pytest.raises(JobError, match=match):
             parse_job(dict(base, **change), base=tmp_path)
+
+
+def _spot_alone(s, t, gobo, speed=0):
+    """The spot (universe 3) alone at full, shutter open, Gobo1 at DMX ``gobo`` with Gobo1PosRotate ``speed``
+    at time ``t``: its exact floor lux (everything else dark) and the frame's values."""
+    v = s.apply(state(u1={1: 0, 3: 0}, u3={5: gobo, 6: speed, 8: 40, 9: 255}), t)
+    return floor_lux(s, region=(1.0, -1.0, 3.0, 1.0), spacing=0.025), v
+
+
+def _quadspot_lux(s, v, png):
+    """The exact floor lux of one quadspot with the spot beam's frame values (profile, angles, intensity,
+    to_world) and Mitsuba's own ``bitmap`` texture read from the PNG file ``png`` as its gobo."""
+    from mi_quadspot import lux
+    i = next(k for k, b in enumerate(s.plot.beams) if b.fixture == 'Spot 1')
+    beam = s.plot.beams[i]
+    spot = {'type': 'quadspot', 'profile': beam.profile,
+            'intensity': {'type': 'rgb', 'value': v['intensity'][i].tolist()},
+            'to_world': mi.ScalarTransform4f(v['to_world'][i].tolist()),
+            'texture': {'type': 'bitmap', 'filename': str(png), 'filter_type': 'bilinear', 'wrap_mode': 'clamp'},
+            **{key: float(v['render_angles'][key][i]) for key in beam.angles}}
+    scene = mi.load_dict({'type': 'scene', 'spot': spot,
+                          'floor': {'type': 'rectangle', 'to_world': mi.ScalarTransform4f().scale(20)}})
+    return lux.lux_grid(scene, lux.parse_plane('z=0'), (1.0, -1.0, 3.0, 1.0), 0.025).lux
+
+
+def test11_the_gobo_wheel_projects_the_slot_image_turned_by_gobo_rotate(stage, tmp_path):
+    """Gobo1 at DMX 10 and 20 (ChannelSets of slots 'Dots' and 'Star', read from the XML) and Gobo1PosRotate
+    at 255 for 0.75 s (PhysicalTo 120 deg/s: 90 degrees): the rig's exact floor lux equals a quadspot's
+    with Mitsuba's ``bitmap`` plugin reading the slot's PNG (written by Pillow in tests/dmx_files.py; the
+    turned one turned here by np.rot90), and the open slot equals it without a gobo; the images differ, so a
+    wrong slot, flip or turn fails (each against the other by more than 10% of the peak)."""
+    from PIL import Image
+    s, gdtfs, _ = stage
+    root = xml(gdtfs, 'Test@Spot.gdtf')
+    slot_of = {cs.get('Name'): int(cs.get('DMXFrom').split('/')[0]) for cs in root.iter('ChannelSet')
+               if cs.get('WheelSlotIndex') and cs.get('Name') in ('Open', 'Dots', 'Star')}
+    media = {sl.get('Name'): sl.get('MediaFileName') for sl in root.iter('Slot')}
+    rotate_to = physical(gdtfs, 'Test@Spot.gdtf', 'Gobo1PosRotate')[1]
+    open_lux, v = _spot_alone(s, 0.0, slot_of['Open'])
+    assert v['gobo'][[b.fixture for b in s.plot.beams].index('Spot 1')] == -1
+    files = {}
+    for name, turn in (('Dots', 0), ('Star', 0), ('Star', 1)):
+        pixels = np.asarray(Image.open(io.BytesIO(zipfile.ZipFile(io.BytesIO(gdtfs['Test@Spot.gdtf'])).read(
+            f'wheels/{media[name]}.png'))))
+        files[name, turn] = tmp_path / f'{name}{turn}.png'
+        Image.fromarray(np.ascontiguousarray(np.rot90(pixels, -turn))).save(files[name, turn])
+    got = {}
+    for (name, turn), png in files.items():
+        t = 90.0 / rotate_to * turn
+        got[name, turn], v = _spot_alone(s, t, slot_of[name], 255 if turn else 0)
+        expected = _quadspot_lux(s, v, png)
+        peak = expected.max()
+        assert peak > 1.0 and np.max(np.abs(got[name, turn] - expected)) < 1e-4 * peak, (name, turn)
+        assert np.all(got[name, turn] <= open_lux * (1 + 1e-5) + 1e-6)
+    for a in got:
+        for b in got:
+            if a != b:
+                assert np.max(np.abs(got[a] - got[b])) > 0.1 * open_lux.max(), (a, b)
+
+
+def test12_without_the_gobo_wheel_a_gobo_is_listed_not_rendered(stage):
+    """A plot loaded without its gobo wheel (``load_stage`` and ``DMXStage(plot, scene)``, the rig, or one
+    quadspot per beam) renders the spot open whatever its Gobo1 channel says (the lux grid of slot 'Star'
+    equals the open one) and lists ``gobo`` under ``not_rendered``."""
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.stage import load_stage
+    s, _, _ = stage
+    for rig in (True, False):
+        bare = DMXStage(s.plot, load_stage(s.plot, rig=rig, resolution=(8, 6), spp=1), s.decoder.patch)
+        assert not bare.gobos and 'gobo' in bare.listing(state())['not_rendered']
+        grids = [_spot_alone(bare, 0.0, gobo)[0] for gobo in (0, 20)]
+        assert grids[0].max() > 1.0 and np.max(np.abs(grids[1] - grids[0])) < 1e-6 * grids[0].max()
