@@ -204,7 +204,7 @@ def bench_render(quick=False, log=print):
     import drjit as dr
     from mi_quadspot.dmx.render import DMXStage
     from mi_quadspot.scene import set_variant
-    from mi_quadspot.stage import load_stage, read_mvr
+    from mi_quadspot.stage import read_mvr
     set_variant('llvm_ad_rgb')
     rng = numpy.random.default_rng(2)
     out = {'load': [os.getloadavg()[0]]}
@@ -215,7 +215,7 @@ def bench_render(quick=False, log=print):
         for name, path in (('theatre', THEATRE), ('big', big_path)):
             t0 = time.perf_counter()
             plot = read_mvr(path, load_geometry=name == 'theatre')
-            stage = DMXStage(plot, load_stage(plot, resolution=(64, 48), spp=1))
+            stage = DMXStage.load(plot, resolution=(64, 48), spp=1)  # with the gobo wheel (big: 750 spots)
             out[f'bind_{name}_s'] = time.perf_counter() - t0
             stages[name] = stage
 

@@ -507,7 +507,11 @@ class QuadRig(DeltaLight):
         if self.m_wheel is not None and (set(WHEEL_KEYS) & changed or angle_names):
             slot = values['gobo_slot']
             # A gobo's uv spans the outer cone (tan of its half angle): narrower than 180 degrees (versine 1).
-            wide = self._profile_arrays(angles)['u_given'] >= 1 if np.any(slot >= 0) else None
+            wide = None
+            if np.any(slot >= 0):
+                given = self.m_profile if hasattr(self, 'm_profile') and not angle_names else \
+                    self._profile_arrays(angles)
+                wide = given['u_given'] >= 1
             check_slots(slot, values['gobo_rotation'], self.m_wheel.tiles, names, wide)
         return check
 
