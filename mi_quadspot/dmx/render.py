@@ -197,9 +197,11 @@ class DMXStage:
         self.scene = scene
         self.params = mi.traverse(scene)
         self.rig = 'rig.to_world' in self.params
-        # The rig's wheel is this patch's when it has one tile per slot image (DMXStage.load made it).
+        # The rig's wheel is this patch's when it has one tile per slot image (DMXStage.load made it);
+        # a patch without gobo images has nothing to project.
         wheel = next((getattr(e, 'm_wheel', None) for e in scene.emitters() if e.id() == 'rig'), None)
-        self.gobos = self.rig and wheel is not None and wheel.tiles == len(self.program.gobos)
+        self.gobos = not self.program.gobos or (self.rig and wheel is not None
+                                                and wheel.tiles == len(self.program.gobos))
 
     # -- the values of a frame ------------------------------------------------
     def evaluate(self, state, t=0.0):
@@ -282,7 +284,7 @@ class DMXStage:
             if self.params is None or f'rig.{key}' in self.params:
                 out[f'rig.{key}'] = np.ascontiguousarray(v['render_angles'][key], dtype=np.float32)
         out['rig.to_world'] = np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)
-        if self.gobos:
+        if self.gobos and self.program.gobos:
             out['rig.gobo_slot'] = np.ascontiguousarray(v['gobo'], dtype=np.int32)
             out['rig.gobo_rotation'] = np.ascontiguousarray(v['gobo_rotation'], dtype=np.float32)
         return out

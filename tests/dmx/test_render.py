@@ -400,3 +400,23 @@ def test12_without_the_gobo_wheel_a_gobo_is_listed_not_rendered(stage):
         assert not bare.gobos and 'gobo' in bare.listing(state())['not_rendered']
         grids = [_spot_alone(bare, 0.0, gobo)[0] for gobo in (0, 20)]
         assert grids[0].max() > 1.0 and np.max(np.abs(grids[1] - grids[0])) < 1e-6 * grids[0].max()
+
+
+def test13_a_real_plot_without_gobo_images_lists_nothing_as_not_rendered(variant_llvm):
+    """basic_fixture.mvr (its LED PAR's GDTF has no wheel images, checked here with ``zipfile``): loaded by
+    ``DMXStage.load`` its rig has no gobo wheel, its frames write no gobo keys, and nothing is listed as not
+    rendered; the same plot bound by ``DMXStage(plot, scene)`` says the same."""
+    from mi_quadspot.dmx.render import DMXStage
+    from mi_quadspot.stage import load_stage, read_mvr
+    from references import STAGE_DIR, shared_file
+    path = shared_file(STAGE_DIR, 'basic_fixture.mvr')
+    with zipfile.ZipFile(path) as mvr:
+        for name in (n for n in mvr.namelist() if n.endswith('.gdtf')):
+            assert not [n for n in zipfile.ZipFile(io.BytesIO(mvr.read(name))).namelist()
+                        if n.startswith('wheels/')]
+    plot = read_mvr(path, load_geometry=False)
+    for stage in (DMXStage.load(plot, resolution=(8, 6), spp=1),
+                  DMXStage(plot, load_stage(plot, resolution=(8, 6), spp=1))):
+        frame = {1: bytes([255] * 512)}
+        assert 'rig.gobo_slot' not in stage.params and 'rig.gobo_slot' not in stage.rig_values(stage.values(frame))
+        assert stage.listing(frame)['not_rendered'] == {}
