@@ -420,3 +420,33 @@ def test13_a_real_plot_without_gobo_images_lists_nothing_as_not_rendered(variant
         frame = {1: bytes([255] * 512)}
         assert 'rig.gobo_slot' not in stage.params and 'rig.gobo_slot' not in stage.rig_values(stage.values(frame))
         assert stage.listing(frame)['not_rendered'] == {}
+
+
+def test14_a_batch_show_worker_sets_the_gobo_slot_and_rotation(stage, tmp_path):
+    """A show job's worker (``batch.worker``: the plot loaded by ``DMXStage.load``, each frame's keys through
+    the looks' layout) at a frame with the spot's Gobo1 on 'Star' turning at 120 deg/s: its rig's
+    ``gobo_slot`` and ``gobo_rotation`` are the frame's (``DMXStage.values``), and its exact floor lux equals
+    the module's stage applying the same state at the same time."""
+    from mi_quadspot.batch import worker
+    from mi_quadspot.batch.job import load_job
+    s, _, path = stage
+    frame = state(u1={1: 0, 3: 0}, u3={5: 20, 6: 255, 8: 40, 9: 255})
+    lines = ['# quadspot-dmx 1'] + [f'0.000000 {u} {data.hex()}' for u, data in frame.items()]
+    (tmp_path / 'show.dmx').write_text('\n'.join(lines) + '\n')
+    job_file = tmp_path / 'show.json'
+    job_file.write_text(json.dumps({'scene': str(path), 'dmx': 'show.dmx', 'fps': 4, 'from': 0, 'to': 0.5,
+                                    'spp': 1, 'resolution': [8, 6]}))
+    job = load_job(job_file)
+    loaded = worker._scene(job.settings(), job.key(), None)
+    t = job.looks[-1].dmx_t
+    assert t == pytest.approx(0.5)
+    loaded.apply(loaded.dmx_values(t))
+    expected = s.values(frame, t)
+    assert np.array(loaded.params['rig.gobo_slot']).tolist() == expected['gobo'].tolist()
+    assert max(expected['gobo']) >= 0
+    assert np.allclose(np.array(loaded.params['rig.gobo_rotation']), expected['gobo_rotation'], atol=1e-4)
+    s.apply(frame, t)
+    from mi_quadspot import lux
+    grids = [lux.lux_grid(scene, lux.parse_plane('z=0'), (1.0, -1.0, 3.0, 1.0), 0.05).lux
+             for scene in (loaded.scene, s.scene)]
+    assert grids[1].max() > 1.0 and np.max(np.abs(grids[0] - grids[1])) < 1e-5 * grids[1].max()
