@@ -171,9 +171,9 @@ def upscale(image, height, width):
 
 
 def fixture_table(stage, state, values):
-    """``[{"name", "dimmer", "pan", "tilt", "zoom", "rgb"}]`` per beam of ``stage`` (a DMXStage) for the
-    applied ``values``: the dimmer (0-1), pan/tilt (degrees), zoom (the zoomed beam angle, degrees) and
-    colour of ``quadspot mvr --dmx --list``; ``name`` is the fixture's, with the beam's when the fixture has
+    """``[{"name", "dimmer", "pan", "tilt", "zoom", "rgb", "gobo"}]`` per beam of ``stage`` (a DMXStage) for
+    the applied ``values``: the dimmer (0-1), pan/tilt (degrees), zoom (the zoomed beam angle, degrees),
+    colour and gobo (the slot's image name, None when open) of ``quadspot mvr --dmx --list``; ``name`` is the fixture's, with the beam's when the fixture has
     several. ``rgb`` is the colour the beam emits: the listing's ``rgb`` (the source, DMX colour mixing
     included) times its ``gel``, scaled to luminance 1 (a console's deep gel shows as that colour, not
     as the lamp's white)."""
@@ -188,7 +188,8 @@ def fixture_table(stage, state, values):
                 names[i] += f" {beams[i]['beam']}" if key == 'beam' else f' {k}'
     return [{'name': name, 'dimmer': round(float(e['dimmer']), 4), 'pan': round(float(e['pan']), 2),
              'tilt': round(float(e['tilt']), 2), 'zoom': round(float(e['beam_angle']), 2),
-             'rgb': [round(float(c), 4) for c in _emitted_colour(e)]} for name, e in zip(names, beams)]
+             'rgb': [round(float(c), 4) for c in _emitted_colour(e)], 'gobo': e['gobo']}
+            for name, e in zip(names, beams)]
 
 
 def _emitted_colour(beam):

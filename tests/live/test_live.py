@@ -179,7 +179,8 @@ def test02_state_json_has_the_issues_keys(live):
     state = live.state()
     assert {'frame', 'spp', 'dmx_frames', 'dropped_packets', 'latency_ms', 'recompiles', 'fixtures'} <= set(state)
     assert len(state['fixtures']) == 7 and state['resolution'] == [32, 24]
-    assert set(state['fixtures'][0]) == {'name', 'dimmer', 'pan', 'tilt', 'zoom', 'rgb'}
+    assert set(state['fixtures'][0]) == {'name', 'dimmer', 'pan', 'tilt', 'zoom', 'rgb', 'gobo'}
+    assert all(f['gobo'] is None for f in state['fixtures'])  # every Gobo1 at 0: the spot's open slot
     assert isinstance(state['preview'], bool)   # quadspot live --preview (the default): the frame's flag
 
 
@@ -260,6 +261,10 @@ def test06_post_dmx_sets_the_state_and_refuses_bad_snapshots(live, tmp_path):
     status, _, body = live.request('POST', '/dmx', json.dumps({'1': mover_values(128)}), json_type)
     assert status == 200 and json.loads(body)['changed'] is True
     live.wait(lambda s: abs(mover(s)['dimmer'] - 128 / 255) < 1e-4, 30, 'dimmer 128')
+    # The spot's Gobo1 at 20: slot 'Star' (tests/dmx_files.py), its image's name in the table.
+    assert live.request('POST', '/dmx', json.dumps({'3': [0, 0, 0, 0, 20, 0, 0, 40, 255]}), json_type)[0] == 200
+    spot = lambda s: next(f for f in s['fixtures'] if f['name'] == 'Spot 1')  # noqa: E731
+    live.wait(lambda s: str(spot(s)['gobo']).startswith('star'), 30, 'the Star gobo in the table')
     bad = '{"1": [0, 999]}'
     (tmp_path / 'bad.json').write_text(bad)
     with pytest.raises(DMXInputError) as expected:

@@ -30,7 +30,7 @@
     while (body.rows.length > rows.length) body.deleteRow(-1);
     rows.forEach((f, i) => {
       const row = body.rows[i] || body.insertRow();
-      while (row.cells.length < 6) row.insertCell();
+      while (row.cells.length < 7) row.insertCell();
       const peak = Math.max(...f.rgb, 1e-9);
       const colour = 'rgb(' + f.rgb.map((c) => srgb(c / peak)).join(',') + ')';
       row.dataset.name = f.name;
@@ -46,6 +46,7 @@
       row.cells[3].textContent = f.pan.toFixed(1) + '\u00b0';
       row.cells[4].textContent = f.tilt.toFixed(1) + '\u00b0';
       row.cells[5].textContent = f.zoom.toFixed(1) + '\u00b0';
+      row.cells[6].textContent = f.gobo === null ? 'open' : f.gobo;
     });
   }
 
