@@ -39,9 +39,9 @@ gobo_rotation      its rotation in degrees (``Gobo1Pos``, or ``Gobo1PosRotate``'
 =================  ==========================================================
 
 Not rendered (listed by ``quadspot mvr --dmx --list``): gobos where the scene
-has no gobo wheel (separate quadspots, or a rig loaded without
-:meth:`DMXStage.load`: the slot's image name is listed as ``gobo``,
-:data:`NOT_RENDERED`), and every attribute :mod:`.light` leaves unrendered.
+has no gobo wheel (loaded without :meth:`DMXStage.load`: the slot's image name
+is listed as ``gobo``, :data:`NOT_RENDERED`), and every attribute :mod:`.light`
+leaves unrendered.
 Spectral variants are refused (a quadspot's blackbody spectrum has no
 traverse key: its intensity cannot change without a reload).
 """
@@ -60,8 +60,8 @@ __all__ = ['DMXStage', 'look_at_matrices', 'NOT_RENDERED', 'write_mp4']
 #: What a DMX frame may set that a scene without a gobo wheel leaves out (listed once with its reason).
 NOT_RENDERED = {
     'gobo': 'gobo wheel slots and their rotation are listed (the slot image name), not projected: '
-            'only a quadrig loaded with the patch\'s gobo wheel projects them (DMXStage.load, as '
-            'quadspot mvr, batch and live load a plot in a JIT RGB variant)',
+            'only emitters loaded with the patch\'s gobo wheel project them (DMXStage.load, as '
+            'quadspot mvr, lux, batch and live load a plot)',
 }
 
 
@@ -197,11 +197,12 @@ class DMXStage:
         self.scene = scene
         self.params = mi.traverse(scene)
         self.rig = 'rig.to_world' in self.params
-        # The rig's wheel is this patch's when it has one tile per slot image (DMXStage.load made it);
-        # a patch without gobo images has nothing to project.
-        wheel = next((getattr(e, 'm_wheel', None) for e in scene.emitters() if e.id() == 'rig'), None)
-        self.gobos = not self.program.gobos or (self.rig and wheel is not None
-                                                and wheel.tiles == len(self.program.gobos))
+        # The emitters' gobo wheels are this patch's when each has one tile per slot image
+        # (DMXStage.load made them); a patch without gobo images has nothing to project.
+        by_id = {e.id(): e for e in scene.emitters()}
+        wheels = [getattr(by_id.get(name), 'm_wheel', None) for name in (['rig'] if self.rig else self.names)]
+        self.gobos = not self.program.gobos or all(w is not None and w.tiles == len(self.program.gobos)
+                                                   for w in wheels)
 
     # -- the values of a frame ------------------------------------------------
     def evaluate(self, state, t=0.0):
@@ -301,6 +302,8 @@ class DMXStage:
                                                              'Scalar' in type(p[f'{name}.to_world']).__name__
                                                              else mi.Matrix4f(m.astype(np.float32)))
         p[f'{name}.intensity.value'] = mi.Color3f(*map(float, v['intensity'][i]))
+        if self.gobos and self.program.gobos:
+            p[f'{name}.gobo_slot'], p[f'{name}.gobo_rotation'] = int(v['gobo'][i]), float(v['gobo_rotation'][i])
 
     # -- the listing ----------------------------------------------------------
     def listing(self, state, t=0.0, v=None):

@@ -29,7 +29,8 @@ INTENSITY_WHAT = 'a radiant intensity (W/sr on the beam axis)'
 POWER_WHAT = 'the emitted flux (W)'
 #: Every plain-valued property a quadspot reads (nested objects are Mitsuba's to check).
 QUADSPOT_PARAMETERS = ANGLE_PARAMETERS + ('profile', 'fixture', 'filename', 'efficacy', 'intensity',
-                                          'power', 'texture', 'to_world', 'sampling_weight')
+                                          'power', 'texture', 'to_world', 'sampling_weight',
+                                          'gobo_tiles', 'gobo_slot', 'gobo_rotation')
 _VALUE_TYPES = ('Bool', 'Integer', 'Float', 'Vector', 'Transform', 'Color', 'Spectrum', 'String')
 #: The keys of a table row (rig_dict's input).
 TABLE_KEYS = ('name', 'position', 'direction', 'target', 'up', 'profile', 'fixture') + \

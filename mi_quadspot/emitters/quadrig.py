@@ -32,7 +32,7 @@ from .selection.bvh import LightTree
 from .selection.grid import LightGrid
 from .selection.power import Power
 from .tables import SAFE_ANGLES, Family, family_key, per_family, table, upload
-from .wheel import OPEN, GoboWheel, check_slots
+from .wheel import OPEN, WHEEL_KEYS, GoboWheel, check_slots
 
 __all__ = ['QuadRig', 'rig_dict', 'quadspot_dicts', 'fixture_records', 'attach_scene', 'is_rig']
 
@@ -46,9 +46,6 @@ CONE_MARGIN = (1e-3, 1e-3)
 TEXTURE_PREFIX = 'texture_'
 #: The rig's property that holds its gobo wheel's slot images (:mod:`.wheel`).
 WHEEL_ATLAS = 'gobo_atlas'
-#: The per-fixture parameters of the gobo wheel: not differentiable (a slot is an index; the rotation
-#: moves texels, whose derivative the bilinear lookup gives only piecewise).
-WHEEL_KEYS = ('gobo_slot', 'gobo_rotation')
 
 # Names that moved with the selection's split (issue 17); importable from here for one release.
 _MOVED = {'build_light_tree': ('selection.bvh', 'build_light_tree'),

@@ -11,6 +11,7 @@ from .fixture import (INTENSITY_WHAT, POWER_WHAT, QUADSPOT_PARAMETERS, Fixture, 
 from ..profiles import NARROWEST_VERSINE, check_representable  # noqa: F401 (NARROWEST_VERSINE: its old name here)
 from ..profiles import ANGLE_PARAMETERS, ProfileError
 from ..xp import FLOAT32_MAX
+from .wheel import OPEN, WHEEL_KEYS, GoboWheel, check_slots
 
 __all__ = ['QuadSpot', 'KNOWN_PARAMETERS']
 
@@ -54,7 +55,7 @@ def cutoff_edge(open_profile, u_cutoff, u):
 
 
 #: The parameters a refused update restores (the first part of their traverse keys).
-_RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world')
+_RESTORED = ANGLE_PARAMETERS + ('power', 'intensity', 'sampling_weight', 'to_world') + WHEEL_KEYS
 
 
 #: Wavelengths (nm) at which a spectral intensity is checked after an update: Mitsuba's range.
@@ -162,6 +163,11 @@ def _parameter(value):
     return mi.Float(value) if _jit() else dr.scalar.Array1f(value)
 
 
+def _index(value):
+    """An integer parameter (a gobo slot) as an object ``SceneParameters`` can write in place, as :func:`_parameter`."""
+    return mi.Int32(value) if _jit() else dr.scalar.Array1i(value)
+
+
 def _value(parameter):
     """The value of a :func:`_parameter` in the variant's ``Float`` (a Python float in scalar variants)."""
     return parameter if _jit() else float(parameter[0])
@@ -262,6 +268,16 @@ class QuadSpot(DeltaLight):
        - Optional gobo: a spatially varying texture projected over the
          outer cone with the uv convention of ``spot``.
 
+     * - gobo_atlas, gobo_tiles
+       - |texture|, |int|
+       - Optional gobo wheel (:mod:`.wheel`): ``gobo_tiles`` square slot
+         images stacked along ``v`` in one texture (linear transmittance).
+
+     * - gobo_slot, gobo_rotation
+       - |int|, |float|
+       - With a gobo wheel: the slot projected (-1 open; default -1) and
+         its turn about the beam axis in degrees (default 0). |exposed|
+
      * - to_world
        - |transform|
        - Emitter-to-world transformation. |exposed|, |differentiable|
@@ -303,8 +319,18 @@ class QuadSpot(DeltaLight):
         self.m_intensity = props.get_emissive_texture('intensity', 1.0)
         self.m_power = None if record.power is None else _parameter(record.power)
         self.m_texture = props.get('texture') if 'texture' in props else None
+        self.m_wheel = None
+        if 'gobo_atlas' in props:  # a gobo wheel: its slot and rotation are parameters (wheel.py)
+            self.m_wheel = GoboWheel(props.get('gobo_atlas'), props.get('gobo_tiles', 1), 'quadspot')
+            self.m_gobo_slot = _index(int(props.get('gobo_slot', OPEN)))
+            self.m_gobo_rotation = _parameter(float(props.get('gobo_rotation', 0.0)))
+        else:
+            for key in ('gobo_tiles',) + WHEEL_KEYS:
+                if key in props:
+                    raise ProfileError(f"{key} = {props.get(key)!r} without a gobo wheel: give its slot images "
+                                       f"as the texture 'gobo_atlas'")
         self.m_flags = mi.EmitterFlags.DeltaPosition
-        if self.m_texture is not None:
+        if self.m_texture is not None or self.m_wheel is not None:
             self.m_flags = self.m_flags | mi.EmitterFlags.SpatiallyVarying
         self.m_needs_sample_2 = True   # direction, as Mitsuba's spot
         self.m_needs_sample_3 = False
@@ -332,6 +358,9 @@ class QuadSpot(DeltaLight):
         callback.put('to_world', self.m_to_world, flags)
         if self.m_texture is not None:
             callback.put('texture', self.m_texture, mi.ParamFlags.NonDifferentiable)
+        if self.m_wheel is not None:
+            callback.put('gobo_slot', self.m_gobo_slot, mi.ParamFlags.NonDifferentiable)
+            callback.put('gobo_rotation', self.m_gobo_rotation, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=None):
         """Check the parameters and derive what renders use; a refused update changes nothing.
@@ -378,6 +407,12 @@ class QuadSpot(DeltaLight):
         self._check_representable(cached, state['flux'], largest, values)
         if self.m_texture is not None:
             self._check_texture_cone(cached)
+        if self.m_wheel is not None:
+            slot, rotation = int(self.m_gobo_slot[0]), float(self.m_gobo_rotation[0])
+            check_slots([slot], [rotation], self.m_wheel.tiles, [self.id()],
+                        [not profiles.to_float(cached.cutoff_angle()) < 180], where='quadspot')
+            if _jit():
+                dr.make_opaque(self.m_gobo_slot, self.m_gobo_rotation)
         return cached, state
 
     def _check_representable(self, profile, flux, largest, values):
@@ -481,10 +516,16 @@ class QuadSpot(DeltaLight):
         return cutoff_edge(open_profile, profiles.angle_to_u(self.m_angles['cutoff_angle']), u)
 
     def _gobo(self, profile, local_dir, si, active):
-        if self.m_texture is None:
+        """The gobo texture times the gobo wheel's slot at ``local_dir`` (1 without either)."""
+        if self.m_texture is None and self.m_wheel is None:
             return 1.0
         si.uv = gobo_uv(local_dir, profile.cutoff_angle())
-        return self.m_texture.eval(si, active)
+        value = 1.0 if self.m_texture is None else self.m_texture.eval(si, active)
+        if self.m_wheel is not None:
+            slot, rotation = (self.m_gobo_slot, self.m_gobo_rotation) if _jit() else \
+                (int(self.m_gobo_slot[0]), float(self.m_gobo_rotation[0]))
+            value = value * self.m_wheel.eval(si.uv, slot, rotation, si.time, active)
+        return value
 
     def _radiance(self, it, local_dir, active):
         """Intensity toward ``local_dir`` (W/sr): spectrum, profile and gobo."""
@@ -591,6 +632,9 @@ class QuadSpot(DeltaLight):
         """This quadspot's current parameters as a :class:`.fixture.Fixture` record (what a rig reads
         of a nested quadspot): ``name`` (default the id), the intensity texture evaluated (a
         constant colour), to_world's matrix, the measured table and the gobo object."""
+        if self.m_wheel is not None:
+            raise ProfileError(f"quadspot '{self.id()}': a quadspot with a gobo wheel cannot be a rig's fixture; "
+                               f"give the wheel to the quadrig (gobo_atlas, gobo_tiles) and set its gobo_slot")
         si = _zeros(mi.SurfaceInteraction3f)
         color = self.m_intensity.eval(si)
         matrix = np.array(self.m_to_world.matrix, dtype=np.float64).reshape(4, 4)

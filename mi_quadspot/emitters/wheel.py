@@ -21,10 +21,13 @@ import numpy as np
 
 from ..profiles import ProfileError
 
-__all__ = ['GoboWheel', 'OPEN', 'check_slots', 'atlas_texture']
+__all__ = ['GoboWheel', 'OPEN', 'WHEEL_KEYS', 'check_slots', 'atlas_texture']
 
 #: The slot index of the wheel's open position (no gobo in the gate).
 OPEN = -1
+#: The per-fixture parameters of a gobo wheel: not differentiable (a slot is an index; the rotation
+#: moves texels, whose derivative the bilinear lookup gives only piecewise).
+WHEEL_KEYS = ('gobo_slot', 'gobo_rotation')
 
 
 class GoboWheel:

@@ -258,8 +258,9 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     Parameter ``max_depth`` (int or None): the integrator's path depth (default 4
     with ``path``, 3 in haze).
     Parameter ``markers`` (bool): also render the FocusPoints' marker models.
-    Parameter ``gobo_wheel`` (None or ``(texture dict, tiles)``): the rig's gobo
-    wheel (``mi_quadspot.dmx.gobos.gobo_wheel``; separate quadspots have none).
+    Parameter ``gobo_wheel`` (None or ``(texture dict, tiles)``): the gobo wheel
+    (``mi_quadspot.dmx.gobos.gobo_wheel``) of the rig, or of every quadspot (one
+    texture ``gobo_atlas`` that each references).
 
     Returns → dict. Needs a Mitsuba variant to be set.
     """
@@ -328,8 +329,12 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
         from ..emitters.quadrig import rig_dict
         scene['rig'] = rig_dict(fixtures, gobo_wheel=gobo_wheel)
     else:
+        wheel = {}
+        if gobo_wheel is not None:  # one atlas for all the quadspots, each referencing it
+            scene['gobo_atlas'] = gobo_wheel[0]
+            wheel = {'gobo_atlas': {'type': 'ref', 'id': 'gobo_atlas'}, 'gobo_tiles': int(gobo_wheel[1])}
         for fixture, beam in zip(fixtures, plot.beams):
-            scene[fixture['name']] = _quadspot(fixture, beam)
+            scene[fixture['name']] = {**_quadspot(fixture, beam), **wheel}
     return scene
 
 

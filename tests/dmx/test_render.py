@@ -297,22 +297,25 @@ def test08_lux_and_render_commands_take_the_dmx_state(stage, tmp_path, capsys):
 
 
 def test09_separate_quadspots_take_the_same_frame_as_the_rig(stage):
-    """The plot loaded as one quadspot per beam (``rig=False``) and as the rig, one DMX frame (dimmer, zoom,
-    pan/tilt, colour, iris) set on both: the exact lux grids agree to float32 precision, each quadspot set
-    through its own public keys (``<id>.intensity.value``, angles, ``to_world``)."""
+    """The plot loaded as one quadspot per beam (``DMXStage.load(rig=False)``: each with the gobo wheel) and
+    as the rig, one DMX frame (dimmer, zoom, pan/tilt, colour, iris, the spot's Star gobo turning) set on
+    both: the exact lux grids agree to float32 precision (the whole floor, and the spot's pool finely),
+    each quadspot set through its own public keys (``<id>.intensity.value``, angles, ``to_world``,
+    ``gobo_slot``, ``gobo_rotation``)."""
     from mi_quadspot.dmx.render import DMXStage
-    from mi_quadspot.stage import load_stage
     s, _, _ = stage
-    separate = DMXStage(s.plot, load_stage(s.plot, rig=False, resolution=(8, 6), spp=1), s.decoder.patch)
-    assert s.rig and not separate.rig
+    separate = DMXStage.load(s.plot, s.decoder.patch, rig=False, resolution=(8, 6), spp=1)
+    assert s.rig and not separate.rig and separate.gobos
     frame = state(u1={1: 140, 3: 150, 5: 200, 6: 90, 20: 255, 21: 255, 22: 40, 23: 200, 24: 90, 25: 60},
-                  u3={3: 80, 7: 150, 8: 40, 9: 255})
-    grids = []
+                  u3={3: 80, 5: 20, 6: 200, 7: 150, 8: 40, 9: 255})
+    grids, pools = [], []
     for binding in (s, separate):
-        binding.apply(frame)
+        binding.apply(frame, 0.4)
         grids.append(floor_lux(binding, region=(-4, -4, 6, 4), spacing=0.5))
-    assert grids[0].max() > 10
+        pools.append(floor_lux(binding, region=(1.0, -1.0, 3.0, 1.0), spacing=0.05))
+    assert grids[0].max() > 10 and pools[0].max() > 10
     assert np.max(np.abs(grids[1] - grids[0])) < 1e-4 * grids[0].max()
+    assert np.max(np.abs(pools[1] - pools[0])) < 1e-4 * pools[0].max()
 
 
 def test10_show_jobs_are_checked_before_anything_renders(stage, tmp_path):
@@ -391,7 +394,7 @@ def test11_the_gobo_wheel_projects_the_slot_image_turned_by_gobo_rotate(stage, t
 def test12_without_the_gobo_wheel_a_gobo_is_listed_not_rendered(stage):
     """A plot loaded without its gobo wheel (``load_stage`` and ``DMXStage(plot, scene)``, the rig, or one
     quadspot per beam) renders the spot open whatever its Gobo1 channel says (the lux grid of slot 'Star'
-    equals the open one) and lists ``gobo`` under ``not_rendered``."""
+    equals the open one) and lists ``gobo`` under ``not_rendered`` (the loaded stage lists nothing)."""
     from mi_quadspot.dmx.render import DMXStage
     from mi_quadspot.stage import load_stage
     s, _, _ = stage
@@ -400,6 +403,7 @@ def test12_without_the_gobo_wheel_a_gobo_is_listed_not_rendered(stage):
         assert not bare.gobos and 'gobo' in bare.listing(state())['not_rendered']
         grids = [_spot_alone(bare, 0.0, gobo)[0] for gobo in (0, 20)]
         assert grids[0].max() > 1.0 and np.max(np.abs(grids[1] - grids[0])) < 1e-6 * grids[0].max()
+    assert s.gobos and s.listing(state())['not_rendered'] == {}
 
 
 def test13_a_real_plot_without_gobo_images_lists_nothing_as_not_rendered(variant_llvm):

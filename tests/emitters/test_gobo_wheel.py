@@ -170,3 +170,67 @@ def test_the_wheel_is_checked_at_load(variant_llvm):
     with pytest.raises(ProfileError, match="fixture 'w': gobo_slot = 0: a projected gobo needs an outer cone "
                                            "narrower than 180 degrees"):
         params.update()
+
+
+@pytest.mark.parametrize('variant', ['llvm_ad_rgb', 'scalar_rgb'])
+def test_a_quadspot_with_the_wheel_projects_as_the_rigs_fixture(variant):
+    """A quadspot given the same gobo wheel (``gobo_atlas``, ``gobo_tiles``, ``gobo_slot`` 1, ``gobo_rotation``
+    -75 degrees, then slot 0 at 30 through ``params.update()``) sends to floor points what the rig's fixture
+    'c' in that slot does (the rig checked against NumPy above), in a JIT and a scalar variant."""
+    from mi_quadspot.emitters.quadrig import quadspot_dicts
+    from mi_quadspot.emitters.wheel import atlas_texture
+    from mi_quadspot.scene import set_variant
+    set_variant('llvm_ad_rgb')
+    rig_scene = load_rig()
+    rig_params = mi.traverse(rig_scene)
+    rig = rig_scene.emitters()[0]
+    rng = np.random.default_rng(8)
+    points = np.array(FIXTURES[2]['target'], float) + np.c_[rng.uniform(-1.0, 1.0, (300, 2)), np.zeros(300)]
+    expected = []
+    for slot, turn in ((1, -75.0), (0, 30.0)):
+        rig_params['rig.gobo_slot'] = mi.Int32([-1, -1, slot])
+        rig_params['rig.gobo_rotation'] = mi.Float([0.0, 0.0, turn])
+        rig_params.update()
+        p = mi.Point3f(*[mi.Float(points[:, k]) for k in range(3)])
+        expected.append(np.array(rig.fixture_intensity(mi.UInt32(np.full(300, 2)), p)[0], dtype=np.float64).T)
+    set_variant(variant)
+    texture, count = atlas_texture(tiles())
+    spot = dict(quadspot_dicts([FIXTURES[2]])['c'], gobo_atlas=texture, gobo_tiles=count, gobo_slot=1,
+                gobo_rotation=-75.0)
+    scene = mi.load_dict({'type': 'scene', 'c': spot})
+    params = mi.traverse(scene)
+    emitter = scene.emitters()[0]
+    for k, (slot, turn) in enumerate(((1, -75.0), (0, 30.0))):
+        if k:
+            params['c.gobo_slot'], params['c.gobo_rotation'] = slot, turn
+            params.update()
+        if variant.startswith('scalar'):
+            got = np.array([np.array(emitter.fixture_intensity(0, mi.Point3f(*q))[0]) for q in points])
+        else:
+            got = np.array(emitter.fixture_intensity(0, mi.Point3f(*[mi.Float(points[:, j]) for j in range(3)]))[0],
+                           dtype=np.float64).T
+        peak = expected[k].max()
+        assert peak > 0 and np.max(np.abs(got - expected[k])) < 1e-5 * peak, (variant, slot)
+
+
+def test_a_quadspots_wheel_is_checked_and_a_refused_update_restores_it(variant_llvm):
+    """A quadspot's ``gobo_slot`` outside the atlas (at load and in an update: the update is refused and
+    the emitter keeps its slot and turn), a ``gobo_slot`` without ``gobo_atlas``, and a quadspot with a
+    wheel nested in a quadrig (the wheel belongs to the rig): errors naming the parameter and the value."""
+    from mi_quadspot.emitters.quadrig import quadspot_dicts
+    from mi_quadspot.emitters.wheel import atlas_texture
+    from mi_quadspot.profiles import ProfileError
+    texture, count = atlas_texture(tiles())
+    spot = dict(quadspot_dicts([FIXTURES[0]])['a'], gobo_atlas=texture, gobo_tiles=count)
+    with pytest.raises(RuntimeError, match="'a': gobo_slot = 2: must be -1 \\(open\\) or a slot"):
+        mi.load_dict({'type': 'scene', 'a': dict(spot, gobo_slot=2)})
+    with pytest.raises(RuntimeError, match="gobo_slot = 1 without a gobo wheel"):
+        mi.load_dict({'type': 'scene', 'a': dict(quadspot_dicts([FIXTURES[0]])['a'], gobo_slot=1)})
+    scene = mi.load_dict({'type': 'scene', 'a': dict(spot, gobo_slot=1, gobo_rotation=10.0)})
+    params = mi.traverse(scene)
+    params['a.gobo_slot'], params['a.gobo_rotation'] = 3, 20.0
+    with pytest.raises(ProfileError, match="gobo_slot = 3"):
+        params.update()
+    assert params['a.gobo_slot'][0] == 1 and params['a.gobo_rotation'][0] == 10.0
+    with pytest.raises(RuntimeError, match="a quadspot with a gobo wheel cannot be a rig's fixture"):
+        mi.load_dict({'type': 'quadrig', 'a': spot})
