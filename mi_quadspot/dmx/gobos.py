@@ -2,10 +2,13 @@
 
 A GDTF wheel slot names its image by ``MediaFileName``: a PNG in the archive's
 ``wheels/`` folder (DIN SPEC 15800, recommended 256 x 256, at most 1024 x 1024).
-Mitsuba's own ``Bitmap`` reads it (PNG decoding and the sRGB curve), so the
-transmittance the beam projects is the image's linear value times its alpha (a
-transparent pixel stops the light, as the metal of the gobo around a pattern
-does). A non-square image is centred in a square of metal; every image is
+The specification defines the pixels: a fully transparent background is the gobo
+holder, and inside the opaque image region black is metal, white passes the light
+and a colour is the glass's RGB (sRGB unless an ICC profile says otherwise).
+Mitsuba's own ``Bitmap`` reads it (PNG decoding and the sRGB curve; an embedded
+ICC profile is not applied), so the transmittance the beam projects is the
+image's linear value times its alpha. A non-square image is centred in a square
+of metal; every image is
 resampled to one side (the largest among them, at most :data:`ATLAS_SIDE`) and
 stacked into the atlas that :class:`mi_quadspot.emitters.wheel.GoboWheel` reads:
 tile ``k`` is :attr:`~.light.BeamProgram.gobos` entry ``k``. A slot image that
