@@ -322,7 +322,11 @@ class QuadSpot(DeltaLight):
         self.m_wheel = None
         if 'gobo_atlas' in props:  # a gobo wheel: its slot and rotation are parameters (wheel.py)
             self.m_wheel = GoboWheel(props.get('gobo_atlas'), props.get('gobo_tiles', 1), 'quadspot')
-            self.m_gobo_slot = _index(int(props.get('gobo_slot', OPEN)))
+            slot = props.get('gobo_slot', OPEN)
+            if isinstance(slot, bool) or not isinstance(slot, int):
+                raise ProfileError(f"quadspot '{self.id()}': gobo_slot = {slot!r}: must be a whole number, {OPEN} "
+                                   f"(open) or a slot of the gobo wheel's atlas")
+            self.m_gobo_slot = _index(slot)
             self.m_gobo_rotation = _parameter(float(props.get('gobo_rotation', 0.0)))
         else:
             for key in ('gobo_tiles',) + WHEEL_KEYS:

@@ -1,4 +1,4 @@
-"""A gobo wheel: the slot images of a rig's fixtures in one texture, a slot and a rotation per fixture.
+"""A gobo wheel: the slot images of a rig (or a quadspot) in one texture, a slot and a rotation per fixture.
 
 A moving light's gobo wheel holds several gobos; the console picks one per
 fixture (``Gobo1``) and turns it (``Gobo1Pos``/``Gobo1PosRotate``). Every frame
@@ -6,7 +6,7 @@ can change both, so they are per-fixture parameter arrays (``gobo_slot``,
 ``gobo_rotation``) read by the kernels, not textures bound at load time: a new
 slot or angle is a ``params.update()``, never a reload or a recompilation.
 
-All the slot images of a rig are one ``atlas`` texture of ``tiles`` square
+All the slot images of a rig (or a quadspot) are one ``atlas`` texture of ``tiles`` square
 images stacked along ``v``: slot ``k`` is ``v`` in ``[k / tiles, (k + 1) / tiles)``
 (row 0 of the stacked image at ``v = 0``, as Mitsuba's ``bitmap``). Within a
 slot the image lies over the outer cone as a gobo texture does

@@ -224,6 +224,8 @@ def test_a_quadspots_wheel_is_checked_and_a_refused_update_restores_it(variant_l
     spot = dict(quadspot_dicts([FIXTURES[0]])['a'], gobo_atlas=texture, gobo_tiles=count)
     with pytest.raises(RuntimeError, match="'a': gobo_slot = 2: must be -1 \\(open\\) or a slot"):
         mi.load_dict({'type': 'scene', 'a': dict(spot, gobo_slot=2)})
+    with pytest.raises(RuntimeError, match="'a': gobo_slot = 1.5: must be a whole number"):
+        mi.load_dict({'type': 'scene', 'a': dict(spot, gobo_slot=1.5)})
     with pytest.raises(RuntimeError, match="gobo_slot = 1 without a gobo wheel"):
         mi.load_dict({'type': 'scene', 'a': dict(quadspot_dicts([FIXTURES[0]])['a'], gobo_slot=1)})
     scene = mi.load_dict({'type': 'scene', 'a': dict(spot, gobo_slot=1, gobo_rotation=10.0)})
