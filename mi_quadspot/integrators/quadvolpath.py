@@ -122,11 +122,12 @@ class QuadVolpath:
 
     # -- transmittance ----------------------------------------------------------------
     @dr.syntax
-    def _transmittance(self, scene, sampler, ray, medium, channel, active, surfaces=True):
+    def _transmittance(self, scene, sampler, ray, medium, channel, active, surfaces=True, tail=0.0):
         """Transmittance along ``ray`` up to ``ray.maxt`` starting in ``medium``: exact in homogeneous
         media, ratio tracking in heterogeneous ones, null surfaces crossed (medium changes followed),
         0 at an opaque one. ``surfaces=False``: the ray is known to cross no surface (a piece of a
-        segment), no intersection is traced."""
+        segment), no intersection is traced; the last ``tail`` of the ray is searched for no surface
+        (it is in the medium all the same)."""
         ray = mi.Ray3f(ray)
         active = mi.Bool(active)
         medium = dr.select(active, medium, dr.zeros(mi.MediumPtr))
@@ -138,12 +139,13 @@ class QuadVolpath:
         transmittance = mi.Spectrum(1.0)
         while active:
             remaining = max_dist - total_dist
-            ray.maxt = remaining
             active &= remaining > 0.0
             if dr.hint(surfaces, mode='scalar'):
                 needs_intersection &= active
+                ray.maxt = remaining - tail
                 si[needs_intersection] = scene.ray_intersect(ray, needs_intersection)
                 needs_intersection &= False
+            ray.maxt = remaining
             in_medium = active & (medium != None)
             on_surface = active & ~in_medium
             mei = medium.sample_interaction(ray, sampler.next_1d(in_medium), channel, in_medium)
@@ -173,6 +175,17 @@ class QuadVolpath:
             medium[transition] = si.target_medium(ray.d)
         return transmittance
 
+    def _collisions_count(self, depth, others):
+        """Whether a collision on a segment that starts at ``depth`` (UInt32) can add more than the
+        beams' single scattering there, which step 2 alone estimates (its MIS weight then 1): a
+        vertex at ``depth + 1`` is kept (``depth + 1 < max_depth``) and it has another emitter
+        to sample or to hit (``others``, Python bool) or a further vertex to scatter from
+        (``depth + 2 < max_depth``). Where not, free flight would only decide at random whether
+        the segment's end is reached (with probability T, weight 1): crossing it with weight T
+        instead keeps the surface behind the haze (a lit floor) free of that coin's noise."""
+        kept = depth + 1 < self.max_depth
+        return kept & ((depth + 2 < self.max_depth) | others)
+
     def _free_flight_density(self, medium, mei, t, t_lo, channel, active):
         """``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the sampled channel (module docstring)."""
         _, _, sigma_t = medium.get_scattering_coefficients(mei, active)
@@ -180,13 +193,21 @@ class QuadVolpath:
         q = _channel(sigma_t, channel) * dr.exp(-_channel(majorant, channel) * dr.maximum(t - t_lo, 0.0))
         return dr.select(active, q, 0.0)
 
+    def _to_fixture(self, scene, sampler, mei, to_light, dist, medium, channel, active):
+        """Transmittance from ``mei`` to a fixture at ``dist`` along ``to_light``: surfaces searched up
+        to ``1 - ShadowEpsilon`` of the way (the fixture's own housing is not its shadow), the medium
+        the whole way (shortened, it was ``exp(sigma_t dist ShadowEpsilon)`` too bright, 4e-4 in the
+        quadrature test)."""
+        shadow = mei.spawn_ray(to_light)
+        shadow.maxt = dist
+        return self._transmittance(scene, sampler, shadow, medium, channel, active,
+                                   tail=dist * mi.math.ShadowEpsilon)
+
     def _beam_event(self, scene, sampler, table, medium, mei, k, pmf, channel, active):
         """``f_p I_k / r^2 T_shadow / P_k`` at the medium interaction ``mei`` for fixture ``k``."""
         value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
         active &= dr.any(value != 0.0) & (pmf > 0)
-        shadow = mei.spawn_ray(to_light)
-        shadow.maxt = dist * (1.0 - mi.math.ShadowEpsilon)
-        tr = self._transmittance(scene, sampler, shadow, medium, channel, active)
+        tr = self._to_fixture(scene, sampler, mei, to_light, dist, medium, channel, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         return dr.select(active, phase_val * value * tr / dr.select(active, pmf, 1.0), 0.0)
 
@@ -206,21 +227,22 @@ class QuadVolpath:
         mei.combined_extinction = medium.get_majorant(mei, active)
         return mei
 
-    def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, active):
+    def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active):
         """``g^(t)``, the unoccluded stand-in of the equi-angular integrand (RIS target, step 2):
         ``sigma_s f_p I_k / r^2 exp(-sigma_t (t - t_lo)) p_ea / (p_ea + q)``, channel means; positive
-        wherever the true integrand is. Returns (g^, mei, value, to_light, dist, mis)."""
+        wherever the true integrand is; ``q = 0`` where the segment has no collisions (``~free``).
+        Returns (g^, mei, value, to_light, dist, mis)."""
         mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
         value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
-        q = self._free_flight_density(medium, mei, t, t_lo, channel, active)
+        q = self._free_flight_density(medium, mei, t, t_lo, channel, active & free)
         mis = _balance(self.m_beam_samples * p_ea, q)
         attenuation = dr.exp(-dr.mean(mei.sigma_t) * dr.maximum(t - t_lo, 0.0))
         g = dr.mean(mei.sigma_s * phase_val * value) * attenuation * mis
         return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
 
     @dr.syntax
-    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, k, pmf, channel, active):
+    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, k, pmf, channel, free, active):
         """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``.
 
         ``candidates`` stratified equi-angular distances are resampled in proportion to
@@ -242,7 +264,7 @@ class QuadVolpath:
             xi = (mi.Float(i) + u_stratum) * (1.0 / self.m_candidates)
             t = equiangular.sample(xi, delta, distance, t_a, t_b)
             p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
-            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, active & (p_ea > 0))[0]
+            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active & (p_ea > 0))[0]
             r = dr.select(p_ea > 0, g / dr.select(p_ea > 0, p_ea, 1.0), 0.0)
             total += r
             # The reservoir keeps candidate i with probability r / total, the variate reused.
@@ -258,13 +280,11 @@ class QuadVolpath:
         active &= (total > 0) & (chosen_g > 0)
         p_ea = equiangular.pdf(chosen_t, delta, distance, t_a, t_b)
         _, mei, value, to_light, dist, mis = self._target(sampler, table, medium, ray, chosen_t, t_lo, k, p_ea,
-                                                          channel, active)
+                                                          channel, free, active)
         along = mi.Ray3f(ray)
         along.maxt = chosen_t
         tr = self._transmittance(scene, sampler, along, medium, channel, active, surfaces=False)
-        shadow = mei.spawn_ray(to_light)
-        shadow.maxt = dist * (1.0 - mi.math.ShadowEpsilon)
-        tr_shadow = self._transmittance(scene, sampler, shadow, medium, channel, active)
+        tr_shadow = self._to_fixture(scene, sampler, mei, to_light, dist, medium, channel, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         g = tr * mei.sigma_s * phase_val * value * tr_shadow * mis  # the integrand, this fixture's
         # total / g^ first: g^ may be as small as 1e-35 at a soft edge, where g^ * P_k underflows.
@@ -291,6 +311,7 @@ class QuadVolpath:
         # The medium segment in flight: origin, direction, limits, distance already tracked.
         seg_ray = dr.zeros(mi.Ray3f)
         seg_lo, seg_hi, seg_offset = mi.Float(0.0), mi.Float(0.0), mi.Float(0.0)
+        seg_free = mi.Bool(True)  # free flight samples collisions on this segment (else: crossed, weight T)
         k_ff, pmf_ff = mi.UInt32(0), mi.Float(0.0)
         channel = mi.UInt32(0)
         if dr.hint(mi.is_rgb, mode='scalar'):  # free flight samples one colour channel
@@ -320,6 +341,7 @@ class QuadVolpath:
                 seg_lo[new_segment] = dr.maximum(mint, 0.0)
                 seg_hi[new_segment] = dr.minimum(si.t, maxt)
                 seg_offset[new_segment] = 0.0
+                seg_free[new_segment] = self._collisions_count(depth, len(scene.emitters()) > len(table.emitters))
                 # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
                 # costs a walk of the beams' tree.
                 lit = new_segment & (depth + 1 < self.max_depth)
@@ -330,16 +352,22 @@ class QuadVolpath:
                 for k_ea, pmf_ea in drawn[:-1]:  # step 2, M times (unrolled: M is small)
                     act_ea = lit & (pmf_ea > 0)
                     L[act_ea] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
-                        scene, sampler, table, medium, ray, seg_lo, seg_hi, k_ea, pmf_ea, channel, act_ea)
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, k_ea, pmf_ea, channel, seg_free,
+                        act_ea)
 
-            # Free flight (delta tracking).
+            # Free flight (delta tracking); a segment without collisions is crossed with weight T.
             ray.maxt[active_medium] = si.t
-            mei = medium.sample_interaction(ray, sampler.next_1d(active_medium), channel, active_medium)
-            mei.t[active_medium & (si.t < mei.t)] = dr.inf
-            tr, free_flight_pdf = medium.transmittance_eval_pdf(mei, si, active_medium)
+            crossed = active_medium & ~seg_free
+            tracked = active_medium & seg_free
+            mei = medium.sample_interaction(ray, sampler.next_1d(tracked), channel, tracked)
+            mei.t[tracked & (si.t < mei.t)] = dr.inf
+            mei.t[crossed] = dr.inf
+            tr, free_flight_pdf = medium.transmittance_eval_pdf(mei, si, tracked)
             tr_pdf = _channel(free_flight_pdf, channel)
             weight = mi.Spectrum(1.0)
-            weight[active_medium] *= dr.select(tr_pdf > 0.0, tr / tr_pdf, 0.0)
+            weight[tracked] *= dr.select(tr_pdf > 0.0, tr / tr_pdf, 0.0)
+            if dr.hint(beams, mode='scalar'):
+                weight[crossed] *= self._transmittance(scene, sampler, ray, medium, channel, crossed, surfaces=False)
             escaped_medium = active_medium & ~mei.is_valid()
             active_medium &= mei.is_valid()
             scatter_prob = mi.Float(1.0)

@@ -94,9 +94,10 @@ def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle
         assert abs(mean - expected) < 4.5 * se, (i, mean, expected, se)
 
 
-def _stage(integrator, spp, grid, width=24, height=16):
-    """Six rig fixtures, two separate quadspots (soft, hard), an area light, a floor with the haze on
-    both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid haze, camera inside."""
+def _stage(integrator, spp, grid, width=24, height=16, area=True):
+    """Six rig fixtures, two separate quadspots (soft, hard), an area light (unless ``area=False``),
+    a floor with the haze on both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid
+    haze, camera inside."""
     from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     T = _T()
     rng = np.random.default_rng(3)
@@ -124,8 +125,8 @@ def _stage(integrator, spp, grid, width=24, height=16):
         'rig': rig_dict(fixtures),
         'soft': _spot('soft', 25.0, [60, 50, 30], [2, -2, 5], [1, 0, 0]),
         'hard': _spot('hard', 15.0, [80, 40, 20], [-2, -2, 5], [0, 0, 0]),
-        'area': {'type': 'rectangle', 'to_world': T.translate([2, 2, 4]).rotate([1, 0, 0], 180).scale(0.5),
-                 'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': [3, 3, 4]}}}})
+        **({'area': {'type': 'rectangle', 'to_world': T.translate([2, 2, 4]).rotate([1, 0, 0], 180).scale(0.5),
+                     'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': [3, 3, 4]}}}} if area else {})})
     attach_scene(scene)
     return scene
 
@@ -136,12 +137,16 @@ def _renders(scene, seeds, offset):
     return images
 
 
-@pytest.mark.parametrize('grid', [False, True], ids=['homogeneous', 'grid'])
-def test_matches_volpath(variant_llvm, grid):
-    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4:
-    the total and the means of 2 x 2 blocks, per channel, within 4.5 combined standard errors."""
-    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': 4}, 48, grid), 8, 100)
-    theirs = _renders(_stage({'type': 'volpath', 'max_depth': 4}, 192, grid), 8, 0)
+@pytest.mark.parametrize('grid, max_depth, area', [(False, 4, True), (True, 4, True), (False, 2, False)],
+                         ids=['homogeneous', 'grid', 'beams-single-scattering'])
+def test_matches_volpath(variant_llvm, grid, max_depth, area):
+    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4 with the area light:
+    the total and the means of 2 x 2 blocks, per channel, within 4.5 combined standard errors.
+    Also the beams alone at max_depth 2, where quadvolpath crosses the camera's segments without
+    collisions (weight T: the floor behind the haze always reached) and equi-angular sampling
+    alone counts the haze."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area), 8, 100)
+    theirs = _renders(_stage({'type': 'volpath', 'max_depth': max_depth}, 192, grid, area=area), 8, 0)
 
     def blocks(images):  # (seeds, 2, 2, channels) block means, and the total as a fifth block
         s, h, w, c = images.shape
