@@ -57,7 +57,12 @@ __all__ = ['CLUSTER', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 #: 300 fixtures: 3.08 and 0.74 with 16, 2.19 and 0.87 with 32, 1.62 and 0.95 with 64;
 #: 3000 fixtures: 3.82 and 0.70 with 16, 2.93 and 0.77 with 32, 2.40 and 0.86 with 64.
 #: (``D = max(D_c - R, R / 5)``, ``R``, ``2 R`` instead of ``R / 2`` were no better at 32.)
-CLUSTER = 64
+#: Once the fixture is resampled among several candidates by its contribution (quadvolpath's
+#: step 2), the walk's own noise is most of what is left: haze alone, 300 fixtures, 80 x 60,
+#: 8 spp, squared error 0.0221 with 64, 0.0111 with 100, 0.0052 with 160, 0.0018 exact (one
+#: pass), time 1.1x, 1.5x, 1.8x, 2.0x volpath's: squared error x time 0.025, 0.016, 0.0093,
+#: 0.0039 (the exact pass 6x better at equal time); 3000 fixtures 2.7 with 64 and 2.3 with 512.
+CLUSTER = 512
 #: Weight of the beam axes against the apex positions when the tree splits its fixtures
 #: (:func:`build_light_tree`'s ``direction_weight``; the rig's shadow rays use 0.5): a segment
 #: query gains more from tight node cones than from small boxes. Measured as for CLUSTER (64):
@@ -108,11 +113,13 @@ class BeamTree:
 
     Parameter ``table`` (the BeamTable: its ``segment_weight`` weighs a cluster's fixtures),
     ``column`` (its NumPy columns: ``position``, ``axis``, ``cos_cutoff`` widened, ``weight``),
-    ``opaque`` (the BeamTable's maker of opaque kernel arrays from NumPy columns).
+    ``opaque`` (the BeamTable's maker of opaque kernel arrays from NumPy columns), ``cluster``
+    (the walk's cluster size, :data:`CLUSTER`).
     """
 
-    def __init__(self, table, column, opaque):
+    def __init__(self, table, column, opaque, cluster=CLUSTER):
         self.table = table
+        self.cluster = int(cluster)
         tree, bound = _built(column)
         self.nodes = len(tree['phi'])
         self.depth = int(tree['depth'])
@@ -160,7 +167,7 @@ class BeamTree:
         return left, right, w_left / dr.select(total > 0, total, 1.0), total > 0
 
     def _inner(self, node, active):
-        return active & (dr.gather(mi.UInt32, self.count, node, active) > CLUSTER)
+        return active & (dr.gather(mi.UInt32, self.count, node, active) > self.cluster)
 
     @dr.syntax
     def sample(self, o, d, t_lo, t_hi, xi, active=True, draws=2):

@@ -5,17 +5,24 @@ scattering distances by free flight, blind to where the beams are. Here, on each
 segment of a camera or path ray (from a vertex to the next surface or out of the medium):
 
 1. fixtures of the scene's ``quadspot``/``quadrig`` emitters are chosen by one walk of the
-   beams' light tree (:class:`.segments.BeamTable`, :mod:`.beamtree`), each with its exact pmf
-   ``P_k`` (which follows its ``I / r^2`` integrated over the segment clipped to its cone):
-   ``M = beam_samples`` of them for step 2 and one, ``k'``, for step 3;
-2. for each of the ``M``, equi-angular sampling (Kulla and Fajardo 2012, :mod:`.equiangular`)
-   picks a distance ``t`` inside the part of the segment in ``k``'s cone, and the
-   single-scattering estimate ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow / (P_k p_ea(t))``
-   is added, divided by ``M`` and weighed by the balance heuristic ``M p_ea / (M p_ea + q)``
+   beams' light tree (:class:`.segments.BeamTable`, :mod:`.beamtree`; one exact pass up to
+   512 fixtures), each with its exact pmf ``P_k`` (which follows its axis ``I / r^2``
+   integrated over the segment clipped to its cone): ``candidates`` of them for each of the
+   ``M = beam_samples`` estimates of step 2 and one, ``k'``, for step 3;
+2. each candidate fixture gets an equi-angular distance (Kulla and Fajardo 2012,
+   :mod:`.equiangular`) inside the part of the segment in its cone, one stratum of the
+   candidates' each; one (fixture, distance) pair is resampled by its unoccluded contribution
+   (profile, phase function, transmittance: resampled importance sampling, the weights exact,
+   :meth:`QuadVolpath._equiangular`) and its single-scattering estimate
+   ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow`` over its resampled density is
+   added, divided by ``M`` and weighed by the balance heuristic ``M p_ea / (M p_ea + q)``
    against free flight (its density ``q`` below);
 3. free-flight sampling goes on as in ``volpath``; at a real collision ``t`` the beams' next
-   event is fixture ``k'`` (probability ``P_k'``), weighed ``q / (M p_ea + q)``. Both
-   techniques choose the fixture with the same ``P_k``, which cancels from the weights.
+   event is fixture ``k'`` (probability ``P_k'``), weighed ``q / (M p_ea + q)``: for each
+   fixture the two weights sum to one at every ``t``. A segment where a collision could add
+   nothing but this (the next vertex beyond ``max_depth``, or no vertex after it and no other
+   emitter) has no collisions: it is crossed with weight ``T`` and step 2 alone, weight 1,
+   counts the beams on it (:meth:`QuadVolpath._collisions_count`).
 
 ``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the channel that free flight samples: the
 exact free-flight density in a homogeneous medium; in a heterogeneous one a deterministic
@@ -229,7 +236,7 @@ class QuadVolpath:
 
     def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active):
         """``g^(t)``, the unoccluded stand-in of the equi-angular integrand (RIS target, step 2):
-        ``sigma_s f_p I_k / r^2 exp(-sigma_t (t - t_lo)) p_ea / (p_ea + q)``, channel means; positive
+        ``sigma_s f_p I_k / r^2 exp(-sigma_t (t - t_lo + r)) p_ea / (p_ea + q)``, channel means; positive
         wherever the true integrand is; ``q = 0`` where the segment has no collisions (``~free``).
         Returns (g^, mei, value, to_light, dist, mis)."""
         mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
@@ -237,35 +244,48 @@ class QuadVolpath:
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         q = self._free_flight_density(medium, mei, t, t_lo, channel, active & free)
         mis = _balance(self.m_beam_samples * p_ea, q)
-        attenuation = dr.exp(-dr.mean(mei.sigma_t) * dr.maximum(t - t_lo, 0.0))
+        # Along the segment and to the fixture, at the point's extinction (exact when homogeneous).
+        attenuation = dr.exp(-dr.mean(mei.sigma_t) * (dr.maximum(t - t_lo, 0.0) + dist))
         g = dr.mean(mei.sigma_s * phase_val * value) * attenuation * mis
         return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
 
     @dr.syntax
-    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, k, pmf, channel, free, active):
+    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, draws, channel, free, active):
         """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``.
 
-        ``candidates`` stratified equi-angular distances are resampled in proportion to
-        ``g^ / p_ea`` (resampled importance sampling, Talbot et al. 2005; weighted reservoir with
-        one reused variate), so the distance follows the profile, the phase function and the
-        transmittance too; one shadow ray for the chosen one. The estimate
-        ``g(t) / g^(t) * mean(g^ / p_ea)`` is unbiased for the integral of ``g = w_ea f``,
-        whatever ``g^`` (positive where ``g`` is)."""
+        Candidate ``i`` of ``draws`` (a list of ``(k_i, P_k_i)`` from the walk, one per candidate)
+        is fixture ``k_i`` at the equi-angular distance ``t_i`` of stratum ``i`` in its clipped
+        interval (the strata over all candidates give each fixture's ``p_ea``); the candidates are
+        resampled in proportion to ``g^ / (P_k p_ea)`` (resampled importance sampling, Talbot et
+        al. 2005; weighted reservoir with one reused variate), so that the fixture follows its
+        profile and phase function at the sampled point, and the distance too, not only its axis
+        intensity over the segment; one shadow ray for the chosen pair. The estimate
+        ``g(k, t) / g^(k, t) * mean(g^ / (P_k p_ea))`` is unbiased for the sum over the fixtures
+        of the integrals of ``g = w_ea f`` whatever ``g^`` (positive where ``g`` is), each
+        candidate's pair having the density ``P_k p_ea`` in the mean over the strata."""
         active = mi.Bool(active)
-        delta, distance, t_a, t_b = table.interval(k, ray.o, ray.d, t_lo, t_hi, active)
-        active &= t_b > t_a
+        m = len(draws)
         u_stratum = sampler.next_1d(active)
         u_pick = sampler.next_1d(active)
         total = mi.Float(0.0)
         chosen_t = mi.Float(0.0)
         chosen_g = mi.Float(0.0)
+        chosen_k = mi.UInt32(0)
         i = mi.UInt32(0)
-        while active & (i < self.m_candidates):
-            xi = (mi.Float(i) + u_stratum) * (1.0 / self.m_candidates)
+        while active & (i < m):
+            k, pmf = draws[0]
+            for n in range(1, m):  # candidate i's fixture (unrolled: m is small)
+                k = dr.select(i == n, draws[n][0], k)
+                pmf = dr.select(i == n, draws[n][1], pmf)
+            act = active & (pmf > 0)
+            delta, distance, t_a, t_b = table.interval(k, ray.o, ray.d, t_lo, t_hi, act)
+            act &= t_b > t_a
+            xi = (mi.Float(i) + u_stratum) * (1.0 / m)
             t = equiangular.sample(xi, delta, distance, t_a, t_b)
             p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
-            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active & (p_ea > 0))[0]
-            r = dr.select(p_ea > 0, g / dr.select(p_ea > 0, p_ea, 1.0), 0.0)
+            act &= p_ea > 0
+            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, act)[0]
+            r = dr.select(act, (g / dr.select(act, p_ea, 1.0)) / dr.select(act, pmf, 1.0), 0.0)
             total += r
             # The reservoir keeps candidate i with probability r / total, the variate reused.
             keep = r > 0
@@ -273,22 +293,24 @@ class QuadVolpath:
             take = keep & (u_pick < prob)
             chosen_t[take] = t
             chosen_g[take] = g
+            chosen_k[take] = k
             u_pick = dr.select(take, u_pick / dr.select(take, prob, 1.0),
                                (u_pick - prob) / dr.select(prob < 1, 1.0 - prob, 1.0))
             u_pick = dr.minimum(u_pick, 0.99999994)
             i += 1
         active &= (total > 0) & (chosen_g > 0)
+        delta, distance, t_a, t_b = table.interval(chosen_k, ray.o, ray.d, t_lo, t_hi, active)
         p_ea = equiangular.pdf(chosen_t, delta, distance, t_a, t_b)
-        _, mei, value, to_light, dist, mis = self._target(sampler, table, medium, ray, chosen_t, t_lo, k, p_ea,
-                                                          channel, free, active)
+        _, mei, value, to_light, dist, mis = self._target(sampler, table, medium, ray, chosen_t, t_lo, chosen_k,
+                                                          p_ea, channel, free, active)
         along = mi.Ray3f(ray)
         along.maxt = chosen_t
         tr = self._transmittance(scene, sampler, along, medium, channel, active, surfaces=False)
         tr_shadow = self._to_fixture(scene, sampler, mei, to_light, dist, medium, channel, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         g = tr * mei.sigma_s * phase_val * value * tr_shadow * mis  # the integrand, this fixture's
-        # total / g^ first: g^ may be as small as 1e-35 at a soft edge, where g^ * P_k underflows.
-        scale = (total / dr.select(active, chosen_g, 1.0)) * (1.0 / self.m_candidates) / dr.select(active, pmf, 1.0)
+        # total / g^ first: g^ may be as small as 1e-35 at a soft edge.
+        scale = (total / dr.select(active, chosen_g, 1.0)) * (1.0 / m)
         return dr.select(active, g * scale, 0.0)
 
     # -- next events of the other emitters (volpath's) --------------------------------
@@ -345,15 +367,15 @@ class QuadVolpath:
                 # Only where a scattering vertex still counts (depth + 1 < max_depth): the selection
                 # costs a walk of the beams' tree.
                 lit = new_segment & (depth + 1 < self.max_depth)
+                c = self.m_candidates
                 drawn = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit,
-                                     draws=self.m_beam_samples + 1)
+                                     draws=self.m_beam_samples * c + 1)
                 k_ff[new_segment] = drawn[-1][0]
                 pmf_ff[new_segment] = dr.select(lit, drawn[-1][1], 0.0)
-                for k_ea, pmf_ea in drawn[:-1]:  # step 2, M times (unrolled: M is small)
-                    act_ea = lit & (pmf_ea > 0)
-                    L[act_ea] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
-                        scene, sampler, table, medium, ray, seg_lo, seg_hi, k_ea, pmf_ea, channel, seg_free,
-                        act_ea)
+                for b in range(self.m_beam_samples):  # step 2, M times (unrolled: M is small)
+                    L[lit] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, drawn[b * c:(b + 1) * c], channel,
+                        seg_free, lit)
 
             # Free flight (delta tracking); a segment without collisions is crossed with weight T.
             ray.maxt[active_medium] = si.t

@@ -10,7 +10,7 @@ cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the e
 integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
 value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
 point of the segment always weighs more than 0. The fixture is chosen by a walk of a light tree
-over the cones (:mod:`.beamtree`: about ``2 log2(N / 64) + 64`` weights per segment, not N), which
+over the cones (:mod:`.beamtree`: about ``2 log2(N / 512) + 512`` weights per segment, not N), which
 follows ``w_j`` where a cluster of fixtures is reached and the tree's node weights above it,
 with its exact pmf, positive wherever ``w_j`` is.
 
@@ -23,7 +23,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import beams, cones, equiangular
-from .beamtree import BeamTree
+from .beamtree import CLUSTER, BeamTree
 
 __all__ = ['BeamTable']
 
@@ -44,10 +44,10 @@ class BeamTable:
 
     ``count`` fixtures; fixture ``j`` is fixture ``local[j]`` of emitter ``owner[j]`` of
     ``emitters``. Built per render from the emitters' current parameters (its light tree reused
-    while the cones are the same, :mod:`.beamtree`).
+    while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size).
     """
 
-    def __init__(self, scene):
+    def __init__(self, scene, cluster=CLUSTER):
         self.emitters = beams.beam_emitters(scene)
         rows = [beams.beam_cones(e) for e in self.emitters]
         sizes = [len(r['weight']) for r in rows]
@@ -63,7 +63,7 @@ class BeamTable:
         self.weight = _opaque(mi.Float, column['weight'])
         self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))
         self.local = _opaque(mi.UInt32, np.concatenate([np.arange(n) for n in sizes]).astype(np.uint32))
-        self.tree = BeamTree(self, column, _opaque)
+        self.tree = BeamTree(self, column, _opaque, cluster)
 
     def interval(self, j, o, d, t_lo, t_hi, active=True):
         """``(delta, D, t_a, t_b)`` of fixture ``j`` on the segment: its closest approach and the

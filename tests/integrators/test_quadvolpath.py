@@ -70,8 +70,10 @@ RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below 
 def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle, beam_samples):
     """Radiance meters along four rays through a quadspot's beam in homogeneous isotropic haze
     (sigma_t 0.2/m, albedo 0.5, max_depth 2, no surfaces) against the quadrature of the
-    single-scattering integral: within 4.5 standard errors (8 seeds), each below 3%; with one
-    and with three equi-angular estimates per segment (``beam_samples``: their MIS weights)."""
+    single-scattering integral: within 4.5 standard errors (8 seeds) and 1e-4 of it (float32:
+    with one soft spot and no surfaces the estimate is nearly free of noise, its standard error
+    1e-6 of the value), each below 3%; with one and with three equi-angular estimates per
+    segment (``beam_samples``: their MIS weights)."""
     light, target, intensity = [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 20.0
     sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
                          'medium': {'type': 'ref', 'id': 'haze'},
@@ -91,7 +93,44 @@ def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle
         assert np.all(np.isfinite(values)) and np.all(values >= 0), values
         mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
         assert expected > 0 and se < 0.03 * expected, (i, expected, se)
-        assert abs(mean - expected) < 4.5 * se, (i, mean, expected, se)
+        assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
+
+
+#: Three quadspots (profile, field angle, intensity, position, target) whose beams one ray crosses.
+SPOTS = [('soft', 30.0, 20.0, [0.0, 0.0, 3.0], [0.0, 0.0, 0.0]),
+         ('hard', 20.0, 35.0, [0.0, 1.5, 3.5], [0.3, 1.2, 0.0]),
+         ('soft', 12.0, 60.0, [0.0, 3.0, 2.5], [0.0, 3.2, 0.0])]
+
+
+def test_single_scattering_of_several_beams_matches_quadrature(variant_llvm):
+    """Two radiance meters whose rays cross the beams of three quadspots (soft and hard, 12 to 30
+    degrees) in homogeneous isotropic haze, max_depth 2: against the sum of the three quadratures
+    of the single-scattering integral, within 4.5 standard errors (8 seeds), each below 3%. Step
+    2 resamples one (fixture, distance) pair among candidates of different fixtures: the weights'
+    mean is right only if each candidate's density is its fixture's pmf times its p_ea."""
+    rays = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]), ([0.2, -6.0, 1.6], [-0.03, 1.0, -0.1])]
+    sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
+                         'medium': {'type': 'ref', 'id': 'haze'},
+                         'sampler': {'type': 'independent', 'sample_count': 1024},
+                         'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
+                                  'pixel_format': 'rgb'}}
+               for i, (o, d) in enumerate(rays)}
+    spots = {f's{n}': _spot(profile, angle, [intensity] * 3, light, target)
+             for n, (profile, angle, intensity, light, target) in enumerate(SPOTS)}
+    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
+                          'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
+                          **spots, **sensors})
+    for i, (o, d) in enumerate(rays):
+        d = list(np.asarray(d) / np.linalg.norm(d))
+        parts = [_single_scattering_reference(*spot, o, d) for spot in SPOTS]
+        expected = sum(parts)
+        assert min(parts) > 0.05 * expected, parts  # every beam counts on this ray
+        values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3]
+                           for seed in range(8)])
+        assert np.all(np.isfinite(values)) and np.all(values >= 0), values
+        mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
+        assert se < 0.03 * expected, (i, expected, se)
+        assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
 
 
 def _stage(integrator, spp, grid, width=24, height=16, area=True):
@@ -230,10 +269,10 @@ def test_segment_tree_pmf(variant_llvm):
     of select against pmf (chi-square, 250 000 draws), pmfs summing to at most 1 and positive for every
     fixture whose cone (tested point by point) the segment meets, on a camera ray across the
     stage, a ray along the floor and a short segment inside a beam."""
-    from mi_quadspot.integrators.beamtree import CLUSTER
     from mi_quadspot.integrators.segments import BeamTable
-    table = BeamTable(_big_rig(600))
-    assert table.count == 600 and table.count > 8 * CLUSTER  # three levels or more above the clusters
+    cluster = 64  # (the default, beamtree.CLUSTER, would make 600 fixtures two clusters)
+    table = BeamTable(_big_rig(600), cluster=cluster)
+    assert table.count == 600 and table.count > 8 * cluster  # three levels or more above the clusters
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
                 ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
     _check_segment_pmf(table, table_cones(table), segments, 250_000, lost=True)
