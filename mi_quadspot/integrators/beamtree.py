@@ -108,6 +108,17 @@ def _built(column):
     return _BUILT[key]
 
 
+def _draw_variate(bits, n):
+    """Draw ``n``'s variate in [0, 1) from one random UInt32 ``bits`` per fixture: the top 24 bits
+    of ``bits`` times an odd constant (a bijection of the 32-bit integers, so uniform, and
+    independent from fixture to fixture as ``bits`` are): each reservoir alone has its exact
+    pmf, for the price of one PCG32 step per fixture instead of one per draw (its 64-bit product
+    is the dear part of the pass). The draws' mutual dependence changes no mean."""
+    odd = (1 + 2 * n * 0x9E3779B9) & 0xFFFFFFFF
+    return mi.Float((bits * mi.UInt32(odd)) >> 8) * (1.0 / (1 << 24)) if n else \
+        mi.Float(bits >> 8) * (1.0 / (1 << 24))
+
+
 class BeamTree:
     """The light tree over a :class:`.segments.BeamTable`'s fixtures, and its walk per segment.
 
@@ -201,8 +212,9 @@ class BeamTree:
             j = dr.gather(mi.UInt32, self.order, k, active)
             w = self.table.segment_weight(j, o, d, t_lo, t_hi, active)
             total += w
+            bits = rng.next_uint32()
             for n in range(draws):
-                take = (w > 0) & (rng.next_float32() * total < w)
+                take = (w > 0) & (_draw_variate(bits, n) * total < w)
                 chosen[n] = dr.select(take, j, chosen[n])
                 w_chosen[n] = dr.select(take, w, w_chosen[n])
             k += 1
