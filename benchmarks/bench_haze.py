@@ -11,9 +11,12 @@ Scenes:
 - without haze: the random rig of 60 fixtures over the floor, no medium (cost of quadvolpath
   where it has nothing to do, against volpath and path).
 
-Relative RMSE against a reference rendered by quadvolpath at ``REF_FACTOR`` times the samples
-(another seed; both integrators are unbiased, so the reference's own noise adds the same to
-both); equal-time ratio = (RMSE_q / RMSE_v) * sqrt(time_q / time_v). Times: warm, interleaved
+Relative RMSE against a reference: the mean of two renders by quadvolpath at ``REF_FACTOR``
+times the samples (other seeds), the reference's own variance (a quarter of the mean squared
+difference of the two) subtracted from each integrator's mean squared error
+(:func:`reference`, :func:`rel_rmse_of`: both integrators are unbiased, so that noise adds the
+same to both and would flatter the worse one); equal-time ratio = (RMSE_q / RMSE_v) *
+sqrt(time_q / time_v). Times: warm, interleaved
 rounds, median [quartiles] of the per-round ratio. Blender Cycles (bpy 5.0.1, found in the
 environment or in BPY_PATH; the benchmark does not download it): where it imports, the hazy rig
 at 10, 60 and 300 fixtures as Cycles spot lights (:data:`CYCLES_SPOTS`), each renderer against
@@ -94,25 +97,46 @@ def save_pair(prefix, image_v, image_q, reference, spp_v, spp_q):
         bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, True).write(f'{prefix}_{what}.png')
 
 
+def reference(scene, spp):
+    """``(image, variance)``: the mean of two renders of ``scene`` at ``spp`` (seeds 1000 and 2000)
+    and its own per-pixel variance averaged over the image, ``mean((a - b)^2) / 4`` (the two
+    independent: ``E (a - b)^2 = 2 var``, the mean's variance half a render's)."""
+    a, _ = render(scene, spp, seed=1000)
+    b, _ = render(scene, spp, seed=2000)
+    return 0.5 * (a + b), float(np.mean((a - b) ** 2)) / 4.0
+
+
+def rel_rmse_of(image, ref):
+    """Relative RMSE of ``image`` against ``ref = (reference image, its variance)``, the reference's
+    variance subtracted from the mean squared error (not below 0)."""
+    image_ref, variance = ref
+    mse = float(np.mean((image - image_ref) ** 2)) - variance
+    return math.sqrt(max(mse, 0.0)) / float(np.mean(image_ref))
+
+
 def compare(name, make, spp_q, spp_v, reps, log, save=None):
-    """RMSE of both against a quadvolpath reference; interleaved times; the equal-time ratio."""
+    """RMSE of both against a quadvolpath reference (its variance subtracted); interleaved times; the
+    equal-time ratio."""
     t0 = time.time()
     q, v = make('quadvolpath', spp_q), make('volpath', spp_v)
-    reference, _ = render(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR, seed=1000)
+    ref = reference(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR)
+    reference_image = ref[0]
     times = interleave({'q': lambda: render(q, spp_q, seed=1)[1], 'v': lambda: render(v, spp_v, seed=2)[1]}, reps)
     image_q, _ = render(q, spp_q, seed=3)
     image_v, _ = render(v, spp_v, seed=4)
-    e_q, e_v = rel_rmse(image_q, reference), rel_rmse(image_v, reference)
+    e_q, e_v = rel_rmse_of(image_q, ref), rel_rmse_of(image_v, ref)
+    e_ref = math.sqrt(ref[1]) / float(np.mean(reference_image))
     assert np.all(np.isfinite(image_q)) and np.all(image_q >= 0)
     if save:
-        save_pair(save, image_v, image_q, reference, spp_v, spp_q)
+        save_pair(save, image_v, image_q, reference_image, spp_v, spp_q)
     t_ratio = ratio(times, 'q', 'v')
     per_sample = summary([a / spp_q / (b / spp_v) for a, b in zip(times['q'], times['v'])])
     equal_time = (e_q / e_v) * math.sqrt(t_ratio['median'])
     row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, time_ratio=t_ratio,
-               per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference.mean()),
-               mean_v=float(image_v.mean()), seconds=time.time() - t0)
-    log(f"{name}: rmse quadvolpath {e_q:.4f} ({spp_q} spp) volpath {e_v:.4f} ({spp_v} spp); time q/v "
+               per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference_image.mean()),
+               mean_v=float(image_v.mean()), rmse_ref=e_ref, seconds=time.time() - t0)
+    log(f"{name}: rmse quadvolpath {e_q:.4f} ({spp_q} spp) volpath {e_v:.4f} ({spp_v} spp), reference's own "
+        f"{e_ref:.4f}; time q/v "
         f"{fmt_ratio(t_ratio)}; per sample {fmt_ratio(per_sample)}; equal-time rmse ratio {equal_time:.3f} "
         f"[{row['seconds']:.0f} s]")
     return row
@@ -149,22 +173,36 @@ def run(args, log):
 
 
 def breakdown(count, kinds, res, spp, reps, log):
-    """Where quadvolpath's noise and time go on the hazy rig: the squared error of the haze alone
-    (no floor) and of the floor alone (no haze) against each one's reference, for both
-    integrators, and the time of quadvolpath with 1 and 8 equi-angular candidates per segment."""
-    out = {}
+    """Where quadvolpath's noise and time go on the hazy rig: the squared error (the reference's own
+    variance subtracted) of the whole, the haze alone (no floor) and the floor alone (no haze)
+    against each one's reference, for both integrators; the whole's squared error on the pixels
+    where the floor is lit (the floor alone's reference above its median of the floor's pixels),
+    as a share of the whole's, and the share of the 1% worst pixels (fireflies; both shares with
+    the reference's noise in); the time of quadvolpath
+    with 1 and 8 candidates per segment against volpath."""
+    out, refs = {}, {}
     for part, opts in (('full', {}), ('haze only', dict(floor=False)), ('floor only', dict(haze=False))):
-        reference, _ = render(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds, **opts),
-                              spp * REF_FACTOR, seed=1000)
+        refs[part] = ref = reference(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds, **opts),
+                                     spp * REF_FACTOR)
         for integrator in ('quadvolpath', 'volpath'):
             image, _ = render(hazy_rig(count, res, spp, integrator, kinds, **opts), spp, seed=7)
-            out[(part, integrator)] = float(np.mean((image - reference) ** 2))
-        out[(part, 'mean')] = float(reference.mean())
+            error = np.mean((image - ref[0]) ** 2, axis=-1)  # per pixel (the shares: the reference's noise in)
+            out[(part, integrator)] = float(error.mean()) - ref[1]
+            if part == 'full':
+                worst = np.sort(error.ravel())[::-1][:error.size // 100]
+                out[('full', integrator, 'top 1% share')] = float(worst.sum() / max(error.sum(), 1e-30))
+                refs[('error', integrator)] = error
+        out[(part, 'mean')] = float(ref[0].mean())
+    floor = np.mean(refs['floor only'][0], axis=-1)
+    lit = floor > np.median(floor[floor > 0])
+    for integrator in ('quadvolpath', 'volpath'):
+        error = refs[('error', integrator)]
+        out[('full', integrator, 'lit floor share')] = float(error[lit].sum() / max(error.sum(), 1e-30))
     scenes = {f'q{c}': hazy_rig(count, res, spp, 'quadvolpath', kinds, candidates=c) for c in (1, 8)}
     scenes['v'] = hazy_rig(count, res, spp, 'volpath', kinds)
     times = interleave({k: (lambda s=s: render(s, spp, seed=5)[1]) for k, s in scenes.items()}, reps)
     out['time q1/v'], out['time q8/v'] = ratio(times, 'q1', 'v'), ratio(times, 'q8', 'v')
-    log(f"breakdown {count} fixtures: " + '; '.join(
+    log(f"breakdown {count} fixtures{' (narrow)' if kinds else ''}: " + '; '.join(
         f"{k}: {fmt_ratio(v) if isinstance(v, dict) else f'{v:.4g}'}" for k, v in out.items()))
     return out
 
@@ -175,10 +213,11 @@ VARIANTS = ({}, {'beam_samples': 2}, {'beam_samples': 4}, {'candidates': 1}, {'c
 
 def variants(count, kinds, res, spp, reps, log):
     """quadvolpath with each of VARIANTS against its defaults on the hazy rig: relative RMSE (mean over
-    3 seeds) against one reference, interleaved time ratio and the equal-time RMSE ratio."""
-    reference, _ = render(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds), spp * REF_FACTOR, seed=1000)
+    3 seeds) against one reference (its variance subtracted), interleaved time ratio and the
+    equal-time RMSE ratio."""
+    ref = reference(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds), spp * REF_FACTOR)
     scenes = {str(o): hazy_rig(count, res, spp, 'quadvolpath', kinds, **o) for o in VARIANTS}
-    errors = {k: float(np.mean([rel_rmse(render(sc, spp, seed=20 + i)[0], reference) for i in range(3)]))
+    errors = {k: float(np.mean([rel_rmse_of(render(sc, spp, seed=20 + i)[0], ref) for i in range(3)]))
               for k, sc in scenes.items()}
     times = interleave({k: (lambda sc=sc: render(sc, spp, seed=5)[1]) for k, sc in scenes.items()}, reps)
     base = str({})
