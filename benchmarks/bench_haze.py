@@ -208,7 +208,7 @@ def breakdown(count, kinds, res, spp, reps, log):
 
 
 #: quadvolpath's options compared by --variants, against the defaults.
-VARIANTS = ({}, {'beam_samples': 2}, {'beam_samples': 4}, {'candidates': 1}, {'candidates': 16})
+VARIANTS = ({}, {'beam_samples': 2}, {'candidates': 4}, {'candidates': 16}, {'candidates': 32})
 
 
 def variants(count, kinds, res, spp, reps, log):

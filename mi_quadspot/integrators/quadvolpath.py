@@ -45,12 +45,16 @@ import mitsuba as mi
 from . import equiangular
 from .segments import BeamTable
 
-__all__ = ['QuadVolpath', 'BEAM_SAMPLES']
+__all__ = ['QuadVolpath', 'BEAM_SAMPLES', 'CANDIDATES']
 
 #: Equi-angular estimates per medium segment (step 2), each with its own fixture of the walk's
 #: cluster, weighed ``M p_ea / (M p_ea + q)`` (the balance heuristic with sample counts, Veach
 #: 1997, eq. 9.12).
 BEAM_SAMPLES = 1
+#: Candidates (fixture, distance) resampled per estimate of step 2. bench_haze.py --variants
+#: (120 x 90, 8 spp, equal-time RMSE against 8): 300 fixtures 1.16x with 4, 0.88x with 16, 0.89x
+#: with 32; 2-5 degree beams (the floor's noise) 0.97x, 1.04x, 1.16x.
+CANDIDATES = 16
 
 
 def _channel(spectrum, channel):
@@ -87,7 +91,7 @@ class QuadVolpath:
         self.max_depth = 0xFFFFFFFF if max_depth == -1 else max_depth
         self.rr_depth = _int_property(props, 'rr_depth', 5, 1)
         self.m_hide_emitters = bool(props.get('hide_emitters', False))
-        self.m_candidates = _int_property(props, 'candidates', 8, 1)
+        self.m_candidates = _int_property(props, 'candidates', CANDIDATES, 1)
         self.m_beam_samples = _int_property(props, 'beam_samples', BEAM_SAMPLES, 1)
 
     # -- derivatives: not offered ------------------------------------------------
