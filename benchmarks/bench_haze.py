@@ -178,8 +178,8 @@ def breakdown(count, kinds, res, spp, reps, log):
     against each one's reference, for both integrators; the whole's squared error on the pixels
     where the floor is lit (the floor alone's reference above its median of the floor's pixels),
     as a share of the whole's, and the share of the 1% worst pixels (fireflies; both shares with
-    the reference's noise in); the time of quadvolpath
-    with 1 and 8 candidates per segment against volpath."""
+    the reference's noise in); the time of quadvolpath with 1, 8 and 16 candidates per segment
+    against volpath."""
     out, refs = {}, {}
     for part, opts in (('full', {}), ('haze only', dict(floor=False)), ('floor only', dict(haze=False))):
         refs[part] = ref = reference(hazy_rig(count, res, spp * REF_FACTOR, 'quadvolpath', kinds, **opts),
@@ -198,10 +198,11 @@ def breakdown(count, kinds, res, spp, reps, log):
     for integrator in ('quadvolpath', 'volpath'):
         error = refs[('error', integrator)]
         out[('full', integrator, 'lit floor share')] = float(error[lit].sum() / max(error.sum(), 1e-30))
-    scenes = {f'q{c}': hazy_rig(count, res, spp, 'quadvolpath', kinds, candidates=c) for c in (1, 8)}
+    scenes = {f'q{c}': hazy_rig(count, res, spp, 'quadvolpath', kinds, candidates=c) for c in (1, 8, 16)}
     scenes['v'] = hazy_rig(count, res, spp, 'volpath', kinds)
     times = interleave({k: (lambda s=s: render(s, spp, seed=5)[1]) for k, s in scenes.items()}, reps)
-    out['time q1/v'], out['time q8/v'] = ratio(times, 'q1', 'v'), ratio(times, 'q8', 'v')
+    for c in (1, 8, 16):
+        out[f'time q{c}/v'] = ratio(times, f'q{c}', 'v')
     log(f"breakdown {count} fixtures{' (narrow)' if kinds else ''}: " + '; '.join(
         f"{k}: {fmt_ratio(v) if isinstance(v, dict) else f'{v:.4g}'}" for k, v in out.items()))
     return out
@@ -446,13 +447,16 @@ def write(rows, no_haze, mem, cycles, res, spp, args, path):
              f"{' --full' if args.full else ''}`, {time.strftime('%Y-%m-%d %H:%M')}; "
              f"{_machine()}", '',
              f'Random rig and narrow beams: {res[0]} x {res[1]} pixels, {spp} spp each, max_depth 2, haze sigma_t '
-             f'0.03/m (albedo 0.9, HG 0.4); the theatre: see its row. Reference: quadvolpath at {REF_FACTOR}x '
-             'the samples, another seed. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath wins.',
-             '', '| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | time q / v | time per sample q / v | '
-             'equal-time RMSE q / v |', '|---|---|---|---|---|---|---|']
+             f'0.03/m (albedo 0.9, HG 0.4); the theatre: see its row. Reference: the mean of two quadvolpath '
+             f'renders at {REF_FACTOR}x the samples (other seeds), its own variance (a quarter of their mean squared '
+             "difference; its relative RMSE in the column 'reference') subtracted from both integrators' squared "
+             'errors. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath wins.',
+             '', '| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | reference | time q / v | '
+             'time per sample q / v | equal-time RMSE q / v |', '|---|---|---|---|---|---|---|---|']
     for r in rows:
         lines.append(f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} | {r['rmse_v']:.4f} | "
-                     f"{fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | {r['equal_time']:.3f} |")
+                     f"{r['rmse_ref']:.4f} | {fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | "
+                     f"{r['equal_time']:.3f} |")
     lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "
               f"quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, quadvolpath / path "
               f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '',

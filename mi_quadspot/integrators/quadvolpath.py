@@ -47,9 +47,9 @@ from .segments import BeamTable
 
 __all__ = ['QuadVolpath', 'BEAM_SAMPLES', 'CANDIDATES']
 
-#: Equi-angular estimates per medium segment (step 2), each with its own fixture of the walk's
-#: cluster, weighed ``M p_ea / (M p_ea + q)`` (the balance heuristic with sample counts, Veach
-#: 1997, eq. 9.12).
+#: Equi-angular estimates per medium segment (step 2), each with its own candidates from the
+#: walk's cluster, weighed ``M p_ea / (M p_ea + q)`` (the balance heuristic with sample counts,
+#: Veach 1997, eq. 9.12).
 BEAM_SAMPLES = 1
 #: Candidates (fixture, distance) resampled per estimate of step 2. bench_haze.py --variants
 #: (120 x 90, 8 spp, equal-time RMSE against 8): 300 fixtures 1.16x with 4, 0.88x with 16, 0.89x
@@ -278,7 +278,7 @@ class QuadVolpath:
         i = mi.UInt32(0)
         while active & (i < m):
             k, pmf = draws[0]
-            for n in range(1, m):  # candidate i's fixture (unrolled: m is small)
+            for n in range(1, m):  # candidate i's fixture (unrolled: the draws are few)
                 k = dr.select(i == n, draws[n][0], k)
                 pmf = dr.select(i == n, draws[n][1], pmf)
             act = active & (pmf > 0)
@@ -378,8 +378,8 @@ class QuadVolpath:
                 pmf_ff[new_segment] = dr.select(lit, drawn[-1][1], 0.0)
                 for b in range(self.m_beam_samples):  # step 2, M times (unrolled: M is small)
                     L[lit] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
-                        scene, sampler, table, medium, ray, seg_lo, seg_hi, drawn[b * c:(b + 1) * c], channel,
-                        seg_free, lit)
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, drawn[b * c:(b + 1) * c],
+                        channel, seg_free, lit)
 
             # Free flight (delta tracking); a segment without collisions is crossed with weight T.
             ray.maxt[active_medium] = si.t
