@@ -59,6 +59,25 @@ def _single_scattering_reference(profile, field_angle, intensity, light, target,
     return integrate(f, 0.0, 120.0, kinks=list(np.linspace(0, 120, 481)))
 
 
+def _meters(rays, spp):
+    """One radiance meter in the haze per ``(origin, direction)`` of ``rays``, ``spp`` samples."""
+    return {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d, 'medium': {'type': 'ref', 'id': 'haze'},
+                      'sampler': {'type': 'independent', 'sample_count': spp},
+                      'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
+                               'pixel_format': 'rgb'}}
+            for i, (o, d) in enumerate(rays)}
+
+
+def _assert_meter_matches(scene, i, expected):
+    """Meter ``i`` of ``scene`` over 8 seeds: finite, not negative, standard error below 3% of
+    ``expected``, and within 4.5 standard errors plus 1e-4 (float32) of it."""
+    values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3] for seed in range(8)])
+    assert np.all(np.isfinite(values)) and np.all(values >= 0), values
+    mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
+    assert expected > 0 and se < 0.03 * expected, (i, expected, se)
+    assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
+
+
 RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below the light
         ([0.12, -6.0, 1.8], [0.0, 1.0, 0.0]),      # across it off the axis
         ([-3.0, -4.0, 0.2], [0.6, 0.8, 0.0]),      # diagonally near its foot
@@ -75,25 +94,15 @@ def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle
     1e-6 of the value), each below 3%; with one and with three equi-angular estimates per
     segment (``beam_samples``: their MIS weights)."""
     light, target, intensity = [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 20.0
-    sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
-                         'medium': {'type': 'ref', 'id': 'haze'},
-                         'sampler': {'type': 'independent', 'sample_count': 4096},
-                         'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
-                                  'pixel_format': 'rgb'}}
-               for i, (o, d) in enumerate(RAYS)}
+    sensors = _meters(RAYS, 4096)
     scene = mi.load_dict({'type': 'scene',
                           'integrator': {'type': 'quadvolpath', 'max_depth': 2, 'beam_samples': beam_samples},
                           'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
                           'spot': _spot(profile, field_angle, [intensity] * 3, light, target), **sensors})
     for i, (o, d) in enumerate(RAYS):
         d = list(np.asarray(d) / np.linalg.norm(d))
-        expected = _single_scattering_reference(profile, field_angle, intensity, light, target, o, d)
-        values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3]
-                           for seed in range(8)])
-        assert np.all(np.isfinite(values)) and np.all(values >= 0), values
-        mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
-        assert expected > 0 and se < 0.03 * expected, (i, expected, se)
-        assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
+        _assert_meter_matches(scene, i, _single_scattering_reference(profile, field_angle, intensity, light,
+                                                                     target, o, d))
 
 
 #: Three quadspots (profile, field angle, intensity, position, target) whose beams one ray crosses.
@@ -105,16 +114,11 @@ SPOTS = [('soft', 30.0, 20.0, [0.0, 0.0, 3.0], [0.0, 0.0, 0.0]),
 def test_single_scattering_of_several_beams_matches_quadrature(variant_llvm):
     """Two radiance meters whose rays cross the beams of three quadspots (soft and hard, 12 to 30
     degrees) in homogeneous isotropic haze, max_depth 2: against the sum of the three quadratures
-    of the single-scattering integral, within 4.5 standard errors (8 seeds), each below 3%. Step
-    2 resamples one (fixture, distance) pair among candidates of different fixtures: the weights'
-    mean is right only if each candidate's density is its fixture's pmf times its p_ea."""
+    of the single-scattering integral, within 4.5 standard errors (8 seeds) and 1e-4, each below
+    3%. Step 2 resamples one (fixture, distance) pair among candidates of different fixtures: the
+    weights' mean is right only if each candidate's density is its fixture's pmf times its p_ea."""
     rays = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]), ([0.2, -6.0, 1.6], [-0.03, 1.0, -0.1])]
-    sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
-                         'medium': {'type': 'ref', 'id': 'haze'},
-                         'sampler': {'type': 'independent', 'sample_count': 1024},
-                         'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
-                                  'pixel_format': 'rgb'}}
-               for i, (o, d) in enumerate(rays)}
+    sensors = _meters(rays, 1024)
     spots = {f's{n}': _spot(profile, angle, [intensity] * 3, light, target)
              for n, (profile, angle, intensity, light, target) in enumerate(SPOTS)}
     scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
@@ -123,14 +127,8 @@ def test_single_scattering_of_several_beams_matches_quadrature(variant_llvm):
     for i, (o, d) in enumerate(rays):
         d = list(np.asarray(d) / np.linalg.norm(d))
         parts = [_single_scattering_reference(*spot, o, d) for spot in SPOTS]
-        expected = sum(parts)
-        assert min(parts) > 0.05 * expected, parts  # every beam counts on this ray
-        values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3]
-                           for seed in range(8)])
-        assert np.all(np.isfinite(values)) and np.all(values >= 0), values
-        mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
-        assert se < 0.03 * expected, (i, expected, se)
-        assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
+        assert min(parts) > 0.05 * sum(parts), parts  # every beam counts on this ray
+        _assert_meter_matches(scene, i, sum(parts))
 
 
 def _stage(integrator, spp, grid, width=24, height=16, area=True):
@@ -179,8 +177,9 @@ def _renders(scene, seeds, offset):
 @pytest.mark.parametrize('grid, max_depth, area', [(False, 4, True), (True, 4, True), (False, 2, False)],
                          ids=['homogeneous', 'grid', 'beams-single-scattering'])
 def test_matches_volpath(variant_llvm, grid, max_depth, area):
-    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4 with the area light:
-    the total and the means of 2 x 2 blocks, per channel, within 4.5 combined standard errors.
+    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4
+    with the area light: the total and the means of 2 x 2 blocks, per channel, within 4.5
+    combined standard errors.
     Also the beams alone at max_depth 2, where quadvolpath crosses the camera's segments without
     collisions (weight T: the floor behind the haze always reached) and equi-angular sampling
     alone counts the haze."""
