@@ -59,6 +59,25 @@ def _single_scattering_reference(profile, field_angle, intensity, light, target,
     return integrate(f, 0.0, 120.0, kinks=list(np.linspace(0, 120, 481)))
 
 
+def _meters(rays, spp):
+    """One radiance meter in the haze per ``(origin, direction)`` of ``rays``, ``spp`` samples."""
+    return {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d, 'medium': {'type': 'ref', 'id': 'haze'},
+                      'sampler': {'type': 'independent', 'sample_count': spp},
+                      'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
+                               'pixel_format': 'rgb'}}
+            for i, (o, d) in enumerate(rays)}
+
+
+def _assert_meter_matches(scene, i, expected):
+    """Meter ``i`` of ``scene`` over 8 seeds: finite, not negative, standard error below 3% of
+    ``expected``, and within 4.5 standard errors plus 1e-4 (float32) of it."""
+    values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3] for seed in range(8)])
+    assert np.all(np.isfinite(values)) and np.all(values >= 0), values
+    mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
+    assert expected > 0 and se < 0.03 * expected, (i, expected, se)
+    assert abs(mean - expected) < 4.5 * se + 1e-4 * expected, (i, mean, expected, se)
+
+
 RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below the light
         ([0.12, -6.0, 1.8], [0.0, 1.0, 0.0]),      # across it off the axis
         ([-3.0, -4.0, 0.2], [0.6, 0.8, 0.0]),      # diagonally near its foot
@@ -70,33 +89,52 @@ RAYS = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]),       # across the beam, 2 m below 
 def test_single_scattering_matches_quadrature(variant_llvm, profile, field_angle, beam_samples):
     """Radiance meters along four rays through a quadspot's beam in homogeneous isotropic haze
     (sigma_t 0.2/m, albedo 0.5, max_depth 2, no surfaces) against the quadrature of the
-    single-scattering integral: within 4.5 standard errors (8 seeds), each below 3%; with one
-    and with three equi-angular estimates per segment (``beam_samples``: their MIS weights)."""
+    single-scattering integral: within 4.5 standard errors (8 seeds) and 1e-4 of it (float32:
+    with one soft spot and no surfaces the estimate is nearly free of noise, its standard error
+    1e-6 of the value), each below 3%; with one and with three equi-angular estimates per
+    segment (``beam_samples``: their MIS weights)."""
     light, target, intensity = [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], 20.0
-    sensors = {f'm{i}': {'type': 'radiancemeter', 'origin': o, 'direction': d,
-                         'medium': {'type': 'ref', 'id': 'haze'},
-                         'sampler': {'type': 'independent', 'sample_count': 4096},
-                         'film': {'type': 'hdrfilm', 'width': 1, 'height': 1, 'rfilter': {'type': 'box'},
-                                  'pixel_format': 'rgb'}}
-               for i, (o, d) in enumerate(RAYS)}
+    sensors = _meters(RAYS, 4096)
     scene = mi.load_dict({'type': 'scene',
                           'integrator': {'type': 'quadvolpath', 'max_depth': 2, 'beam_samples': beam_samples},
                           'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
                           'spot': _spot(profile, field_angle, [intensity] * 3, light, target), **sensors})
     for i, (o, d) in enumerate(RAYS):
         d = list(np.asarray(d) / np.linalg.norm(d))
-        expected = _single_scattering_reference(profile, field_angle, intensity, light, target, o, d)
-        values = np.array([np.array(mi.render(scene, sensor=i, seed=seed)).reshape(-1)[:3]
-                           for seed in range(8)])
-        assert np.all(np.isfinite(values)) and np.all(values >= 0), values
-        mean, se = values.mean(), values.mean(axis=1).std(ddof=1) / math.sqrt(len(values))
-        assert expected > 0 and se < 0.03 * expected, (i, expected, se)
-        assert abs(mean - expected) < 4.5 * se, (i, mean, expected, se)
+        _assert_meter_matches(scene, i, _single_scattering_reference(profile, field_angle, intensity, light,
+                                                                     target, o, d))
 
 
-def _stage(integrator, spp, grid, width=24, height=16):
-    """Six rig fixtures, two separate quadspots (soft, hard), an area light, a floor with the haze on
-    both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid haze, camera inside."""
+#: Three quadspots (profile, field angle, intensity, position, target) whose beams one ray crosses.
+SPOTS = [('soft', 30.0, 20.0, [0.0, 0.0, 3.0], [0.0, 0.0, 0.0]),
+         ('hard', 20.0, 35.0, [0.0, 1.5, 3.5], [0.3, 1.2, 0.0]),
+         ('soft', 12.0, 60.0, [0.0, 3.0, 2.5], [0.0, 3.2, 0.0])]
+
+
+def test_single_scattering_of_several_beams_matches_quadrature(variant_llvm):
+    """Two radiance meters whose rays cross the beams of three quadspots (soft and hard, 12 to 30
+    degrees) in homogeneous isotropic haze, max_depth 2: against the sum of the three quadratures
+    of the single-scattering integral, within 4.5 standard errors (8 seeds) and 1e-4, each below
+    3%. Step 2 resamples one (fixture, distance) pair among candidates of different fixtures: the
+    weights' mean is right only if each candidate's density is its fixture's pmf times its p_ea."""
+    rays = [([0.0, -6.0, 1.0], [0.0, 1.0, 0.0]), ([0.2, -6.0, 1.6], [-0.03, 1.0, -0.1])]
+    sensors = _meters(rays, 1024)
+    spots = {f's{n}': _spot(profile, angle, [intensity] * 3, light, target)
+             for n, (profile, angle, intensity, light, target) in enumerate(SPOTS)}
+    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'quadvolpath', 'max_depth': 2},
+                          'haze': {'type': 'homogeneous', 'sigma_t': SIGMA_T, 'albedo': ALBEDO},
+                          **spots, **sensors})
+    for i, (o, d) in enumerate(rays):
+        d = list(np.asarray(d) / np.linalg.norm(d))
+        parts = [_single_scattering_reference(*spot, o, d) for spot in SPOTS]
+        assert min(parts) > 0.05 * sum(parts), parts  # every beam counts on this ray
+        _assert_meter_matches(scene, i, sum(parts))
+
+
+def _stage(integrator, spp, grid, width=24, height=16, area=True):
+    """Six rig fixtures, two separate quadspots (soft, hard), an area light (unless ``area=False``),
+    a floor with the haze on both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid
+    haze, camera inside."""
     from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     T = _T()
     rng = np.random.default_rng(3)
@@ -124,8 +162,8 @@ def _stage(integrator, spp, grid, width=24, height=16):
         'rig': rig_dict(fixtures),
         'soft': _spot('soft', 25.0, [60, 50, 30], [2, -2, 5], [1, 0, 0]),
         'hard': _spot('hard', 15.0, [80, 40, 20], [-2, -2, 5], [0, 0, 0]),
-        'area': {'type': 'rectangle', 'to_world': T.translate([2, 2, 4]).rotate([1, 0, 0], 180).scale(0.5),
-                 'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': [3, 3, 4]}}}})
+        **({'area': {'type': 'rectangle', 'to_world': T.translate([2, 2, 4]).rotate([1, 0, 0], 180).scale(0.5),
+                     'emitter': {'type': 'area', 'radiance': {'type': 'rgb', 'value': [3, 3, 4]}}}} if area else {})})
     attach_scene(scene)
     return scene
 
@@ -136,12 +174,17 @@ def _renders(scene, seeds, offset):
     return images
 
 
-@pytest.mark.parametrize('grid', [False, True], ids=['homogeneous', 'grid'])
-def test_matches_volpath(variant_llvm, grid):
-    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4:
-    the total and the means of 2 x 2 blocks, per channel, within 4.5 combined standard errors."""
-    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': 4}, 48, grid), 8, 100)
-    theirs = _renders(_stage({'type': 'volpath', 'max_depth': 4}, 192, grid), 8, 0)
+@pytest.mark.parametrize('grid, max_depth, area', [(False, 4, True), (True, 4, True), (False, 2, False)],
+                         ids=['homogeneous', 'grid', 'beams-single-scattering'])
+def test_matches_volpath(variant_llvm, grid, max_depth, area):
+    """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4
+    with the area light: the total and the means of 2 x 2 blocks, per channel, within 4.5
+    combined standard errors.
+    Also the beams alone at max_depth 2, where quadvolpath crosses the camera's segments without
+    collisions (weight T: the floor behind the haze always reached) and equi-angular sampling
+    alone counts the haze."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area), 8, 100)
+    theirs = _renders(_stage({'type': 'volpath', 'max_depth': max_depth}, 192, grid, area=area), 8, 0)
 
     def blocks(images):  # (seeds, 2, 2, channels) block means, and the total as a fifth block
         s, h, w, c = images.shape
@@ -225,10 +268,10 @@ def test_segment_tree_pmf(variant_llvm):
     of select against pmf (chi-square, 250 000 draws), pmfs summing to at most 1 and positive for every
     fixture whose cone (tested point by point) the segment meets, on a camera ray across the
     stage, a ray along the floor and a short segment inside a beam."""
-    from mi_quadspot.integrators.beamtree import CLUSTER
     from mi_quadspot.integrators.segments import BeamTable
-    table = BeamTable(_big_rig(600))
-    assert table.count == 600 and table.count > 8 * CLUSTER  # three levels or more above the clusters
+    cluster = 64  # (the default, beamtree.CLUSTER, would make 600 fixtures two clusters)
+    table = BeamTable(_big_rig(600), cluster=cluster)
+    assert table.count == 600 and table.count > 8 * cluster  # three levels or more above the clusters
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
                 ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
     _check_segment_pmf(table, table_cones(table), segments, 250_000, lost=True)
