@@ -118,8 +118,8 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     """Image total and 6 x 6-pixel block means of a rig equal those of its fixtures as separate quadspots.
 
     Reference: the sum of renders of each fixture as the only ``quadspot`` of the scene (8
-    fixtures), or the fixtures as separate quadspots of one scene (40); standard errors from 8
-    independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
+    fixtures, no medium), or the fixtures as separate quadspots of one scene (40, and 8 in a
+    medium); standard errors from 8 independent seeds each. 8: every profile, a measured file, a gobo, power (one tree cluster);
     40: a random rig of four profiles, so that the tree's walk and its resampling run. ``grid``:
     the tree sampler with the scene's box given (attach_scene): the light grid on the plane, the
     tree for medium points off it. ``resample``: the grid with every cell resampled from its
@@ -137,9 +137,10 @@ def test_rig_matches_separate_quadspots_within_standard_error(variant_llvm, ies_
     if sampler == 'grid':
         assert attach_scene(scene) == 1
     a = render_stats(scene, range(8), spp)
-    if count == 8:
+    if count == 8 and not medium:
         b = sum_of_single_lights(fixtures, range(100, 108), spp, integrator=integrator, medium=medium)
-    else:  # 40 single-light scenes would compile 40 kernels: the fixtures as emitters of one scene
+    else:  # 40 single-light scenes would compile 40 kernels (8 volpath kernels took 3 minutes to compile
+        # on 2 cores): the fixtures as emitters of one scene, Mitsuba's uniform choice among them
         b = render_stats(mi.load_dict(scene_dict(fixtures, integrator, medium=medium)), range(100, 108), 8 * spp)
     assert_same_mean(a, b, f'{integrator}, sampler={sampler}, medium={medium}, {count} fixtures')
 
