@@ -335,11 +335,12 @@ the one mode a plot uses {m['one']:.2f} s, all modes {m['all']:.2f} s ({m['all']
 ## DMX frame to `params.update()` done (`--render`, llvm_ad_rgb, the beams in one quadrig)
 
 `DMXStage.apply` of a random DMX state in every universe (each plot's cases interleaved among
-themselves, 2 cores shared with other jobs): `set` (decode, program, binding, intensities
-with the flux kept, pan/tilt frames, the rig's four traverse keys written), `update` (the rig's
+themselves; the machine's load below): `set` (decode, program, binding, intensities with the flux
+kept, pan/tilt frames, the rig's traverse keys written: intensity, angles, to_world, and in the big
+plot, whose 750 spots have gobo wheels, their random gobo slots and turns), `update` (the rig's
 `params.update()`, `dr.sync_thread()`: the emitter's validation, light tree and grid) and `applied`
 (both, timed on its own); theatre {r['beams']['theatre']} beams, big {r['beams']['big']} beams; goals 5 ms
-and 50 ms for the whole. Binding once (read, load, bind): theatre
+and 50 ms for the whole. Binding once (`DMXStage.load`: read, gobo atlas, load, bind): theatre
 {r['bind_theatre_s']:.1f} s, big {r['bind_big_s']:.1f} s.
 
 | per frame | median ms | quartiles | range |
