@@ -171,7 +171,8 @@ class DMXStage:
         self.fixed = {k: np.array([float(b.angles.get(k, 0.0)) for b in beams])
                       for k in profiles.ANGLE_PARAMETERS}
         self.names = [f['name'] for f in fixture_dicts(plot)]
-        # Whether the scene projects the gobos (None: no scene bound, the listing of values only).
+        # Whether the frames set the emitters' gobo keys: the patch has slot images and the scene's
+        # wheels hold them (None: no scene bound, the listing of values only).
         self.params, self.rig, self.gobos = None, False, None
         self.warnings = []  # what loading found (slot images projected open)
         if scene is not None:
@@ -198,11 +199,11 @@ class DMXStage:
         self.params = mi.traverse(scene)
         self.rig = 'rig.to_world' in self.params
         # The emitters' gobo wheels are this patch's when each has one tile per slot image
-        # (DMXStage.load made them); a patch without gobo images has nothing to project.
+        # (DMXStage.load made them).
         by_id = {e.id(): e for e in scene.emitters()}
         wheels = [getattr(by_id.get(name), 'm_wheel', None) for name in (['rig'] if self.rig else self.names)]
-        self.gobos = not self.program.gobos or all(w is not None and w.tiles == len(self.program.gobos)
-                                                   for w in wheels)
+        self.gobos = bool(self.program.gobos) and all(w is not None and w.tiles == len(self.program.gobos)
+                                                      for w in wheels)
 
     # -- the values of a frame ------------------------------------------------
     def evaluate(self, state, t=0.0):
@@ -285,7 +286,7 @@ class DMXStage:
             if self.params is None or f'rig.{key}' in self.params:
                 out[f'rig.{key}'] = np.ascontiguousarray(v['render_angles'][key], dtype=np.float32)
         out['rig.to_world'] = np.ascontiguousarray(v['to_world'].transpose(1, 2, 0), dtype=np.float32)
-        if self.gobos and self.program.gobos:
+        if self.gobos:
             out['rig.gobo_slot'] = np.ascontiguousarray(v['gobo'], dtype=np.int32)
             out['rig.gobo_rotation'] = np.ascontiguousarray(v['gobo_rotation'], dtype=np.float32)
         return out
@@ -302,7 +303,7 @@ class DMXStage:
                                                              'Scalar' in type(p[f'{name}.to_world']).__name__
                                                              else mi.Matrix4f(m.astype(np.float32)))
         p[f'{name}.intensity.value'] = mi.Color3f(*map(float, v['intensity'][i]))
-        if self.gobos and self.program.gobos:
+        if self.gobos:
             p[f'{name}.gobo_slot'], p[f'{name}.gobo_rotation'] = int(v['gobo'][i]), float(v['gobo_rotation'][i])
 
     # -- the listing ----------------------------------------------------------
@@ -351,7 +352,7 @@ class DMXStage:
             fixtures.append({'fixture': f.name, 'uuid': f.uuid,
                              'unrendered': values[0].unrendered if values else []})
         return {'beams': beams, 'skipped': [s.listing() for s in self.plot.skipped], 'fixtures': fixtures,
-                'not_rendered': dict(NOT_RENDERED) if self.gobos is False else {},
+                'not_rendered': dict(NOT_RENDERED) if self.gobos is False and self.program.gobos else {},
                 'warnings': list(self.warnings) + notes}
 
 
