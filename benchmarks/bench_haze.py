@@ -44,6 +44,11 @@ from bench_rig import rig_rows, rel_rmse, render  # noqa: E402
 from common import fmt_ratio, interleave, machine_info, ratio, summary  # noqa: E402
 
 REF_FACTOR = 16
+#: Renders (seeds) whose squared errors are averaged per integrator: volpath's error is heavy-tailed
+#: (a rare collision next to a narrow beam's lamp), so one render's squared error usually falls
+#: short of its mean and is a noisy figure (squared relative error over four seeds at 80 x 60, mean
+#: +- standard error: 300 fixtures 0.84 +- 0.09; 2-5 degree beams 609 +- 480, quadvolpath 1.24 +- 0.05).
+ERROR_SEEDS = 4
 
 
 def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **options):
@@ -109,9 +114,17 @@ def reference(scene, spp):
 def rel_rmse_of(image, ref):
     """Relative RMSE of ``image`` against ``ref = (reference image, its variance)``, the reference's
     variance subtracted from the mean squared error (not below 0)."""
+    return rel_rmse_of_many([image], ref)[0]
+
+
+def rel_rmse_of_many(images, ref):
+    """``(relative RMSE, its relative spread)`` of renders ``images`` (other seeds) against ``ref``:
+    the square root of their mean squared error less the reference's variance, over the reference's
+    mean; the spread is the standard error of that mean squared error over the mean (0 for one)."""
     image_ref, variance = ref
-    mse = float(np.mean((image - image_ref) ** 2)) - variance
-    return math.sqrt(max(mse, 0.0)) / float(np.mean(image_ref))
+    mse = np.array([float(np.mean((image - image_ref) ** 2)) for image in images]) - variance
+    spread = float(mse.std(ddof=1) / math.sqrt(len(mse)) / max(mse.mean(), 1e-30)) if len(mse) > 1 else 0.0
+    return math.sqrt(max(float(mse.mean()), 0.0)) / float(np.mean(image_ref)), spread
 
 
 def compare(name, make, spp_q, spp_v, reps, log, save=None):
@@ -122,20 +135,23 @@ def compare(name, make, spp_q, spp_v, reps, log, save=None):
     ref = reference(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR)
     reference_image = ref[0]
     times = interleave({'q': lambda: render(q, spp_q, seed=1)[1], 'v': lambda: render(v, spp_v, seed=2)[1]}, reps)
-    image_q, _ = render(q, spp_q, seed=3)
-    image_v, _ = render(v, spp_v, seed=4)
-    e_q, e_v = rel_rmse_of(image_q, ref), rel_rmse_of(image_v, ref)
+    images_q = [render(q, spp_q, seed=3 + 2 * k)[0] for k in range(ERROR_SEEDS)]
+    images_v = [render(v, spp_v, seed=4 + 2 * k)[0] for k in range(ERROR_SEEDS)]
+    (e_q, spread_q), (e_v, spread_v) = rel_rmse_of_many(images_q, ref), rel_rmse_of_many(images_v, ref)
+    image_q, image_v = images_q[0], images_v[0]
     e_ref = math.sqrt(ref[1]) / float(np.mean(reference_image))
-    assert np.all(np.isfinite(image_q)) and np.all(image_q >= 0)
+    assert all(np.all(np.isfinite(im)) and np.all(im >= 0) for im in images_q)
     if save:
         save_pair(save, image_v, image_q, reference_image, spp_v, spp_q)
     t_ratio = ratio(times, 'q', 'v')
     per_sample = summary([a / spp_q / (b / spp_v) for a, b in zip(times['q'], times['v'])])
     equal_time = (e_q / e_v) * math.sqrt(t_ratio['median'])
-    row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, time_ratio=t_ratio,
+    row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, spread_q=spread_q, spread_v=spread_v,
+               time_ratio=t_ratio,
                per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference_image.mean()),
                mean_v=float(image_v.mean()), rmse_ref=e_ref, seconds=time.time() - t0)
-    log(f"{name}: rmse quadvolpath {e_q:.4f} ({spp_q} spp) volpath {e_v:.4f} ({spp_v} spp), reference's own "
+    log(f"{name}: rmse quadvolpath {e_q:.4f} (+-{spread_q:.0%} in its square, {spp_q} spp) volpath {e_v:.4f} "
+        f"(+-{spread_v:.0%}, {spp_v} spp), reference's own "
         f"{e_ref:.4f}; time q/v "
         f"{fmt_ratio(t_ratio)}; per sample {fmt_ratio(per_sample)}; equal-time rmse ratio {equal_time:.3f} "
         f"[{row['seconds']:.0f} s]")
@@ -450,11 +466,14 @@ def write(rows, no_haze, mem, cycles, res, spp, args, path):
              f'0.03/m (albedo 0.9, HG 0.4); the theatre: see its row. Reference: the mean of two quadvolpath '
              f'renders at {REF_FACTOR}x the samples (other seeds), its own variance (a quarter of their mean squared '
              "difference; its relative RMSE in the column 'reference') subtracted from both integrators' squared "
-             'errors. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath wins.',
+             f'errors, each the mean over {ERROR_SEEDS} renders (seeds); in brackets the standard error of that '
+             'mean squared error, relative. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath '
+             'wins.',
              '', '| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | reference | time q / v | '
              'time per sample q / v | equal-time RMSE q / v |', '|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} | {r['rmse_v']:.4f} | "
+        lines.append(f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} (±{r['spread_q']:.0%}) | "
+                     f"{r['rmse_v']:.4f} (±{r['spread_v']:.0%}) | "
                      f"{r['rmse_ref']:.4f} | {fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | "
                      f"{r['equal_time']:.3f} |")
     lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "

@@ -45,6 +45,7 @@ import numpy as np
 
 from ..emitters.selection.bvh import build_light_tree
 from . import cones, equiangular
+from .frustum import CameraCells
 
 __all__ = ['CLUSTER', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 
@@ -108,15 +109,8 @@ def _built(column):
     return _BUILT[key]
 
 
-def _draw_variate(bits, n):
-    """Draw ``n``'s variate in [0, 1) from one random UInt32 ``bits`` per fixture: the top 24 bits
-    of ``bits`` times an odd constant (a bijection of the 32-bit integers, so uniform, and
-    independent from fixture to fixture as ``bits`` are): each reservoir alone has its exact
-    pmf, for the price of one PCG32 step per fixture instead of one per draw (its 64-bit product
-    is the dear part of the pass). The draws' mutual dependence changes no mean."""
-    odd = (1 + 2 * n * 0x9E3779B9) & 0xFFFFFFFF
-    return mi.Float((bits * mi.UInt32(odd)) >> 8) * (1.0 / (1 << 24)) if n else \
-        mi.Float(bits >> 8) * (1.0 / (1 << 24))
+#: The largest float32 below 1.
+_BELOW_ONE = 1.0 - 2.0 ** -24
 
 
 class BeamTree:
@@ -128,10 +122,16 @@ class BeamTree:
     (the walk's cluster size, :data:`CLUSTER`).
     """
 
-    def __init__(self, table, column, opaque, cluster=CLUSTER):
+    def __init__(self, table, column, opaque, cluster=CLUSTER, cells=None):
         self.table = table
         self.cluster = int(cluster)
         tree, bound = _built(column)
+        order = tree['order'].astype(np.uint32)
+        self.cells = None
+        if cells is not None:  # (view, box, lists): the camera rays' lists after the tree's order
+            view, box, lists = cells
+            self.cells = CameraCells(view, box, lists, opaque, offset=len(order))
+            order = np.concatenate([order, self.cells.index])
         self.nodes = len(tree['phi'])
         self.depth = int(tree['depth'])
         self.apex = opaque(mi.Point3f, bound['apex'])
@@ -144,14 +144,15 @@ class BeamTree:
         self.right = opaque(mi.UInt32, tree['right'].astype(np.uint32))
         self.first = opaque(mi.UInt32, tree['first'].astype(np.uint32))
         self.count = opaque(mi.UInt32, tree['count'].astype(np.uint32))
-        self.order = opaque(mi.UInt32, tree['order'].astype(np.uint32))  # fixtures, each node's contiguous
+        self.order = opaque(mi.UInt32, order)  # fixtures, each node's contiguous (then the cells' lists)
         rank = np.empty(len(tree['order']), np.uint32)
         rank[tree['order']] = np.arange(len(tree['order']), dtype=np.uint32)
         self.rank = opaque(mi.UInt32, rank)  # fixture -> its place in ``order``
 
     def nbytes(self):
         """Bytes of the tree's kernel arrays (32-bit entries)."""
-        return 4 * (self.nodes * (3 + 3 + 1 + 3 + 1 + 1 + 4) + 2 * dr.width(self.order))
+        cells = self.cells.nbytes() if self.cells is not None else 0
+        return 4 * (self.nodes * (3 + 3 + 1 + 3 + 1 + 1 + 4) + 2 * dr.width(self.order)) + cells
 
     def node_weight(self, node, o, d, t_lo, t_hi, active):
         """The weight of tree node ``node`` on the segment (module docstring); 0 where the
@@ -180,17 +181,28 @@ class BeamTree:
     def _inner(self, node, active):
         return active & (dr.gather(mi.UInt32, self.count, node, active) > self.cluster)
 
+    def _range(self, o, d, t_lo, t_hi, rng, active):
+        """``(first, end, pmf)``: the range of ``order`` that the segment chooses from and the
+        probability of having it: its cell's list (probability 1) where the segment is on a
+        camera ray (:meth:`.frustum.CameraCells.lookup`) and the list is at most ``cluster``
+        long, else the cluster that the walk reached."""
+        listed, cell_first, cell_end = self._listed(o, d, t_hi, active)
+        node, pmf = self._walk(o, d, t_lo, t_hi, rng, active & ~listed)
+        walked = active & ~listed & (pmf > 0)
+        first = dr.gather(mi.UInt32, self.first, node, walked)
+        end = first + dr.gather(mi.UInt32, self.count, node, walked)
+        return dr.select(listed, cell_first, first), dr.select(listed, cell_end, end), dr.select(listed, 1.0, pmf)
+
+    def _listed(self, o, d, t_hi, active):
+        """``(listed, first, end)``: where the segment takes its cell's list (at most ``cluster`` long)."""
+        if self.cells is None:
+            return mi.Bool(False), mi.UInt32(0), mi.UInt32(0)
+        listed, first, end = self.cells.lookup(o, d, t_hi, active)
+        return listed & (end - first <= self.cluster), first, end
+
     @dr.syntax
-    def sample(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
-        """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
-        pmf 0 where the walk found no cone that meets the segment. One walk; in its cluster
-        ``draws`` independent weighted reservoirs (Chao 1982), so that each draw alone has the pmf
-        :meth:`pmf` (the draws are correlated through the walk, which leaves each estimate
-        unbiased). Each step's variate from a per-lane PCG32 stream seeded by ``xi`` (rescaling
-        one variate would lose its bits along the walk)."""
-        active = mi.Bool(active)
-        rng = mi.PCG32()
-        rng.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi))), dr.arange(mi.UInt64, dr.width(xi)))
+    def _walk(self, o, d, t_lo, t_hi, rng, active):
+        """The walk from the root to a cluster: ``(node, pmf)``, pmf 0 where it found no cone."""
         node = mi.UInt32(0)
         pmf = mi.Float(1.0)
         walking = self._inner(node, active)
@@ -201,35 +213,107 @@ class BeamTree:
             node[walking] = dr.select(go_left, left, right)
             walking &= alive
             walking = self._inner(node, walking)
+        return node, dr.select(active, pmf, 0.0)
+
+    def sample(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
+        """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
+        pmf 0 where the walk found no cone that meets the segment (:meth:`sample_strata` without
+        strata)."""
+        return self.sample_strata(o, d, t_lo, t_hi, xi, active, strata=0, draws=draws)[1]
+
+    @dr.syntax
+    def sample_strata(self, o, d, t_lo, t_hi, xi, active=True, strata=16, draws=1):
+        """``strata`` stratified candidates and ``draws`` independent fixtures for the segment, from
+        ``xi`` in [0, 1): ``(candidates, draws)``.
+
+        One walk to a cluster (its probability ``P_C``), then two passes over the cluster: the
+        total ``W`` of its fixtures' weights, then their running sum, which places fixture ``j``
+        on ``[C_j, C_j + w_j)`` of ``[0, W)``. Candidate ``i`` is the fixture at ``(i + u) W /
+        strata`` (systematic sampling, one ``u`` for all), with its place in that fixture's
+        interval ``xi_i = (tau_i - C_j) / w_j`` in [0, 1): a fixture of weight share ``s`` gets
+        ``s strata`` candidates (one more or less), their ``xi`` evenly spaced, so that the
+        candidates follow the segment's weights as a quadrature would and ``xi`` can place each
+        one's distance in its own stratum. Over ``i`` uniform, a candidate is fixture ``j`` with
+        its pmf ``P_C w_j / W`` (:meth:`pmf`) and ``xi`` uniform, independent of ``j``; the mean of
+        ``f / pmf`` over the candidates is unbiased. ``candidates``: a list of ``strata`` triples
+        ``(index, pmf, xi)``. Each independent draw
+        is the fixture at ``u_n W``: alone, it has the pmf :meth:`pmf` (the chi-square tests).
+        The variates from a per-lane PCG32 stream seeded by ``xi`` (rescaling one variate would
+        lose its bits along the walk)."""
+        active = mi.Bool(active)
+        rng = mi.PCG32()
+        rng.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi))), dr.arange(mi.UInt64, dr.width(xi)))
+        first, end, pmf = self._range(o, d, t_lo, t_hi, rng, active)
         active &= pmf > 0
-        first = dr.gather(mi.UInt32, self.first, node, active)
-        end = first + dr.gather(mi.UInt32, self.count, node, active)
         k = mi.UInt32(first)
         total = mi.Float(0.0)
+        # (The second pass computes the weights again: a dr.Local of ``cluster`` entries could keep
+        # them, but Dr.Jit 1.5.0's LLVM backend can crash on local arrays over 128 bytes, drjit
+        # issue #532.)
+        while active & (k < end):
+            total += self.table.segment_weight(dr.gather(mi.UInt32, self.order, k, active), o, d, t_lo, t_hi, active)
+            k += 1
+        active &= total > 0
+        u = rng.next_float32()
+        tau_draw = [rng.next_float32() * total for _ in range(draws)]
         chosen = [mi.UInt32(0) for _ in range(draws)]
         w_chosen = [mi.Float(0.0) for _ in range(draws)]
+        # (per candidate a variable, set by unrolled selects: a dr.Local written in this nested
+        # symbolic loop lost entries in llvm_ad_rgb, Dr.Jit 1.5.0; cf. drjit-core PR #97)
+        cand_k = [mi.UInt32(0) for _ in range(strata)]
+        cand_w = [mi.Float(0.0) for _ in range(strata)]
+        cand_xi = [mi.Float(0.0) for _ in range(strata)]
+        i = mi.UInt32(0)
+        tau = u * total * (1.0 / max(strata, 1))
+        cdf = mi.Float(0.0)
+        last_k, last_w = mi.UInt32(0), mi.Float(0.0)  # the cluster's last fixture of positive weight
+        k = mi.UInt32(first)
         while active & (k < end):
             j = dr.gather(mi.UInt32, self.order, k, active)
             w = self.table.segment_weight(j, o, d, t_lo, t_hi, active)
-            total += w
-            bits = rng.next_uint32()
+            hi = cdf + w
+            placing = active & (w > 0) & (i < strata) & (tau < hi)
+            while placing:
+                xi_i = dr.minimum((tau - cdf) / dr.select(placing, w, 1.0), _BELOW_ONE)
+                for n in range(strata):
+                    here = placing & (i == n)
+                    cand_k[n] = dr.select(here, j, cand_k[n])
+                    cand_w[n] = dr.select(here, w, cand_w[n])
+                    cand_xi[n] = dr.select(here, xi_i, cand_xi[n])
+                i[placing] += 1
+                tau[placing] = (mi.Float(i) + u) * total * (1.0 / max(strata, 1))
+                placing &= (i < strata) & (tau < hi)
             for n in range(draws):
-                take = (w > 0) & (_draw_variate(bits, n) * total < w)
+                take = (w > 0) & (tau_draw[n] >= cdf) & (tau_draw[n] < hi)
                 chosen[n] = dr.select(take, j, chosen[n])
                 w_chosen[n] = dr.select(take, w, w_chosen[n])
+            last_k = dr.select(w > 0, j, last_k)
+            last_w = dr.select(w > 0, w, last_w)
+            cdf = hi
             k += 1
-        valid = active & (total > 0)
-        scale = dr.select(valid, pmf / dr.select(valid, total, 1.0), 0.0)
-        return [(chosen[n], w_chosen[n] * scale) for n in range(draws)]
+        # Thresholds that rounding put at W or beyond (the running sum's last value is W: the same
+        # additions in the same order) go to the last fixture, at the end of its interval.
+        scale = dr.select(active, pmf / dr.select(active, total, 1.0), 0.0)
+        candidates = []
+        for n in range(strata):
+            late = active & (i <= n)
+            candidates.append((dr.select(late, last_k, cand_k[n]), dr.select(late, last_w, cand_w[n]) * scale,
+                               dr.select(late, _BELOW_ONE, cand_xi[n])))
+        out = []
+        for n in range(draws):
+            late = active & (w_chosen[n] == 0)
+            out.append((dr.select(late, last_k, chosen[n]), dr.select(late, last_w, w_chosen[n]) * scale))
+        return candidates, out
 
     @dr.syntax
     def pmf(self, j, o, d, t_lo, t_hi, active=True):
         """The probability that :meth:`sample` returns fixture ``j`` for the segment."""
         active = mi.Bool(active)
+        listed, cell_first, cell_end = self._listed(o, d, t_hi, active)  # as _range
         rank = dr.gather(mi.UInt32, self.rank, j, active)
         node = mi.UInt32(0)
         pmf = mi.Float(1.0)
-        walking = self._inner(node, active)
+        walking = self._inner(node, active & ~listed)
         while walking:
             left, right, p_left, alive = self._split(node, o, d, t_lo, t_hi, walking)
             in_left = rank < dr.gather(mi.UInt32, self.first, left, walking) + \
@@ -240,6 +324,8 @@ class BeamTree:
             walking = self._inner(node, walking)
         first = dr.gather(mi.UInt32, self.first, node, active)
         end = first + dr.gather(mi.UInt32, self.count, node, active)
+        first = dr.select(listed, cell_first, first)
+        end = dr.select(listed, cell_end, end)
         k = mi.UInt32(first)
         total = mi.Float(0.0)
         while active & (k < end):

@@ -4,14 +4,19 @@ Mitsuba's ``volpath`` (and its Python cousin ``prbvolpath``, the model of this l
 scattering distances by free flight, blind to where the beams are. Here, on each medium
 segment of a camera or path ray (from a vertex to the next surface or out of the medium):
 
-1. fixtures of the scene's ``quadspot``/``quadrig`` emitters are chosen by one walk of the
-   beams' light tree (:class:`.segments.BeamTable`, :mod:`.beamtree`; one exact pass up to
-   512 fixtures), each with its exact pmf ``P_k`` (which follows its axis ``I / r^2``
-   integrated over the segment clipped to its cone): ``candidates`` of them for each of the
-   ``M = beam_samples`` estimates of step 2 and one, ``k'``, for step 3;
+1. fixtures of the scene's ``quadspot``/``quadrig`` emitters are chosen from a range of the
+   beams' table (:class:`.segments.BeamTable`): on a camera ray, the fixtures its cell of the
+   image plane can meet (:mod:`.frustum`); elsewhere one walk of the beams' light tree to a
+   cluster (:mod:`.beamtree`; the whole table up to 512 fixtures). In that range each fixture
+   has its exact pmf ``P_k`` (which follows its axis ``I / r^2`` integrated over the segment
+   clipped to its cone): ``candidates`` of them for each of the ``M = beam_samples`` estimates
+   of step 2, stratified (systematic sampling over the running sum of the weights, two passes:
+   a fixture of weight share ``s`` gets about ``s M candidates`` of them), and one, ``k'``, for
+   step 3;
 2. each candidate fixture gets an equi-angular distance (Kulla and Fajardo 2012,
-   :mod:`.equiangular`) inside the part of the segment in its cone, one stratum of the
-   candidates' each; one (fixture, distance) pair is resampled by its unoccluded contribution
+   :mod:`.equiangular`) inside the part of the segment in its cone, from its place in its
+   fixture's share of the strata (a fixture's candidates spread evenly over its part of the
+   segment); one (fixture, distance) pair is resampled by its unoccluded contribution
    (profile, phase function, transmittance: resampled importance sampling, the weights exact,
    :meth:`QuadVolpath._equiangular`) and its single-scattering estimate
    ``T(t) sigma_s(t) f_p(w, w_k) I_k(w_k) / r^2 T_shadow`` over its resampled density is
@@ -198,10 +203,10 @@ class QuadVolpath:
         return kept & ((depth + 2 < self.max_depth) | others)
 
     def _free_flight_density(self, medium, mei, t, t_lo, channel, active):
-        """``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the sampled channel (module docstring)."""
-        _, _, sigma_t = medium.get_scattering_coefficients(mei, active)
-        majorant = medium.get_majorant(mei, active)
-        q = _channel(sigma_t, channel) * dr.exp(-_channel(majorant, channel) * dr.maximum(t - t_lo, 0.0))
+        """``q(t) = sigma_t(t) exp(-majorant (t - t_lo))`` in the sampled channel (module docstring),
+        from the coefficients that ``mei`` carries (:meth:`_medium_interaction`)."""
+        q = _channel(mei.sigma_t, channel) * dr.exp(-_channel(mei.combined_extinction, channel) *
+                                                    dr.maximum(t - t_lo, 0.0))
         return dr.select(active, q, 0.0)
 
     def _to_fixture(self, scene, sampler, mei, to_light, dist, medium, channel, active):
@@ -222,8 +227,10 @@ class QuadVolpath:
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         return dr.select(active, phase_val * value * tr / dr.select(active, pmf, 1.0), 0.0)
 
-    def _medium_interaction(self, medium, seg_o, seg_d, t, time, wavelengths, active):
-        """The medium interaction at ``seg_o + t seg_d`` (for phase function and coefficients)."""
+    def _medium_interaction(self, medium, seg_o, seg_d, t, time, wavelengths, active, fixed=None):
+        """The medium interaction at ``seg_o + t seg_d`` (for phase function and coefficients);
+        ``fixed``: the coefficients ``(sigma_s, sigma_n, sigma_t, majorant)`` of a homogeneous
+        medium, found once per segment (:meth:`_coefficients`), not asked of the medium again."""
         mei = dr.zeros(mi.MediumInteraction3f)
         mei.t = t
         mei.p = seg_o + t * seg_d
@@ -233,17 +240,30 @@ class QuadVolpath:
         mei.wavelengths = wavelengths
         mei.medium = medium
         mei.mint = 0.0
-        sigma_s, sigma_n, sigma_t = medium.get_scattering_coefficients(mei, active)
+        if fixed is None:
+            sigma_s, sigma_n, sigma_t = medium.get_scattering_coefficients(mei, active)
+            majorant = medium.get_majorant(mei, active)
+        else:
+            sigma_s, sigma_n, sigma_t, majorant = fixed
         mei.sigma_s, mei.sigma_n, mei.sigma_t = sigma_s, sigma_n, sigma_t
-        mei.combined_extinction = medium.get_majorant(mei, active)
+        mei.combined_extinction = majorant
         return mei
 
-    def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active):
+    def _coefficients(self, medium, ray, active):
+        """``(sigma_s, sigma_n, sigma_t, majorant)`` of the segment's medium where every medium of the
+        scene is homogeneous (the same at every point: two medium calls per segment, not two per
+        candidate), else None."""
+        if self.m_null:
+            return None
+        mei = self._medium_interaction(medium, ray.o, ray.d, mi.Float(0.0), ray.time, ray.wavelengths, active)
+        return mei.sigma_s, mei.sigma_n, mei.sigma_t, mei.combined_extinction
+
+    def _target(self, sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, active, fixed=None):
         """``g^(t)``, the unoccluded stand-in of the equi-angular integrand (RIS target, step 2):
         ``sigma_s f_p I_k / r^2 exp(-sigma_t (t - t_lo + r)) p_ea / (p_ea + q)``, channel means; positive
         wherever the true integrand is; ``q = 0`` where the segment has no collisions (``~free``).
         Returns (g^, mei, value, to_light, dist, mis)."""
-        mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active)
+        mei = self._medium_interaction(medium, ray.o, ray.d, t, ray.time, ray.wavelengths, active, fixed)
         value, to_light, dist = table.intensity(k, mei.p, mei.time, mei.wavelengths, active)
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         q = self._free_flight_density(medium, mei, t, t_lo, channel, active & free)
@@ -254,22 +274,25 @@ class QuadVolpath:
         return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
 
     @dr.syntax
-    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, draws, channel, free, active):
+    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, candidates, group, channel, free,
+                     active):
         """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``.
 
-        Candidate ``i`` of ``draws`` (a list of ``(k_i, P_k_i)`` from the walk, one per candidate)
-        is fixture ``k_i`` at the equi-angular distance ``t_i`` of stratum ``i`` in its clipped
-        interval (the strata over all candidates give each fixture's ``p_ea``); the candidates are
-        resampled in proportion to ``g^ / (P_k p_ea)`` (resampled importance sampling, Talbot et
-        al. 2005; weighted reservoir with one reused variate), so that the fixture follows its
+        ``candidates``: the segment's stratified candidates (:meth:`.BeamTable.select_strata`);
+        this estimate takes every ``beam_samples``-th of them from ``group`` on. Candidate ``i``
+        is fixture ``k_i`` (pmf ``P_k_i``) at the equi-angular distance ``t_i`` of its ``xi_i`` in
+        its clipped interval (the candidates of one fixture evenly spread over it); the candidates
+        are resampled in proportion to ``g^ / (P_k p_ea)`` (resampled importance sampling, Talbot
+        et al. 2005; weighted reservoir with one reused variate), so that the fixture follows its
         profile and phase function at the sampled point, and the distance too, not only its axis
         intensity over the segment; one shadow ray for the chosen pair. The estimate
         ``g(k, t) / g^(k, t) * mean(g^ / (P_k p_ea))`` is unbiased for the sum over the fixtures
-        of the integrals of ``g = w_ea f`` whatever ``g^`` (positive where ``g`` is), each
-        candidate's pair having the density ``P_k p_ea`` in the mean over the strata."""
+        of the integrals of ``g = w_ea f`` whatever ``g^`` (positive where ``g`` is): the mean of
+        ``g^ / (P_k p_ea)`` over the stratified candidates is (summed over the groups)."""
         active = mi.Bool(active)
-        m = len(draws)
-        u_stratum = sampler.next_1d(active)
+        mine = candidates[group::self.m_beam_samples]
+        m = len(mine)
+        fixed = self._coefficients(medium, ray, active)
         u_pick = sampler.next_1d(active)
         total = mi.Float(0.0)
         chosen_t = mi.Float(0.0)
@@ -277,18 +300,18 @@ class QuadVolpath:
         chosen_k = mi.UInt32(0)
         i = mi.UInt32(0)
         while active & (i < m):
-            k, pmf = draws[0]
-            for n in range(1, m):  # candidate i's fixture (unrolled: the draws are few)
-                k = dr.select(i == n, draws[n][0], k)
-                pmf = dr.select(i == n, draws[n][1], pmf)
+            k, pmf, xi = mine[0]
+            for n in range(1, m):  # candidate i (unrolled: the candidates are few)
+                k = dr.select(i == n, mine[n][0], k)
+                pmf = dr.select(i == n, mine[n][1], pmf)
+                xi = dr.select(i == n, mine[n][2], xi)
             act = active & (pmf > 0)
             delta, distance, t_a, t_b = table.interval(k, ray.o, ray.d, t_lo, t_hi, act)
             act &= t_b > t_a
-            xi = (mi.Float(i) + u_stratum) * (1.0 / m)
             t = equiangular.sample(xi, delta, distance, t_a, t_b)
             p_ea = equiangular.pdf(t, delta, distance, t_a, t_b)
             act &= p_ea > 0
-            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, act)[0]
+            g = self._target(sampler, table, medium, ray, t, t_lo, k, p_ea, channel, free, act, fixed)[0]
             r = dr.select(act, (g / dr.select(act, p_ea, 1.0)) / dr.select(act, pmf, 1.0), 0.0)
             total += r
             # The reservoir keeps candidate i with probability r / total, the variate reused.
@@ -306,7 +329,7 @@ class QuadVolpath:
         delta, distance, t_a, t_b = table.interval(chosen_k, ray.o, ray.d, t_lo, t_hi, active)
         p_ea = equiangular.pdf(chosen_t, delta, distance, t_a, t_b)
         _, mei, value, to_light, dist, mis = self._target(sampler, table, medium, ray, chosen_t, t_lo, chosen_k,
-                                                          p_ea, channel, free, active)
+                                                          p_ea, channel, free, active, fixed)
         along = mi.Ray3f(ray)
         along.maxt = chosen_t
         tr = self._transmittance(scene, sampler, along, medium, channel, active, surfaces=False)
@@ -314,8 +337,8 @@ class QuadVolpath:
         phase_val, _ = mei.medium.phase_function().eval_pdf(mi.PhaseFunctionContext(sampler), mei, to_light, active)
         g = tr * mei.sigma_s * phase_val * value * tr_shadow * mis  # the integrand, this fixture's
         # total / g^ first: g^ may be as small as 1e-35 at a soft edge.
-        scale = (total / dr.select(active, chosen_g, 1.0)) * (1.0 / m)
-        return dr.select(active, g * scale, 0.0)
+        weight = (total / dr.select(active, chosen_g, 1.0)) * (1.0 / m)
+        return dr.select(active, g * weight, 0.0)
 
     # -- next events of the other emitters (volpath's) --------------------------------
     # -- the path ---------------------------------------------------------------------
@@ -372,13 +395,13 @@ class QuadVolpath:
                 # costs a walk of the beams' tree.
                 lit = new_segment & (depth + 1 < self.max_depth)
                 c = self.m_candidates
-                drawn = table.select(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit,
-                                     draws=self.m_beam_samples * c + 1)
-                k_ff[new_segment] = drawn[-1][0]
-                pmf_ff[new_segment] = dr.select(lit, drawn[-1][1], 0.0)
+                candidates, drawn = table.select_strata(ray.o, ray.d, seg_lo, seg_hi, sampler.next_1d(lit), lit,
+                                                        strata=self.m_beam_samples * c, draws=1)
+                k_ff[new_segment] = drawn[0][0]
+                pmf_ff[new_segment] = dr.select(lit, drawn[0][1], 0.0)
                 for b in range(self.m_beam_samples):  # step 2, M times (unrolled: M is small)
                     L[lit] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
-                        scene, sampler, table, medium, ray, seg_lo, seg_hi, drawn[b * c:(b + 1) * c],
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, candidates, b,
                         channel, seg_free, lit)
 
             # Free flight (delta tracking); a segment without collisions is crossed with weight T.

@@ -22,7 +22,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import beams, cones, equiangular
+from . import beams, cones, equiangular, frustum
 from .beamtree import CLUSTER, BeamTree
 
 __all__ = ['BeamTable']
@@ -39,6 +39,37 @@ def _opaque(cls, columns):
     return value
 
 
+#: Camera-ray lists built lately (:func:`_camera_cells`), by the bytes of what they depend on.
+_LISTS = {}
+_LISTS_MAX = 4
+
+
+def _camera_cells(scene, sensor, column):
+    """``(view, box, lists)`` of :mod:`.frustum` for ``sensor`` (default: the scene's first), or
+    None where its rays do not share one origin or the scene has no finite box. Built once per
+    content (the NumPy build takes about 20 ms per 100 fixtures)."""
+    if sensor is None:
+        sensors = scene.sensors()
+        sensor = sensors[0] if sensors else None
+    if sensor is None:
+        return None
+    view = frustum.camera_view(sensor)
+    bbox = scene.bbox()
+    if view is None or not bbox.valid() or not np.all(np.isfinite([*bbox.min, *bbox.max])):
+        return None
+    box = np.array([np.minimum(bbox.min, view['origin']), np.maximum(bbox.max, view['origin'])], dtype=np.float64)
+    pad = 1e-3 * max(1.0, float(np.abs(box).max()))
+    box = box + [[-pad], [pad]]
+    key = b''.join(np.ascontiguousarray(v, dtype=np.float64).tobytes() for v in
+                   (column['position'], column['axis'], column['cos_cutoff'], view['origin'], view['frame'],
+                    view['extent'], box))
+    if key not in _LISTS:
+        while len(_LISTS) >= _LISTS_MAX:
+            del _LISTS[next(iter(_LISTS))]
+        _LISTS[key] = frustum.cell_lists(column, view, box)
+    return view, box, _LISTS[key]
+
+
 class BeamTable:
     """Every fixture of every ``quadspot`` and ``quadrig`` of ``scene``, in one table.
 
@@ -47,7 +78,7 @@ class BeamTable:
     while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size).
     """
 
-    def __init__(self, scene, cluster=CLUSTER):
+    def __init__(self, scene, cluster=CLUSTER, sensor=None):
         self.emitters = beams.beam_emitters(scene)
         rows = [beams.beam_cones(e) for e in self.emitters]
         sizes = [len(r['weight']) for r in rows]
@@ -63,7 +94,7 @@ class BeamTable:
         self.weight = _opaque(mi.Float, column['weight'])
         self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))
         self.local = _opaque(mi.UInt32, np.concatenate([np.arange(n) for n in sizes]).astype(np.uint32))
-        self.tree = BeamTree(self, column, _opaque, cluster)
+        self.tree = BeamTree(self, column, _opaque, cluster, cells=_camera_cells(scene, sensor, column))
 
     def interval(self, j, o, d, t_lo, t_hi, active=True):
         """``(delta, D, t_a, t_b)`` of fixture ``j`` on the segment: its closest approach and the
@@ -90,6 +121,12 @@ class BeamTable:
         each with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): one walk
         of the light tree, ``draws`` reservoirs in its cluster (:meth:`.BeamTree.sample`)."""
         return self.tree.sample(o, d, t_lo, t_hi, xi, active, draws=draws)
+
+    def select_strata(self, o, d, t_lo, t_hi, xi, active=True, strata=16, draws=1):
+        """``(candidates, draws)``: ``strata`` stratified candidates (a list of
+        ``(index, pmf, xi)``) and ``draws`` independent
+        fixtures with the pmf :meth:`pmf` (:meth:`.BeamTree.sample_strata`)."""
+        return self.tree.sample_strata(o, d, t_lo, t_hi, xi, active, strata=strata, draws=draws)
 
     def intensity(self, j, p, time, wavelengths, active):
         """``(value, to_light, dist)``: fixture ``j``'s unoccluded ``I(w) / r^2`` at ``p``, from its emitter."""

@@ -252,15 +252,23 @@ def test_segment_pmf(variant_llvm):
     _check_segment_pmf(table, table_cones(table), segments, 200_000)
 
 
-def _big_rig(count):
-    """``count`` rig fixtures of 2 to 40 degrees (soft, hard) 4-9 m over a 20 x 20 m floor, aimed at it."""
+def _big_rig(count, camera=False):
+    """``count`` rig fixtures of 2 to 40 degrees (soft, hard) 4-9 m over a 20 x 20 m floor, aimed at
+    it; ``camera``: with the floor and a pinhole camera looking across the stage (64 x 48)."""
     from mi_quadspot.emitters.quadrig import rig_dict
     rng = np.random.default_rng(7)
     fixtures = [dict(name=f'f{i}', position=rng.uniform([-10, -10, 4], [10, 10, 9]).tolist(),
                      target=rng.uniform([-10, -10, 0], [10, 10, 0]).tolist(),
                      field_angle=float(rng.choice([2.0, 5.0, 12.0, 25.0, 40.0])), profile=['soft', 'hard'][i % 2],
                      intensity=float(rng.uniform(20, 150))) for i in range(count)]
-    return mi.load_dict({'type': 'scene', 'rig': rig_dict(fixtures)})
+    scene = {'type': 'scene', 'rig': rig_dict(fixtures)}
+    if camera:
+        T = _T()
+        scene['floor'] = {'type': 'rectangle', 'to_world': T.scale([12, 12, 1])}
+        scene['sensor'] = {'type': 'perspective', 'fov': 75,
+                           'to_world': T.look_at(origin=[0, -17, 4], target=[0, 0, 2.5], up=[0, 0, 1]),
+                           'film': {'type': 'hdrfilm', 'width': 64, 'height': 48}}
+    return mi.load_dict(scene)
 
 
 def test_segment_tree_pmf(variant_llvm):
@@ -275,6 +283,140 @@ def test_segment_tree_pmf(variant_llvm):
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
                 ([2, 1, 6], [0.2, 0.1, -1], 0.0, 1.5)]
     _check_segment_pmf(table, table_cones(table), segments, 250_000, lost=True)
+
+
+def _strata(table, o, d, t_lo, t_hi, n, strata):
+    """``select_strata`` on ``n`` lanes of one segment: (index, pmf, xi) arrays of shape (strata, n)."""
+    rng = np.random.default_rng(13)
+    d = np.asarray(d, np.float64) / np.linalg.norm(d)
+    candidates, _ = table.select_strata(mi.Point3f(*[dr.full(mi.Float, float(v), n) for v in o]),
+                                        mi.Vector3f(*[dr.full(mi.Float, float(v), n) for v in d]),
+                                        dr.full(mi.Float, t_lo, n), dr.full(mi.Float, t_hi, n),
+                                        mi.Float(rng.random(n)), strata=strata)
+    return [np.array([np.array(c[k]) for c in candidates]) for k in range(3)]
+
+
+def test_segment_strata(variant_llvm):
+    """BeamTable.select_strata (systematic sampling over the segment's weights, 300 fixtures in one
+    pass): pooled over the strata, the candidates have the frequencies of the evaluated pmf and
+    their xi is uniform and independent of the fixture (chi-square over fixture x xi quarter, 16 x
+    8 000 candidates); each candidate's pmf is its fixture's; within a lane, consecutive candidates
+    of one fixture are ``1 / (strata pmf)`` apart in xi (evenly spaced, the point of the strata),
+    and a fixture of pmf p gets ``floor(strata p)`` or one more."""
+    from mi_quadspot.integrators.segments import BeamTable
+    table = BeamTable(_big_rig(300))
+    assert table.count == 300 and table.tree.cells is None
+    strata, n = 16, 8000
+    for o, d, t_lo, t_hi in (([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0)):
+        dn = [float(v) for v in np.asarray(d, np.float64) / np.linalg.norm(d)]
+        count = table.count
+        pmf = np.array(table.pmf(dr.arange(mi.UInt32, count), mi.Point3f(*[dr.full(mi.Float, v, count) for v in o]),
+                                 mi.Vector3f(*[dr.full(mi.Float, v, count) for v in dn]),
+                                 dr.full(mi.Float, t_lo, count), dr.full(mi.Float, t_hi, count)), np.float64)
+        assert abs(pmf.sum() - 1) < 1e-5
+        k, p, xi = _strata(table, o, d, t_lo, t_hi, n, strata)
+        assert np.all(p > 0) and np.allclose(p, pmf[k], rtol=1e-5)
+        assert np.all((xi >= 0) & (xi < 1))
+        quarter = np.minimum((xi * 4).astype(int), 3)
+        counts = np.bincount((k * 4 + quarter).ravel(), minlength=4 * count).astype(np.float64)
+        expected = np.repeat(pmf, 4) / 4 * n * strata
+        big = expected >= 5
+        obs = np.append(counts[big], counts[~big].sum())
+        exp = np.append(expected[big], expected[~big].sum())
+        keep = exp > 0
+        chi2 = float(np.sum((obs[keep] - exp[keep]) ** 2 / exp[keep]))
+        assert chi2_sf(chi2, int(keep.sum()) - 1) > 1e-4, chi2
+        for lane in range(200):
+            for j in np.unique(k[:, lane]):
+                mine = np.sort(xi[k[:, lane] == j, lane])
+                assert np.floor(strata * pmf[j] - 1e-4) <= len(mine) <= np.floor(strata * pmf[j] + 1e-4) + 1
+                assert np.allclose(np.diff(mine), 1 / (strata * pmf[j]), rtol=1e-3, atol=1e-5), (j, mine)
+
+
+def _assert_camera_lists_hold(scene, table, n, seed):
+    """``n`` rays of the scene's sensor (random film positions): those that reach a surface are
+    listed (those that escape are not: an unbounded segment), and every fixture whose cone (the
+    emitters' own angles, unwidened) holds one of 400 points of a listed ray up to its surface
+    (tested by the cone's definition) is on the ray's list. Returns (rays, their t, listed)."""
+    cells = table.tree.cells
+    rng = np.random.default_rng(seed)
+    ray, _ = scene.sensors()[0].sample_ray(mi.Float(0.0), mi.Float(0.5), mi.Point2f(rng.random(n), rng.random(n)),
+                                           mi.Point2f(0.5, 0.5))
+    si = scene.ray_intersect(ray)
+    listed, first, end = (np.array(v) for v in cells.lookup(ray.o, ray.d, si.t))
+    t_hi = np.array(si.t)
+    o = np.array(ray.o, np.float64).reshape(3, -1).T
+    d = np.array(ray.d, np.float64).reshape(3, -1).T
+    hit = np.isfinite(t_hi)
+    assert hit.mean() > 0.3 and listed[hit].mean() >= 0.95 and not np.any(listed[~hit]), (hit.mean(), listed.mean())
+    order = np.array(table.tree.order)
+    cone = table_cones(table)
+    apex = np.array([c[0] for c in cone])
+    axis = np.array([c[1] for c in cone])
+    cos_cutoff = np.array([c[2] for c in cone])
+    met_total = 0
+    for r in np.flatnonzero(listed):
+        x = o[r] + np.linspace(0.0, t_hi[r], 400)[:, None] * d[r]
+        w = x[None] - apex[:, None]
+        inside = np.einsum('fpk,fk->fp', w, axis) >= cos_cutoff[:, None] * np.linalg.norm(w, axis=2)
+        met = np.flatnonzero(inside.any(axis=1))
+        met_total += len(met)
+        assert np.all(np.isin(met, order[first[r]:end[r]])), (r, np.setdiff1d(met, order[first[r]:end[r]]))
+    assert met_total > 3 * listed.sum()  # the rays do meet beams
+    return d, t_hi, listed
+
+
+def test_camera_cells_list_every_fixture_a_camera_ray_meets(variant_llvm):
+    """The camera rays' lists (integrators/frustum.py) for 600 fixtures over a floor and a pinhole
+    camera looking across (:func:`_assert_camera_lists_hold`, 400 rays): every fixture a ray meets
+    is on its list, the lists answer for 95% of the rays that reach the floor or more and are
+    shorter than the table; on two camera segments select's frequencies equal pmf (chi-square),
+    which sums to 1 (a list is chosen from exactly; the light tree's walk would lose some)."""
+    from mi_quadspot.integrators.frustum import camera_view
+    from mi_quadspot.integrators.segments import BeamTable
+    scene = _big_rig(600, camera=True)
+    table = BeamTable(scene)
+    assert table.tree.cells is not None and table.tree.cells.longest < table.count
+    d, t_hi, listed = _assert_camera_lists_hold(scene, table, 400, 17)
+    origin = [float(v) for v in camera_view(scene.sensors()[0])['origin']]
+    segments = [(origin, list(d[r]), 0.0, float(t_hi[r])) for r in np.flatnonzero(listed)[:2]]
+    _check_segment_pmf(table, table_cones(table), segments, 100_000)
+
+
+def test_camera_cells_around_the_camera(variant_llvm):
+    """The lists where beams come from all sides: 80 fixtures within 6 m of the camera, aimed in
+    random directions (beams behind the camera's plane, across it, and onto the camera), inside a
+    closed room: every fixture a camera ray meets is on its list (400 rays), a fixture whose
+    cone holds the camera is in every cell, and ten or more are not."""
+    from mi_quadspot.emitters.quadrig import rig_dict
+    from mi_quadspot.integrators.frustum import camera_view
+    from mi_quadspot.integrators.segments import BeamTable
+    rng = np.random.default_rng(23)
+    eye = np.array([0.0, -2.0, 3.0])
+    targets = [eye + rng.normal(size=3) for _ in range(80)]
+    targets[:4] = [eye] * 4  # four beams onto the camera
+    fixtures = [dict(name=f'f{i}', position=(eye + rng.uniform(-6, 6, 3)).tolist(), target=list(targets[i]),
+                     field_angle=float(rng.choice([3.0, 10.0, 25.0, 50.0])), profile='soft', intensity=50.0)
+                for i in range(80)]
+    T = _T()
+    scene = mi.load_dict({'type': 'scene', 'rig': rig_dict(fixtures),
+                          'room': {'type': 'cube', 'to_world': T.translate(eye.tolist()).scale(9),
+                                   'flip_normals': True},
+                          'sensor': {'type': 'perspective', 'fov': 90,
+                                     'to_world': T.look_at(origin=eye.tolist(), target=[0, 5, 2], up=[0, 0, 1]),
+                                     'film': {'type': 'hdrfilm', 'width': 32, 'height': 32}}})
+    table = BeamTable(scene)
+    cells = table.tree.cells
+    assert cells is not None
+    _assert_camera_lists_hold(scene, table, 400, 29)
+    start = np.array(cells.start) - int(np.array(cells.start)[0])
+    counts = np.bincount(cells.index, minlength=table.count)
+    origin = camera_view(scene.sensors()[0])['origin']
+    for j, (p, a, c) in enumerate(table_cones(table)):
+        w = origin - p
+        if a @ w > c * np.linalg.norm(w):
+            assert counts[j] == len(start) - 1, j
+    assert np.sum(counts < len(start) - 1) >= 10  # and they do cull here too
 
 
 def test_segment_tree_bounds(variant_llvm):
@@ -394,3 +536,33 @@ def test_segment_tree_reused_only_for_the_same_cones():
     turned = dict(column, axis=column['axis'].copy())
     turned['axis'][3] = [0.0, 0.0, 1.0]
     assert _built(turned)[0] is not tree
+
+
+def test_new_camera_and_cones_reuse_the_render_kernel(variant_llvm):
+    """A moved camera and turned fixtures change the beam table, its tree and the camera rays'
+    lists, not the render kernel (Dr.Jit's kernel history: the largest kernel of the second render
+    has the first's hash): the lists, view and box are opaque kernel inputs."""
+    from mi_quadspot.integrators.segments import BeamTable
+    scene = _stage({'type': 'quadvolpath', 'max_depth': 3}, 2, grid=False, width=16, height=12)
+    params = mi.traverse(scene)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        def render():
+            dr.kernel_history()
+            image = mi.render(scene, spp=2, seed=1)
+            dr.eval(image)
+            assert np.all(np.isfinite(np.array(image)))
+            return max((k for k in dr.kernel_history() if k['type'] == dr.KernelType.JIT),
+                       key=lambda k: k['operation_count'])
+        first = render()
+        entries = BeamTable(scene).tree.cells.entries
+        params['sensor.to_world'] = _T().look_at(origin=[1, -6, 2.5], target=[0, 0, 1], up=[0, 0, 1])
+        moved = mi.Matrix4f(params['rig.to_world'].matrix)
+        moved[0, 3] = moved[0, 3] + 0.4
+        params['rig.to_world'] = mi.AffineTransform4f(moved)
+        params.update()
+        assert BeamTable(scene).tree.cells.entries != entries  # other lists
+        second = render()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert first['operation_count'] > 2000 and first['hash'] == second['hash']
