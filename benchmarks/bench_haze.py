@@ -48,7 +48,7 @@ REF_FACTOR = 16
 #: (a rare collision next to a narrow beam's lamp), so one render's squared error usually falls
 #: short of its mean and is a noisy figure (squared relative error over four seeds at 80 x 60, mean
 #: +- standard error: 300 fixtures 0.84 +- 0.09; 2-5 degree beams 609 +- 480, quadvolpath 1.24 +- 0.05).
-ERROR_SEEDS = 4
+ERROR_SEEDS = 8
 
 
 def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **options):
@@ -481,8 +481,8 @@ def write(rows, no_haze, mem, cycles, res, spp, args, path):
               f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '',
               f'Peak memory (resident set of a fresh process that loads the hazy rig and renders it once at '
               f'{res[0]} x {res[1]}, {spp} spp; in brackets the render\'s own peak over the resident set before it) and the kernel arrays '
-              "of quadvolpath's beam table and light tree:", '',
-              '| fixtures | quadvolpath MiB | volpath MiB | beam table + tree |', '|---|---|---|---|']
+              "of quadvolpath's beam table, light tree and camera rays' lists:", '',
+              '| fixtures | quadvolpath MiB | volpath MiB | beam table, tree and camera lists |', '|---|---|---|---|']
     for m in mem:
         lines.append(f"| {m['count']} | {m['quadvolpath'][0]:.0f} (+{m['quadvolpath'][1]:.0f}) | "
                      f"{m['volpath'][0]:.0f} (+{m['volpath'][1]:.0f}) | {m['table_bytes'] / 1024:.0f} KiB |")

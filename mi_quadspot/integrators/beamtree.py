@@ -27,13 +27,13 @@ every fixture of the table. Per node it keeps
 
 The walk (:meth:`BeamTree.sample`) goes from the root to a node of at most :data:`CLUSTER`
 fixtures, taking each child with probability ``w_child / (w_left + w_right)``, and chooses in
-that cluster exactly by the fixtures' own weights (weighted reservoir sampling). The pmf of a
+that cluster exactly by the fixtures' own weights (two passes: :meth:`BeamTree.sample_strata`). The pmf of a
 fixture is the product of the walk's probabilities and its share in its cluster;
 :meth:`BeamTree.pmf` evaluates it by walking to the cluster that holds it. It is positive for
 every fixture whose (widened) cone meets the segment, so ``f_j / pmf_j`` is unbiased. The pmfs
 sum to 1 or less: a walk may end in a cluster whose cones all miss the segment (the node
 weights are estimates), and then returns pmf 0 (no sample, as pbrt-v4's ``BVHLightSampler``
-does where a leaf's light has importance 0); with at most ``CLUSTER`` fixtures (one cluster)
+does where a leaf's light has importance 0); with one cluster (up to :data:`EXACT_MAX` fixtures)
 they sum to 1.
 """
 
@@ -47,10 +47,18 @@ from ..emitters.selection.bvh import build_light_tree
 from . import cones, equiangular
 from .frustum import CameraCells
 
-__all__ = ['CLUSTER', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
+__all__ = ['CLUSTER', 'EXACT_MAX', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 
-#: The walk stops at a node of at most this many fixtures and chooses among them exactly (a
-#: table of at most this many is chosen from exactly, by one pass). Measured on the hazy random
+#: A table of at most this many fixtures, and a camera ray's list (:mod:`.frustum`) of at most
+#: this many, is chosen from exactly (two passes over it, no walk); above it the walk runs.
+EXACT_MAX = 512
+#: The walk stops at a node of at most this many fixtures and chooses among them exactly. With
+#: the stratified candidates' two passes over the cluster: 3000 fixtures of the hazy random rig,
+#: 80 x 60, 8 spp, the squared error (mean of 4 renders) times the time, both over volpath's: 0.21
+#: with 64, 0.15 with 128, 0.20 with 256, 0.24 with 512; but in bench_haze.py (120 x 90) 128 and
+#: 512 came out the same at equal time (0.273, 0.274) and 128's reference had fireflies (its own
+#: relative RMSE 0.90 against 0.23): 512 kept. Earlier (one pass with a reservoir per candidate),
+#: measured on the hazy random
 #: rig of benchmarks/bench_haze.py (fixtures aimed at random points of the floor, the hard case
 #: for a tree), 2000 camera segments: the second moment of ``w_j / pmf_j`` over that of the exact
 #: pmf (1: as good as exact) and the mean sum of the pmfs (the rest: walks into a cluster whose
@@ -62,7 +70,8 @@ __all__ = ['CLUSTER', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 #: step 2), the walk's own noise is most of what is left: haze alone, 300 fixtures, 80 x 60,
 #: 8 spp, squared error 0.0221 with 64, 0.0111 with 100, 0.0052 with 160, 0.0018 exact (one
 #: pass), time 1.1x, 1.5x, 1.8x, 2.0x volpath's: squared error x time 0.025, 0.016, 0.0093,
-#: 0.0039 (the exact pass 6x better at equal time); 3000 fixtures 2.7 with 64 and 2.3 with 512.
+#: 0.0039 (the exact pass 6x better at equal time: :data:`EXACT_MAX`); 3000 fixtures 2.7 with 64
+#: and 2.3 with 512.
 CLUSTER = 512
 #: Weight of the beam axes against the apex positions when the tree splits its fixtures
 #: (:func:`build_light_tree`'s ``direction_weight``; the rig's shadow rays use 0.5): a segment
@@ -151,8 +160,8 @@ class BeamTree:
 
     def nbytes(self):
         """Bytes of the tree's kernel arrays (32-bit entries)."""
-        cells = self.cells.nbytes() if self.cells is not None else 0
-        return 4 * (self.nodes * (3 + 3 + 1 + 3 + 1 + 1 + 4) + 2 * dr.width(self.order)) + cells
+        cells = self.cells.nbytes() if self.cells is not None else 0  # (their lists are in ``order``)
+        return 4 * (self.nodes * (3 + 3 + 1 + 3 + 1 + 1 + 4) + dr.width(self.order) + dr.width(self.rank)) + cells
 
     def node_weight(self, node, o, d, t_lo, t_hi, active):
         """The weight of tree node ``node`` on the segment (module docstring); 0 where the
@@ -184,8 +193,8 @@ class BeamTree:
     def _range(self, o, d, t_lo, t_hi, rng, active):
         """``(first, end, pmf)``: the range of ``order`` that the segment chooses from and the
         probability of having it: its cell's list (probability 1) where the segment is on a
-        camera ray (:meth:`.frustum.CameraCells.lookup`) and the list is at most ``cluster``
-        long, else the cluster that the walk reached."""
+        camera ray (:meth:`.frustum.CameraCells.lookup`) and the list is at most
+        :data:`EXACT_MAX` long, else the cluster that the walk reached."""
         listed, cell_first, cell_end = self._listed(o, d, t_hi, active)
         node, pmf = self._walk(o, d, t_lo, t_hi, rng, active & ~listed)
         walked = active & ~listed & (pmf > 0)
@@ -194,11 +203,11 @@ class BeamTree:
         return dr.select(listed, cell_first, first), dr.select(listed, cell_end, end), dr.select(listed, 1.0, pmf)
 
     def _listed(self, o, d, t_hi, active):
-        """``(listed, first, end)``: where the segment takes its cell's list (at most ``cluster`` long)."""
+        """``(listed, first, end)``: where the segment takes its cell's list (at most :data:`EXACT_MAX` long)."""
         if self.cells is None:
             return mi.Bool(False), mi.UInt32(0), mi.UInt32(0)
         listed, first, end = self.cells.lookup(o, d, t_hi, active)
-        return listed & (end - first <= self.cluster), first, end
+        return listed & (end - first <= EXACT_MAX), first, end
 
     @dr.syntax
     def _walk(self, o, d, t_lo, t_hi, rng, active):

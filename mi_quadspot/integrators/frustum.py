@@ -110,17 +110,34 @@ def _distance_to_cone(x, position, axis, cos_cutoff):
     return np.where(gap <= 0, 0.0, np.where(gap >= math.pi / 2, r, r * np.sin(np.minimum(gap, math.pi / 2))))
 
 
+#: Fixtures per NumPy chunk of :func:`cell_lists` (its temporaries: about 40 KiB per fixture).
+CHUNK = 256
+
+
 def cell_lists(column, view, box, cells_x=CELLS_X, pieces=PIECES):
     """``(start, index, shape)``: cell ``c`` (row-major, ``shape = (nx, ny)``) lists the fixtures
     ``index[start[c]:start[c + 1]]`` (NumPy, uint32) of the beam table's ``column`` (``position``,
     ``axis``, ``cos_cutoff`` widened) for the ``view`` (:func:`camera_view`) inside ``box`` (2 x 3:
-    the scene's bounding box with the view's origin in it). NumPy over all fixtures at once."""
+    the scene's bounding box with the view's origin in it). NumPy, :data:`CHUNK` fixtures at once."""
     nx, ny = _grid_shape(view['extent'], cells_x)
-    ext = np.array(view['extent'])
     p = np.asarray(column['position'], np.float64)
     a = np.asarray(column['axis'], np.float64)
     c = np.asarray(column['cos_cutoff'], np.float64)
     n = len(c)
+    marks = np.zeros((n, ny, nx), dtype=bool)
+    for lo in range(0, n, CHUNK):
+        part = slice(lo, min(lo + CHUNK, n))
+        marks[part] = _cells_of(p[part], a[part], c[part], view, box, (nx, ny), pieces)
+    cell, fixture = np.nonzero(marks.reshape(n, ny * nx).T)
+    start = np.searchsorted(cell, np.arange(nx * ny + 1)).astype(np.uint32)
+    return start, fixture.astype(np.uint32), (nx, ny)
+
+
+def _cells_of(p, a, c, view, box, shape, pieces):
+    """``(n, ny, nx)`` booleans: the cells each cone (apex ``p``, axis ``a``, ``cos_cutoff`` ``c``) may
+    be met in (:func:`cell_lists`)."""
+    nx, ny = shape
+    ext = np.array(view['extent'])
     wide = c <= math.cos(math.radians(WIDE_DEGREES))
     tan = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / np.where(wide, 1.0, c)
     length = _cut_lengths(p, a, np.where(wide, 0.0, tan), box)
@@ -161,10 +178,7 @@ def cell_lists(column, view, box, cells_x=CELLS_X, pieces=PIECES):
     # A cone that comes within ``clearance`` of O (or holds it) is in every cell: the part of a
     # frustum in front of O but nearer than ``near`` lies within ``clearance`` of O.
     everywhere = wide | (_distance_to_cone(view['origin'], p, a, c) < clearance)
-    marks = (marks | everywhere[:, None, None]) & ~missed[:, None, None]
-    cell, fixture = np.nonzero(marks.reshape(n, ny * nx).T)
-    start = np.searchsorted(cell, np.arange(nx * ny + 1)).astype(np.uint32)
-    return start, fixture.astype(np.uint32), (nx, ny)
+    return (marks | everywhere[:, None, None]) & ~missed[:, None, None]
 
 
 class CameraCells:
@@ -189,8 +203,9 @@ class CameraCells:
         dr.make_opaque(self.origin, self.frame, self.extent, self.box, self.scale)
 
     def nbytes(self):
-        """Bytes of the lookup's kernel arrays (32-bit entries)."""
-        return 4 * (self.nx * self.ny + 1 + self.entries)
+        """Bytes of the lookup's own kernel array (the cells' starts; the lists' ``entries`` fixture
+        indices are the tree's ``order``'s)."""
+        return 4 * (self.nx * self.ny + 1)
 
     def lookup(self, o, d, t_hi, active=True):
         """``(listed, first, end)``: lanes whose segment ``[., t_hi]`` of ``o + t d`` lies on a ray from

@@ -10,7 +10,8 @@ cone widened by :func:`.cones.widen`) and ``weight_j`` its axis intensity: the e
 integral of ``I / r^2`` (:func:`.equiangular.integral`) with the profile bounded by its axis
 value. A fixture whose cone the segment misses weighs 0 and is never chosen; one that lights a
 point of the segment always weighs more than 0. The fixture is chosen by a walk of a light tree
-over the cones (:mod:`.beamtree`: about ``2 log2(N / 512) + 512`` weights per segment, not N), which
+over the cones (:mod:`.beamtree`: about ``2 log2(N / 512) + 2 x 512`` weights per segment above 512
+fixtures, not N; on camera rays the fixtures of the ray's cell, :mod:`.frustum`), which
 follows ``w_j`` where a cluster of fixtures is reached and the tree's node weights above it,
 with its exact pmf, positive wherever ``w_j`` is.
 
@@ -23,7 +24,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import beams, cones, equiangular, frustum
-from .beamtree import CLUSTER, BeamTree
+from .beamtree import CLUSTER, EXACT_MAX, BeamTree
 
 __all__ = ['BeamTable']
 
@@ -47,7 +48,7 @@ _LISTS_MAX = 4
 def _camera_cells(scene, sensor, column):
     """``(view, box, lists)`` of :mod:`.frustum` for ``sensor`` (default: the scene's first), or
     None where its rays do not share one origin or the scene has no finite box. Built once per
-    content (the NumPy build takes about 20 ms per 100 fixtures)."""
+    content (the NumPy build: 30 ms at 300 fixtures, 0.17 s at 3000)."""
     if sensor is None:
         sensors = scene.sensors()
         sensor = sensors[0] if sensors else None
@@ -75,10 +76,11 @@ class BeamTable:
 
     ``count`` fixtures; fixture ``j`` is fixture ``local[j]`` of emitter ``owner[j]`` of
     ``emitters``. Built per render from the emitters' current parameters (its light tree reused
-    while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size).
+    while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size, by default
+the whole table up to :data:`.beamtree.EXACT_MAX` fixtures, :data:`.beamtree.CLUSTER` above).
     """
 
-    def __init__(self, scene, cluster=CLUSTER, sensor=None):
+    def __init__(self, scene, cluster=None, sensor=None):
         self.emitters = beams.beam_emitters(scene)
         rows = [beams.beam_cones(e) for e in self.emitters]
         sizes = [len(r['weight']) for r in rows]
@@ -94,6 +96,8 @@ class BeamTable:
         self.weight = _opaque(mi.Float, column['weight'])
         self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))
         self.local = _opaque(mi.UInt32, np.concatenate([np.arange(n) for n in sizes]).astype(np.uint32))
+        if cluster is None:  # the whole table up to EXACT_MAX fixtures, else the walk to CLUSTER
+            cluster = self.count if self.count <= EXACT_MAX else CLUSTER
         self.tree = BeamTree(self, column, _opaque, cluster, cells=_camera_cells(scene, sensor, column))
 
     def interval(self, j, o, d, t_lo, t_hi, active=True):

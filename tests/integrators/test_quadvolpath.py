@@ -277,7 +277,7 @@ def test_segment_tree_pmf(variant_llvm):
     fixture whose cone (tested point by point) the segment meets, on a camera ray across the
     stage, a ray along the floor and a short segment inside a beam."""
     from mi_quadspot.integrators.segments import BeamTable
-    cluster = 64  # (the default, beamtree.CLUSTER, would make 600 fixtures two clusters)
+    cluster = 64  # (the default, beamtree.CLUSTER = 512, would make 600 fixtures two clusters)
     table = BeamTable(_big_rig(600), cluster=cluster)
     assert table.count == 600 and table.count > 8 * cluster  # three levels or more above the clusters
     segments = [([0, -17, 4], [0.1, 1, -0.1], 0.0, 40.0), ([-12, 0.5, 0.3], [1, 0.05, 0], 0.0, 25.0),
