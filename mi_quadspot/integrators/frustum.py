@@ -12,9 +12,10 @@ the fixtures off its cell's list weigh 0 (:meth:`.segments.BeamTable.segment_wei
 pass over the list has the exact pmf of a pass over them all, at the cost of the list's length.
 
 The lists are conservative: the cone inside the box lies in the cone cut at an axial length
-``L`` beyond which its discs are outside the box (:func:`_cut_lengths`); that is cut into :data:`PIECES` frustums, each in the convex hull
-of its two end discs, each disc in a regular octagon around it (circumradius ``r / cos(pi / 8)``),
-so each piece is a frustum of an octagonal pyramid. Clipped to the half-space just in front of
+``L`` beyond which its discs are outside the box (:func:`_cut_lengths`); that is cut into
+:data:`PIECES` frustums, each in the convex hull of its two end discs, each disc in a regular
+octagon around it (circumradius ``r / cos(pi / 8)``), so each piece is a frustum of an
+octagonal pyramid. Clipped to the half-space just in front of
 ``O`` (rays through the grid go forward), its shadow on the plane lies in the polygon of its
 projected corners and edge crossings (the projection of a convex set in front of ``O`` is
 convex) and so in their bounding box, widened by :data:`CELL_MARGIN`. A cone within 1e-4 of the
@@ -34,7 +35,7 @@ __all__ = ['CELLS_X', 'PIECES', 'WIDE_DEGREES', 'camera_view', 'cell_lists', 'Ca
 
 #: Cells across the image plane (the rows follow its aspect ratio).
 CELLS_X = 32
-#: Frustums per cone between its apex and the box's far side.
+#: Frustums per cone between its apex and where it leaves the box.
 PIECES = 8
 #: A cone this wide or wider (half angle, degrees) is in every cell.
 WIDE_DEGREES = 75.0
