@@ -98,24 +98,36 @@ def node_cones(tree):
     return {'apex': apex, 'cos_cutoff': np.where(narrow, cos_cutoff, -1.0), 'center': center, 'radius': radius}
 
 
-#: Trees built lately, by the bytes of the columns they were built from (a BeamTable is made per
-#: render; the NumPy build took 0.6 s at 3000 fixtures, longer than a small render).
-_BUILT = {}
-_BUILT_MAX = 4
+class Recent:
+    """What was built lately from NumPy arrays, by their bytes, the oldest forgotten beyond
+    ``size`` (a BeamTable is made per render; its NumPy builds can take longer than a small
+    render: the tree 0.6 s at 3000 fixtures)."""
+
+    def __init__(self, size=4):
+        self.size, self.store = size, {}
+
+    def get(self, arrays, build):
+        """``build()``'s result for the content of ``arrays``, built once per content."""
+        key = b''.join(np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in arrays)
+        if key not in self.store:
+            while len(self.store) >= self.size:
+                del self.store[next(iter(self.store))]
+            self.store[key] = build()
+        return self.store[key]
+
+
+#: Trees built lately, by the columns they were built from.
+_BUILT = Recent()
 
 
 def _built(column):
     """``(tree, node_cones(tree))`` for the beam table's NumPy ``column``, built once per content."""
-    key = b''.join(np.ascontiguousarray(column[k], dtype=np.float64).tobytes()
-                   for k in ('position', 'axis', 'cos_cutoff', 'weight'))
-    if key not in _BUILT:
+    def build():
         theta_e = np.arccos(np.clip(column['cos_cutoff'], -1.0, 1.0))
         tree = build_light_tree(column['position'], column['axis'], theta_e, column['weight'],
                                 direction_weight=DIRECTION_WEIGHT)
-        while len(_BUILT) >= _BUILT_MAX:
-            del _BUILT[next(iter(_BUILT))]
-        _BUILT[key] = (tree, node_cones(tree))
-    return _BUILT[key]
+        return tree, node_cones(tree)
+    return _BUILT.get([column[k] for k in ('position', 'axis', 'cos_cutoff', 'weight')], build)
 
 
 #: The largest float32 below 1.

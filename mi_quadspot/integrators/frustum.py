@@ -66,7 +66,7 @@ def camera_view(sensor):
     w = o - origin
     if np.linalg.norm(np.cross(w, d), axis=1).max() > 1e-6 * scale or np.any(np.einsum('ij,ij->i', w, d) < -1e-6 * scale):
         return None
-    z = d[0] / np.linalg.norm(d[0])
+    z = d[0]
     x = np.cross([0.0, 0.0, 1.0] if abs(z[2]) < 0.9 else [1.0, 0.0, 0.0], z)
     x /= np.linalg.norm(x)
     frame = np.array([x, np.cross(z, x), z])

@@ -274,12 +274,13 @@ class QuadVolpath:
         return dr.select(active & dr.isfinite(g), dr.maximum(g, 0.0), 0.0), mei, value, to_light, dist, mis
 
     @dr.syntax
-    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, candidates, group, channel, free,
-                     active):
+    def _equiangular(self, scene, sampler, table, medium, ray, t_lo, t_hi, candidates, group, fixed, channel,
+                     free, active):
         """Step 2 of the module docstring for the segment ``[t_lo, t_hi]`` of ``ray``.
 
         ``candidates``: the segment's stratified candidates (:meth:`.BeamTable.select_strata`);
-        this estimate takes every ``beam_samples``-th of them from ``group`` on. Candidate ``i``
+        this estimate takes every ``beam_samples``-th of them from ``group`` on; ``fixed``: the
+        segment's medium coefficients (:meth:`_coefficients`). Candidate ``i``
         is fixture ``k_i`` (pmf ``P_k_i``) at the equi-angular distance ``t_i`` of its ``xi_i`` in
         its clipped interval (the candidates of one fixture evenly spread over it); the candidates
         are resampled in proportion to ``g^ / (P_k p_ea)`` (resampled importance sampling, Talbot
@@ -292,7 +293,6 @@ class QuadVolpath:
         active = mi.Bool(active)
         mine = candidates[group::self.m_beam_samples]
         m = len(mine)
-        fixed = self._coefficients(medium, ray, active)
         u_pick = sampler.next_1d(active)
         total = mi.Float(0.0)
         chosen_t = mi.Float(0.0)
@@ -399,9 +399,10 @@ class QuadVolpath:
                                                         strata=self.m_beam_samples * c, draws=1)
                 k_ff[new_segment] = drawn[0][0]
                 pmf_ff[new_segment] = dr.select(lit, drawn[0][1], 0.0)
+                fixed = self._coefficients(medium, ray, lit)
                 for b in range(self.m_beam_samples):  # step 2, M times (unrolled: M is small)
                     L[lit] += throughput * (1.0 / self.m_beam_samples) * self._equiangular(
-                        scene, sampler, table, medium, ray, seg_lo, seg_hi, candidates, b,
+                        scene, sampler, table, medium, ray, seg_lo, seg_hi, candidates, b, fixed,
                         channel, seg_free, lit)
 
             # Free flight (delta tracking); a segment without collisions is crossed with weight T.

@@ -24,7 +24,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import beams, cones, equiangular, frustum
-from .beamtree import CLUSTER, EXACT_MAX, BeamTree
+from .beamtree import CLUSTER, EXACT_MAX, BeamTree, Recent
 
 __all__ = ['BeamTable']
 
@@ -40,9 +40,8 @@ def _opaque(cls, columns):
     return value
 
 
-#: Camera-ray lists built lately (:func:`_camera_cells`), by the bytes of what they depend on.
-_LISTS = {}
-_LISTS_MAX = 4
+#: Camera-ray lists built lately (:func:`_camera_cells`), by what they depend on.
+_LISTS = Recent()
 
 
 def _camera_cells(scene, sensor, column):
@@ -61,14 +60,9 @@ def _camera_cells(scene, sensor, column):
     box = np.array([np.minimum(bbox.min, view['origin']), np.maximum(bbox.max, view['origin'])], dtype=np.float64)
     pad = 1e-3 * max(1.0, float(np.abs(box).max()))
     box = box + [[-pad], [pad]]
-    key = b''.join(np.ascontiguousarray(v, dtype=np.float64).tobytes() for v in
-                   (column['position'], column['axis'], column['cos_cutoff'], view['origin'], view['frame'],
-                    view['extent'], box))
-    if key not in _LISTS:
-        while len(_LISTS) >= _LISTS_MAX:
-            del _LISTS[next(iter(_LISTS))]
-        _LISTS[key] = frustum.cell_lists(column, view, box)
-    return view, box, _LISTS[key]
+    lists = _LISTS.get([column['position'], column['axis'], column['cos_cutoff'], view['origin'], view['frame'],
+                        view['extent'], box], lambda: frustum.cell_lists(column, view, box))
+    return view, box, lists
 
 
 class BeamTable:
@@ -76,8 +70,10 @@ class BeamTable:
 
     ``count`` fixtures; fixture ``j`` is fixture ``local[j]`` of emitter ``owner[j]`` of
     ``emitters``. Built per render from the emitters' current parameters (its light tree reused
-    while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size, by default
-the whole table up to :data:`.beamtree.EXACT_MAX` fixtures, :data:`.beamtree.CLUSTER` above).
+    while the cones are the same, :mod:`.beamtree`; ``cluster``: the walk's cluster size, by
+    default the whole table up to :data:`.beamtree.EXACT_MAX` fixtures, :data:`.beamtree.CLUSTER`
+    above; ``sensor``: the camera of the camera rays' lists, :mod:`.frustum`, by default the
+    scene's first).
     """
 
     def __init__(self, scene, cluster=None, sensor=None):
@@ -122,8 +118,8 @@ the whole table up to :data:`.beamtree.EXACT_MAX` fixtures, :data:`.beamtree.CLU
 
     def select(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
         """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
-        each with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): one walk
-        of the light tree, ``draws`` reservoirs in its cluster (:meth:`.BeamTree.sample`)."""
+        each with the pmf :meth:`pmf` (pmf 0 where the walk met no cone of the segment): the
+        independent draws of :meth:`select_strata` (:meth:`.BeamTree.sample`)."""
         return self.tree.sample(o, d, t_lo, t_hi, xi, active, draws=draws)
 
     def select_strata(self, o, d, t_lo, t_hi, xi, active=True, strata=16, draws=1):
