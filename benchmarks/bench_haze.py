@@ -22,7 +22,10 @@ environment or in BPY_PATH; the benchmark does not download it): where it import
 at 10, 60 and 300 fixtures as Cycles spot lights (:data:`CYCLES_SPOTS`), each renderer against
 its own reference (:func:`compare_cycles`); where it does not, skipped with the reason
 (:func:`cycles_status`). Peak memory of both integrators per fixture count
-(a fresh process each). ``--breakdown``: the squared error of the haze alone and the floor alone;
+(a fresh process each). The pixel floor of the rig's rows (:func:`pixel_floor`): the noise an
+estimator exact along each camera ray would still have, the pixel integral's. The rig at 60 and
+300 fixtures and the narrow beams again with the stratified pixel sampler of hazy stage plots
+(``stage.scene.HAZE_SAMPLER``) for both integrators. ``--breakdown``: the squared error of the haze alone and the floor alone;
 ``--variants``: quadvolpath's options (beam_samples, candidates) against its defaults.
 
 Run ``python benchmarks/bench_haze.py [--quick] [--full]``; writes benchmarks/RESULTS_haze.md.
@@ -49,6 +52,9 @@ REF_FACTOR = 16
 #: short of its mean and is a noisy figure (squared relative error over four seeds at 80 x 60, mean
 #: +- standard error: 300 fixtures 0.84 +- 0.09; 2-5 degree beams 609 +- 480, quadvolpath 1.24 +- 0.05).
 ERROR_SEEDS = 8
+#: The pixel sampler of the hazy rig's scenes: Mitsuba's default ``independent`` (the main table),
+#: or for the stratified rows the one hazy stage plots use (``stage.scene.HAZE_SAMPLER``).
+SAMPLER = 'independent'
 
 
 def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **options):
@@ -61,7 +67,7 @@ def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **o
                         'to_world': T.look_at(origin=[0, -17, 4], target=[0, 0, 2.5], up=[0, 0, 1]),
                         'film': {'type': 'hdrfilm', 'width': res[0], 'height': res[1],
                                  'rfilter': {'type': 'box'}, 'pixel_format': 'rgb'},
-                        'sampler': {'type': 'independent', 'sample_count': spp}},
+                        'sampler': {'type': SAMPLER, 'sample_count': spp}},
              'floor': {'type': 'rectangle', 'to_world': T.scale([10, 10, 1]), 'bsdf': {'type': 'diffuse'}},
              'rig': rig_dict(rig_rows(count, kinds=kinds))}
     if not floor:
@@ -127,9 +133,11 @@ def rel_rmse_of_many(images, ref):
     return math.sqrt(max(float(mse.mean()), 0.0)) / float(np.mean(image_ref)), spread
 
 
-def compare(name, make, spp_q, spp_v, reps, log, save=None):
+def compare(name, make, spp_q, spp_v, reps, log, save=None, floor=False):
     """RMSE of both against a quadvolpath reference (its variance subtracted); interleaved times; the
-    equal-time ratio."""
+    equal-time ratio; ``floor``: also quadvolpath's pixel floor (:func:`pixel_floor`, box filter
+    scenes) and the equal-time ratio an estimator exact along each ray would reach at volpath's
+    time per sample (the floor over volpath's RMSE)."""
     t0 = time.time()
     q, v = make('quadvolpath', spp_q), make('volpath', spp_v)
     ref = reference(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR)
@@ -149,13 +157,24 @@ def compare(name, make, spp_q, spp_v, reps, log, save=None):
     row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, spread_q=spread_q, spread_v=spread_v,
                time_ratio=t_ratio,
                per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference_image.mean()),
-               mean_v=float(image_v.mean()), rmse_ref=e_ref, seconds=time.time() - t0)
+               mean_v=float(image_v.mean()), rmse_ref=e_ref, sampler=SAMPLER)
+    if floor:
+        row['floor'], row['floor_share'], row['floor_spread'] = pixel_floor(q, spp_q)
+        row['floor_bound'] = row['floor'] / e_v
+    row['seconds'] = time.time() - t0
     log(f"{name}: rmse quadvolpath {e_q:.4f} (+-{spread_q:.0%} in its square, {spp_q} spp) volpath {e_v:.4f} "
         f"(+-{spread_v:.0%}, {spp_v} spp), reference's own "
         f"{e_ref:.4f}; time q/v "
         f"{fmt_ratio(t_ratio)}; per sample {fmt_ratio(per_sample)}; equal-time rmse ratio {equal_time:.3f} "
-        f"[{row['seconds']:.0f} s]")
+        f"{pixel_floor_text(row)}[{row['seconds']:.0f} s]")
     return row
+
+
+def pixel_floor_text(row):
+    if 'floor' not in row:
+        return ''
+    return (f"pixel floor {row['floor']:.4f} (+-{row['floor_spread']:.0%}; {row['floor_share']:.0%} of quadvolpath's "
+            f"noise), floor / volpath {row['floor_bound']:.3f} ")
 
 
 def run(args, log):
@@ -166,13 +185,22 @@ def run(args, log):
     counts = [10, 60, 300] + ([3000] if args.full else [])
     for count in counts:
         rows.append(compare(f'random rig, {count} fixtures', lambda i, s, c=count: hazy_rig(c, res, s, i),
-                            spp, spp, reps, log))
+                            spp, spp, reps, log, floor=count <= 300))
     narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
     rows.append(compare('narrow beams (2-5 degrees), 60 fixtures',
-                        lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log))
+                        lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log, floor=True))
+    # The same rows with the stratified pixel sampler of hazy stage plots (stage.scene.HAZE_SAMPLER).
+    global SAMPLER
+    from mi_quadspot.stage.scene import HAZE_SAMPLER
+    SAMPLER = HAZE_SAMPLER
+    stratified = [compare(f'random rig, {count} fixtures', lambda i, s, c=count: hazy_rig(c, res, s, i),
+                          spp, spp, reps, log) for count in (60, 300)]
+    stratified.append(compare('narrow beams (2-5 degrees), 60 fixtures',
+                              lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log))
+    SAMPLER = 'independent'
     theatre_res = (80, 50) if args.quick else (160, 100)
     rows.append(compare('theatre (scene_objects.mvr), 72 beams', lambda i, s: theatre(theatre_res, s, i),
-                        8 if args.quick else 32, 64 if args.quick else 256, max(2, reps - 2), log,
+                        8 if args.quick else 36, 64 if args.quick else 256, max(2, reps - 2), log,
                         save=None if args.quick else os.path.join(os.path.dirname(HERE), 'docs', 'images',
                                                                   'theatre_haze')))
     # Without haze: quadvolpath where there is no medium, against volpath and path.
@@ -185,7 +213,7 @@ def run(args, log):
     mem = memory(counts, res, spp, log)
     reason = cycles_status()
     cycles = reason or [compare_cycles(c, res, spp, reps, log) for c in (10, 60, 300)]
-    return rows, no_haze, mem, cycles, res, spp
+    return rows, stratified, no_haze, mem, cycles, res, spp
 
 
 def breakdown(count, kinds, res, spp, reps, log):
@@ -222,6 +250,50 @@ def breakdown(count, kinds, res, spp, reps, log):
     log(f"breakdown {count} fixtures{' (narrow)' if kinds else ''}: " + '; '.join(
         f"{k}: {fmt_ratio(v) if isinstance(v, dict) else f'{v:.4g}'}" for k, v in out.items()))
     return out
+
+
+def pixel_floor(scene, spp, positions=32, reps=16, seed=0):
+    """The relative RMSE at ``spp`` samples per pixel of an estimator exact along each camera ray:
+    the pixel integral's own noise, which no choice of distances or fixtures along the ray removes.
+
+    ``positions`` sub-pixel positions per pixel (uniform, as Mitsuba's ``independent`` sampler
+    draws them; the rig's box filter weighs them alike) each get ``reps`` independent estimates by
+    the scene's integrator (``Integrator.sample`` on the sensor's rays), whose mean is the ray's
+    value m(x) up to a variance s^2 / reps. Per pixel, the variance of m over the positions (its
+    sample variance less the mean of s^2 / reps) over ``spp`` is what a render of ``spp`` samples
+    would still have; its mean over the pixels and channels, rooted, over the image's mean. Also
+    returns the share of that floor in the integrator's own noise at ``spp`` (its per-ray variance
+    s^2 and the floor together) and the floor's squared error's standard error over the pixels,
+    relative (the lamps' pixels make it heavy-tailed)."""
+    import mitsuba as mi
+    sensor = scene.sensors()[0]
+    width, height = sensor.film().crop_size()
+    n = width * height * positions
+    rng = np.random.default_rng(seed)
+    pixel = np.arange(n) // positions
+    u = (pixel % width + rng.random(n)) / width
+    v = (pixel // width + rng.random(n)) / height
+    ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(u, v), mi.Point2f(0.5, 0.5))
+    media = [m for shape in scene.shapes() for m in (shape.interior_medium(),) if m is not None]
+    medium = media[0] if media else None  # the hazy rig's camera is inside its box of haze
+    integrator, sampler = scene.integrator(), mi.load_dict({'type': 'independent'})
+    s1 = np.zeros((n, 3))
+    s2 = np.zeros((n, 3))
+    for k in range(reps):
+        sampler.seed(seed * 1000 + k + 1, n)
+        value, _, _ = integrator.sample(scene, sampler, ray, medium, mi.Bool(True))
+        value = np.array(mi.Color3f(value), dtype=np.float64).T
+        s1 += value
+        s2 += value ** 2
+    mean = s1 / reps
+    per_ray = np.maximum(s2 - reps * mean ** 2, 0.0) / (reps - 1)  # s^2, an estimate's variance given its ray
+    mean, per_ray = mean.reshape(-1, positions, 3), per_ray.reshape(-1, positions, 3)
+    between = (mean.var(axis=1, ddof=1) - per_ray.mean(axis=1) / reps).mean(axis=1)  # Var_x m(x) per pixel
+    floor = float(np.mean(between)) / spp
+    spread = float(between.std(ddof=1) / math.sqrt(len(between))) / spp / max(floor, 1e-30)
+    own = float(np.mean(per_ray)) / spp
+    scale = float(np.mean(mean))
+    return math.sqrt(max(floor, 0.0)) / scale, floor / max(floor + own, 1e-30), spread
 
 
 #: quadvolpath's options compared by --variants, against the defaults.
@@ -457,7 +529,17 @@ def _machine():
     return info if isinstance(info, str) else ', '.join(f'{k} {v}' for k, v in info.items())
 
 
-def write(rows, no_haze, mem, cycles, res, spp, args, path):
+_HEADER = ('| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | reference | time q / v | '
+           'time per sample q / v | equal-time RMSE q / v |', '|---|---|---|---|---|---|---|---|')
+
+
+def _row_line(r):
+    return (f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} (±{r['spread_q']:.0%}) | "
+            f"{r['rmse_v']:.4f} (±{r['spread_v']:.0%}) | {r['rmse_ref']:.4f} | {fmt_ratio(r['time_ratio'])} | "
+            f"{fmt_ratio(r['per_sample'])} | {r['equal_time']:.3f} |")
+
+
+def write(rows, stratified, no_haze, mem, cycles, res, spp, args, path):
     lines = ['# quadvolpath against volpath in haze (benchmarks/bench_haze.py)', '',
              f"Run: `python benchmarks/bench_haze.py{' --quick' if args.quick else ''}"
              f"{' --full' if args.full else ''}`, {time.strftime('%Y-%m-%d %H:%M')}; "
@@ -469,13 +551,21 @@ def write(rows, no_haze, mem, cycles, res, spp, args, path):
              f'errors, each the mean over {ERROR_SEEDS} renders (seeds); in brackets the standard error of that '
              'mean squared error, relative. Equal-time ratio = RMSE ratio x sqrt(time ratio); below 1 quadvolpath '
              'wins.',
-             '', '| scene | spp q / v | rel. RMSE quadvolpath | rel. RMSE volpath | reference | time q / v | '
-             'time per sample q / v | equal-time RMSE q / v |', '|---|---|---|---|---|---|---|---|']
-    for r in rows:
-        lines.append(f"| {r['name']} | {r['spp_q']} / {r['spp_v']} | {r['rmse_q']:.4f} (±{r['spread_q']:.0%}) | "
-                     f"{r['rmse_v']:.4f} (±{r['spread_v']:.0%}) | "
-                     f"{r['rmse_ref']:.4f} | {fmt_ratio(r['time_ratio'])} | {fmt_ratio(r['per_sample'])} | "
-                     f"{r['equal_time']:.3f} |")
+             '', *_HEADER]
+    lines += [_row_line(r) for r in rows]
+    floors = [r for r in rows if 'floor' in r]
+    lines += ['', "The pixel floor (`pixel_floor`): the relative RMSE at the same samples of an estimator "
+              "exact along each camera ray, the noise of the pixel integral alone (32 positions per pixel, 16 "
+              "quadvolpath estimates each); in brackets its standard error over the pixels, relative; its share "
+              "of quadvolpath's noise; and the floor over volpath's RMSE, the equal-time ratio such an estimator "
+              "would reach at volpath's time per sample:", '',
+              "| scene | pixel floor | share of quadvolpath's noise | floor / volpath |", '|---|---|---|---|']
+    lines += [f"| {r['name']} | {r['floor']:.4f} (±{r['floor_spread']:.0%}) | {r['floor_share']:.0%} | "
+              f"{r['floor_bound']:.3f} |" for r in floors]
+    if stratified:
+        lines += ['', f"With the stratified pixel sampler of hazy stage plots (`{stratified[0]['sampler']}`, "
+                  "stage.scene.HAZE_SAMPLER) for both integrators and the reference, the same seeds:", '',
+                  *_HEADER] + [_row_line(r) for r in stratified]
     lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "
               f"quadvolpath / volpath {fmt_ratio(no_haze['quadvolpath/volpath'])}, quadvolpath / path "
               f"{fmt_ratio(no_haze['quadvolpath/path'])} (median [quartiles] of interleaved rounds).", '',
@@ -523,8 +613,8 @@ def main():
         for count, kinds in ((300, None), (60, narrow)):
             breakdown(count, kinds, (80, 60), 8, 3, lambda s: print(s, flush=True))
         return
-    rows, no_haze, mem, cycles, res, spp = run(args, lambda s: print(s, flush=True))
-    write(rows, no_haze, mem, cycles, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
+    rows, stratified, no_haze, mem, cycles, res, spp = run(args, lambda s: print(s, flush=True))
+    write(rows, stratified, no_haze, mem, cycles, res, spp, args, os.path.join(HERE, 'RESULTS_haze.md'))
 
 
 if __name__ == '__main__':

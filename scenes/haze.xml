@@ -29,7 +29,8 @@
             <lookat origin="0, -8, 2.2" target="0, 1, 1.8" up="0, 0, 1"/>
         </transform>
         <ref name="medium" id="haze"/>
-        <sampler type="independent">
+        <!-- stratified pixel positions: the lamps' glow and the thin beams are the pixel integral's noise -->
+        <sampler type="multijitter">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

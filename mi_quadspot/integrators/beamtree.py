@@ -47,11 +47,17 @@ from ..emitters.selection.bvh import build_light_tree
 from . import cones, equiangular
 from .frustum import CameraCells
 
-__all__ = ['CLUSTER', 'EXACT_MAX', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
+__all__ = ['CLUSTER', 'EXACT_MAX', 'LIST_MAX', 'DIRECTION_WEIGHT', 'node_cones', 'BeamTree']
 
-#: A table of at most this many fixtures, and a camera ray's list (:mod:`.frustum`) of at most
-#: this many, is chosen from exactly (two passes over it, no walk); above it the walk runs.
+#: A table of at most this many fixtures is chosen from exactly (two passes over it, no walk);
+#: above it the walk runs.
 EXACT_MAX = 512
+#: A camera ray's list (:mod:`.frustum`) of at most this many fixtures is chosen from exactly; a
+#: longer one takes the walk. The walk's estimated node weights are most of the noise at 3000
+#: fixtures (hazy random rig, lists of 838 on average, 120 x 90, 8 spp): exact lists up to 4096
+#: instead of 512 took quadvolpath's relative RMSE 0.222 -> 0.129 for 2.3x the time per sample,
+#: equal-time RMSE against volpath 0.298 -> 0.262.
+LIST_MAX = 4096
 #: The walk stops at a node of at most this many fixtures and chooses among them exactly. With
 #: the stratified candidates' two passes over the cluster: 3000 fixtures of the hazy random rig,
 #: 80 x 60, 8 spp, the squared error (mean of 4 renders) times the time, both over volpath's: 0.21
@@ -206,7 +212,7 @@ class BeamTree:
         """``(first, end, pmf)``: the range of ``order`` that the segment chooses from and the
         probability of having it: its cell's list (probability 1) where the segment is on a
         camera ray (:meth:`.frustum.CameraCells.lookup`) and the list is at most
-        :data:`EXACT_MAX` long, else the cluster that the walk reached."""
+        :data:`LIST_MAX` long, else the cluster that the walk reached."""
         listed, cell_first, cell_end = self._listed(o, d, t_hi, active)
         node, pmf = self._walk(o, d, t_lo, t_hi, rng, active & ~listed)
         walked = active & ~listed & (pmf > 0)
@@ -215,11 +221,11 @@ class BeamTree:
         return dr.select(listed, cell_first, first), dr.select(listed, cell_end, end), dr.select(listed, 1.0, pmf)
 
     def _listed(self, o, d, t_hi, active):
-        """``(listed, first, end)``: where the segment takes its cell's list (at most :data:`EXACT_MAX` long)."""
+        """``(listed, first, end)``: where the segment takes its cell's list (at most :data:`LIST_MAX` long)."""
         if self.cells is None:
             return mi.Bool(False), mi.UInt32(0), mi.UInt32(0)
         listed, first, end = self.cells.lookup(o, d, t_hi, active)
-        return listed & (end - first <= EXACT_MAX), first, end
+        return listed & (end - first <= LIST_MAX), first, end
 
     @dr.syntax
     def _walk(self, o, d, t_lo, t_hi, rng, active):

@@ -18,11 +18,14 @@ octagon around it (circumradius ``r / cos(pi / 8)``), so each piece is a frustum
 octagonal pyramid. Clipped to the half-space just in front of
 ``O`` (rays through the grid go forward), its shadow on the plane lies in the polygon of its
 projected corners and edge crossings (the projection of a convex set in front of ``O`` is
-convex) and so in their bounding box, widened by :data:`CELL_MARGIN`. A cone within 1e-4 of the
+convex) and so in their bounds along u, v and the :data:`OBLIQUE` directions (a 16-sided
+k-DOP); a cell is marked unless one of these directions separates it (widened by
+:data:`CELL_MARGIN`) from those bounds. A cone within 1e-4 of the
 scene's size of ``O`` (the camera in a beam) or of :data:`WIDE_DEGREES` or more puts the fixture
 in every cell. Lanes whose ray does not pass through ``O``, leaves the grid
 (a filter's margin beyond the film), or ends outside the box (a ray that escapes: an unbounded
-segment) are not looked up (:meth:`CameraCells.lookup` says which); they keep the light tree.
+segment) are not looked up (:meth:`CameraCells.lookup` says which), and a list longer than
+:data:`.beamtree.LIST_MAX` is not taken; those keep the light tree.
 """
 
 import math
@@ -31,7 +34,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-__all__ = ['CELLS_X', 'PIECES', 'WIDE_DEGREES', 'camera_view', 'cell_lists', 'CameraCells']
+__all__ = ['CELLS_X', 'PIECES', 'OBLIQUE', 'WIDE_DEGREES', 'camera_view', 'cell_lists', 'CameraCells']
 
 #: Cells across the image plane (the rows follow its aspect ratio).
 CELLS_X = 32
@@ -39,6 +42,10 @@ CELLS_X = 32
 PIECES = 8
 #: A cone this wide or wider (half angle, degrees) is in every cell.
 WIDE_DEGREES = 75.0
+#: Directions on the image plane (radians from its u axis) along which each piece's polygon is
+#: bounded besides u and v (a 16-sided k-DOP: a thin beam seen at a slant no longer marks the
+#: whole box around it).
+OBLIQUE = tuple(k * math.pi / 8 for k in (1, 2, 3, 5, 6, 7))
 #: The plane extent beyond the film's corners that is still looked up (a filter's margin).
 MARGIN = 1.25
 #: Each piece's box on the plane widened by this fraction of a cell: the lookup's float32
@@ -175,7 +182,21 @@ def _cells_of(p, a, c, view, box, shape, pieces):
     hi = np.floor((np.where(seen[..., None], hi_uv, 0.0) / ext * 0.5 + 0.5) * (nx, ny) + CELL_MARGIN)
     in_x = (np.arange(nx) >= lo[..., :1]) & (np.arange(nx) <= hi[..., :1]) & seen[..., None]  # (n, pieces, nx)
     in_y = (np.arange(ny) >= lo[..., 1:]) & (np.arange(ny) <= hi[..., 1:])
-    marks = np.any(in_y[..., :, None] & in_x[..., None, :], axis=1)  # (n, ny, nx)
+    inside = in_y[..., :, None] & in_x[..., None, :]  # (n, pieces, ny, nx): the box of each piece's polygon
+    # The polygon's extent along the oblique directions too (a k-DOP): a cell outside it along one
+    # of them is off the polygon (a separating axis), so it is not marked.
+    half = ext / (nx, ny) * (1.0 + 2.0 * CELL_MARGIN)  # a cell's half size on the plane, widened
+    centre_u = ((np.arange(nx) + 0.5) / nx * 2.0 - 1.0) * ext[0]
+    centre_v = ((np.arange(ny) + 0.5) / ny * 2.0 - 1.0) * ext[1]
+    for angle in OBLIQUE:
+        n_uv = np.array([math.cos(angle), math.sin(angle)])
+        along = uv @ n_uv  # (n, pieces, points)
+        p_lo = np.where(valid, along, np.inf).min(axis=2)[..., None, None]
+        p_hi = np.where(valid, along, -np.inf).max(axis=2)[..., None, None]
+        cell = centre_v[:, None] * n_uv[1] + centre_u[None, :] * n_uv[0]  # (ny, nx)
+        reach = half[0] * abs(n_uv[0]) + half[1] * abs(n_uv[1])
+        inside &= (p_hi >= cell - reach) & (p_lo <= cell + reach)
+    marks = np.any(inside, axis=1)  # (n, ny, nx)
     # A cone that comes within ``clearance`` of O (or holds it) is in every cell: the part of a
     # frustum in front of O but nearer than ``near`` lies within ``clearance`` of O.
     everywhere = wide | (_distance_to_cone(view['origin'], p, a, c) < clearance)

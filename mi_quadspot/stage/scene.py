@@ -44,6 +44,14 @@ MATERIAL_REFLECTANCE = 0.5
 #: Horizontal field of view of the camera, degrees.
 CAMERA_FOV = 60.0
 
+#: The pixel sampler of a hazy plot: stratified positions in the pixel (Mitsuba's correlated
+#: multi-jittered sampler). A lamp's glow in haze grows as 1 / D toward the lamp and narrow beams
+#: and their spots are a pixel or two wide, so most of quadvolpath's noise there is the pixel
+#: integral's, which no estimator along the ray removes (benchmarks/RESULTS_haze.md: 2-5 degree
+#: beams 4.6x less squared error than with ``independent`` at the same samples, 300 fixtures 1.3x).
+#: It may raise a count to a near-square grid of strata (32 -> 35; 8, 16, 64, 100, 256 stay).
+HAZE_SAMPLER = 'multijitter'
+
 #: Depth (m) below the lowest downward beam at which the floor goes when that beam leaves at or
 #: below z = 0 (a plot drawn with its origin at the grid, not at the stage floor).
 FLOOR_DROP = 5.0
@@ -254,7 +262,8 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     Parameter ``haze`` (float or None): ``sigma_t`` (1/m) of a homogeneous
     medium around everything, rendered with ``quadvolpath`` (distances sampled
     toward the beams; :mod:`mi_quadspot.integrators`) in JIT variants that are
-    not polarized, else Mitsuba's ``volpath``; None: no medium (``path``).
+    not polarized, else Mitsuba's ``volpath``, and the pixel sampler
+    :data:`HAZE_SAMPLER`; None: no medium (``path``, ``independent``).
     Parameter ``max_depth`` (int or None): the integrator's path depth (default 4
     with ``path``, 3 in haze).
     Parameter ``markers`` (bool): also render the FocusPoints' marker models.
@@ -288,7 +297,7 @@ def scene_dict(plot, mesh_dir, rig='auto', camera='auto', resolution=(640, 480),
     sensor = {'type': 'perspective', 'fov': CAMERA_FOV, 'fov_axis': 'x',
               'to_world': mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=target.tolist(),
                                                          up=up.tolist()),
-              'sampler': {'type': 'independent', 'sample_count': int(spp)},
+              'sampler': {'type': 'independent' if haze is None else HAZE_SAMPLER, 'sample_count': int(spp)},
               'film': {'type': 'hdrfilm', 'width': int(width), 'height': int(height),
                        'rfilter': {'type': 'gaussian'}}}
     if haze is not None:
@@ -353,7 +362,7 @@ def load_stage(plot, **options):
 # ---------------------------------------------------------------------------
 
 _TAGS = {'path': 'integrator', 'volpath': 'integrator', 'quadvolpath': 'integrator', 'perspective': 'sensor',
-         'independent': 'sampler', 'hdrfilm': 'film', 'gaussian': 'rfilter', 'box': 'rfilter',
+         'independent': 'sampler', HAZE_SAMPLER: 'sampler', 'hdrfilm': 'film', 'gaussian': 'rfilter', 'box': 'rfilter',
          'diffuse': 'bsdf', 'null': 'bsdf', 'ply': 'shape', 'cube': 'shape',
          'homogeneous': 'medium', 'hg': 'phase', 'quadspot': 'emitter', 'quadrig': 'emitter',
          'regular': 'spectrum'}

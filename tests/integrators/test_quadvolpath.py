@@ -27,6 +27,8 @@ mi = pytest.importorskip('mitsuba')
 
 dr = pytest.importorskip('drjit')
 
+from mi_quadspot.stage.scene import HAZE_SAMPLER  # noqa: E402
+
 
 SIGMA_T, ALBEDO = 0.2, 0.5
 
@@ -131,10 +133,10 @@ def test_single_scattering_of_several_beams_matches_quadrature(variant_llvm):
         _assert_meter_matches(scene, i, sum(parts))
 
 
-def _stage(integrator, spp, grid, width=24, height=16, area=True):
+def _stage(integrator, spp, grid, width=24, height=16, area=True, sampler='independent'):
     """Six rig fixtures, two separate quadspots (soft, hard), an area light (unless ``area=False``),
     a floor with the haze on both sides, HG g = 0.4, albedo 0.8, in a box of homogeneous or grid
-    haze, camera inside."""
+    haze, camera inside; ``sampler``: the pixel sampler's type."""
     from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     T = _T()
     rng = np.random.default_rng(3)
@@ -153,7 +155,7 @@ def _stage(integrator, spp, grid, width=24, height=16, area=True):
         'type': 'scene', 'integrator': integrator, 'haze': haze,
         'sensor': {'type': 'perspective', 'fov': 60, 'medium': ref,
                    'to_world': T.look_at(origin=[0, -7, 2], target=[0, 0, 1.5], up=[0, 0, 1]),
-                   'sampler': {'type': 'independent', 'sample_count': spp},
+                   'sampler': {'type': sampler, 'sample_count': spp},
                    'film': {'type': 'hdrfilm', 'width': width, 'height': height, 'rfilter': {'type': 'box'}}},
         'box': {'type': 'cube', 'to_world': T.translate([0, 0, 5]).scale([10, 10, 6]), 'bsdf': {'type': 'null'},
                 'interior': ref},
@@ -174,16 +176,21 @@ def _renders(scene, seeds, offset):
     return images
 
 
-@pytest.mark.parametrize('grid, max_depth, area', [(False, 4, True), (True, 4, True), (False, 2, False)],
-                         ids=['homogeneous', 'grid', 'beams-single-scattering'])
-def test_matches_volpath(variant_llvm, grid, max_depth, area):
+@pytest.mark.parametrize('grid, max_depth, area, sampler',
+                         [(False, 4, True, 'independent'), (True, 4, True, 'independent'),
+                          (False, 2, False, 'independent'), (False, 2, False, HAZE_SAMPLER)],
+                         ids=['homogeneous', 'grid', 'beams-single-scattering', 'beams-stage-sampler'])
+def test_matches_volpath(variant_llvm, grid, max_depth, area, sampler):
     """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4
     with the area light: the total and the means of 2 x 2 blocks, per channel, within 4.5
     combined standard errors.
     Also the beams alone at max_depth 2, where quadvolpath crosses the camera's segments without
     collisions (weight T: the floor behind the haze always reached) and equi-angular sampling
-    alone counts the haze."""
-    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area), 8, 100)
+    alone counts the haze. And the beams with the stratified pixel sampler of hazy stage plots
+    (``stage.scene.HAZE_SAMPLER``, quadvolpath only; volpath keeps ``independent``): its
+    correlated positions and dimensions change no mean."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area, sampler=sampler),
+                    8, 100)
     theirs = _renders(_stage({'type': 'volpath', 'max_depth': max_depth}, 192, grid, area=area), 8, 0)
 
     def blocks(images):  # (seeds, 2, 2, channels) block means, and the total as a fifth block
