@@ -18,7 +18,7 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'render_passes',
+__all__ = ['DEFAULT_VARIANT', 'SceneError', 'set_variant', 'load_scene', 'default_passes', 'render_passes',
            'emitter_metadata', 'describe_lights', 'render_metadata', 'one_line_error', 'check_render_size',
            'render_bytes', 'available_memory']
 
@@ -182,10 +182,30 @@ def _load(mi, path, parameters):
     return scene
 
 
+#: Passes of a render when none are asked (``quadspot render``/``mvr``, batch workers): this many,
+#: or one per sample below it.
+DEFAULT_PASSES = 16
+#: With a stratified pixel sampler (any but ``independent``: the hazy stage plots' ``multijitter``),
+#: passes of this many samples instead, since its strata are one pass's samples. The theatre in
+#: haze at 32 spp, multijitter against independent: 2.4x less squared error in one pass, 2.0x in
+#: passes of 8, 1.6x in passes of 4 (what 16 passes make of 64 spp).
+STRATIFIED_PASS_SPP = 16
+
+
+def default_passes(scene, spp):
+    """The passes for ``spp`` samples per pixel of ``scene`` when none are asked
+    (:data:`DEFAULT_PASSES`, :data:`STRATIFIED_PASS_SPP` by the sensor's sampler)."""
+    if scene.sensors()[0].sampler().class_name() == 'IndependentSampler':
+        return max(1, min(spp, DEFAULT_PASSES))
+    return max(1, spp // STRATIFIED_PASS_SPP)
+
+
 def render_passes(scene, spp, passes, on_pass=None):
     """Render ``spp`` samples per pixel in ``passes`` passes (seeds 0, 1, ...) and average them.
 
-    Returns ``(image, spp_done, interrupted)``.  A first Ctrl-C (SIGINT) lets
+    Returns ``(image, spp_done, interrupted)``; ``spp_done`` counts what the
+    sensor's sampler rendered (``multijitter`` raises 7 to a grid of 8, with
+    Mitsuba's warning), each pass weighed by it.  A first Ctrl-C (SIGINT) lets
     the pass in flight finish and stops; a second one, or a KeyboardInterrupt
     from elsewhere, drops that pass.  Either way ``image`` is the average of
     the completed passes (None when none completed).  ``on_pass(spp_done,
@@ -197,6 +217,7 @@ def render_passes(scene, spp, passes, on_pass=None):
     passes = max(1, min(passes, spp))
     counts = [spp // passes + (1 if i < spp % passes else 0) for i in range(passes)]
     size = scene.sensors()[0].film().crop_size()
+    sampler = scene.sensors()[0].sampler()
     check_render_size(size[0], size[1], counts[0], film_channels(scene))
     state = {'stop': False}
 
@@ -217,6 +238,7 @@ def render_passes(scene, spp, passes, on_pass=None):
             try:
                 image = mi.render(scene, spp=count, seed=index)
                 dr.eval(image)
+                count = sampler.sample_count()  # what it rendered: a stratified one may raise it
                 value = np.array(image, dtype=np.float64) * count
             except KeyboardInterrupt:
                 state['stop'] = True

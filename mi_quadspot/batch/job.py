@@ -168,12 +168,13 @@ def parse_job(data, base='.', source='<job>'):
                 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in resolution)):
             raise JobError(f'{source}: "resolution" = {_shown(resolution)}: expected [width, height] in pixels')
         resolution = tuple(resolution)
-        from ..scene import SceneError, check_render_size
-        per_pass = -(-spp // min(passes or min(spp, 16), spp))
+        from ..scene import DEFAULT_PASSES, SceneError, check_render_size
+        # (before the scene is read: the worker checks again with its sampler's default_passes)
+        per_pass = -(-spp // min(passes or min(spp, DEFAULT_PASSES), spp))
         try:
             check_render_size(*resolution, per_pass, what='"resolution"')
         except SceneError as error:
-            raise JobError(f'{source}: {error} (spp {spp} in {passes or min(spp, 16)} passes)') from None
+            raise JobError(f'{source}: {error} (spp {spp} in {passes or min(spp, DEFAULT_PASSES)} passes)') from None
     variant = data.get('variant', DEFAULT_VARIANT)
     if not isinstance(variant, str):
         raise JobError(f'{source}: "variant" = {variant!r}: expected a Mitsuba variant name')

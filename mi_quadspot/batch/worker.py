@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import exr, photometry
 from ..fit import fit_profiles
-from ..scene import (SceneError, check_render_size, film_channels, load_scene, one_line_error,
+from ..scene import (SceneError, check_render_size, default_passes, film_channels, load_scene, one_line_error,
                      render_metadata, render_passes)
 
 from .files import atomic_write
@@ -154,7 +154,7 @@ def prepare_looks(settings, job_key, looks, threads=None):
     values, errors = {}, []
     try:  # the wavefront of a pass and the film's memory, against this scene's film, before any look
         spp = settings['spp']
-        passes = min(settings['passes'] or min(spp, 16), spp)
+        passes = min(settings['passes'] or default_passes(state.scene, spp), spp)
         size = state.scene.sensors()[0].film().crop_size()
         check_render_size(size[0], size[1], -(-spp // passes), film_channels(state.scene),
                           what=f'the film (spp {spp} in {passes} passes)')
@@ -201,7 +201,7 @@ def render_look(settings, job_key, name, values, outdir, metadata, threads=None,
             state.seen_kernels()  # empties the history: what follows is this look's
             state.apply(values)
             spp = settings['spp']
-            passes = settings['passes'] or min(spp, 16)
+            passes = settings['passes'] or default_passes(state.scene, spp)
             image, done, _ = render_passes(state.scene, spp, passes)
             jit, new = state.seen_kernels()
             # Kernel history: kernels this process had not run before (for this job) were traced

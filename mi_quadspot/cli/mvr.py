@@ -5,7 +5,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..scene import DEFAULT_VARIANT, set_variant
+from ..scene import DEFAULT_VARIANT, default_passes, set_variant
 from ..stage import scene as stage_scene
 from ..stage.mvr import MVRError, read_mvr
 from .common import CLIError, add_subcommand, check_writable, json_text, parse_resolution
@@ -200,7 +200,7 @@ def run(args):
             _dmx_notes({**listing, 'fixtures': [] if args.quiet else listing['fixtures']}, sys.stderr)
             extra.update(dmx=str(Path(args.dmx).resolve()), dmx_at=float(args.at or 0.0))
         return render_to_exr(scene, args.plot, args.output, args.variant, options, args.spp,
-                             min(args.spp, 16), args.quiet, extra)
+                             default_passes(scene, args.spp), args.quiet, extra)
     return 0
 
 
@@ -220,7 +220,8 @@ def add_parser(subparsers):
     p.add_argument('--camera', default='auto', help="'auto' (front of house) or an MVR object's name")
     p.add_argument('--haze', type=float, metavar='SIGMA_T',
                    help='a homogeneous medium of this extinction (1/m) so the beams show (quadvolpath: '
-                        'distances sampled toward the beams; volpath in scalar and polarized variants)')
+                        'distances sampled toward the beams; volpath in scalar and polarized variants; '
+                        'the multijitter pixel sampler)')
     p.add_argument('--variant', default=DEFAULT_VARIANT, help=f'Mitsuba variant (default {DEFAULT_VARIANT})')
     p.add_argument('--lights', choices=('auto', 'rig', 'separate'), default='auto',
                    help="rig: every beam in one quadrig emitter (many-light sampling); separate: one "

@@ -5,7 +5,7 @@ import time
 from pathlib import Path
 
 from .. import exr
-from ..scene import DEFAULT_VARIANT, load_scene, render_metadata, render_passes
+from ..scene import DEFAULT_VARIANT, default_passes, load_scene, render_metadata, render_passes
 from .common import CLIError, Progress, add_subcommand, check_writable, parse_defines, parse_resolution
 
 EPILOG = """\
@@ -32,7 +32,7 @@ def run(args):
     spp = args.spp if args.spp is not None else scene.sensors()[0].sampler().sample_count()
     if spp < 1:
         raise CLIError(f"--spp {spp}: must be at least 1")
-    passes = args.passes if args.passes is not None else min(spp, 16)
+    passes = args.passes if args.passes is not None else default_passes(scene, spp)
     if passes < 1:
         raise CLIError(f"--passes {passes}: must be at least 1")
     return render_to_exr(scene, args.scene, output, args.variant, parameters, spp, passes, args.quiet)
@@ -77,7 +77,8 @@ def add_parser(subparsers):
     parser.add_argument('scene', help='scene XML file')
     parser.add_argument('-o', '--output', required=True, help='output .exr (a .png preview goes next to it)')
     parser.add_argument('--spp', type=int, help="samples per pixel (default: the scene's sampler)")
-    parser.add_argument('--passes', type=int, help='number of passes (default: min(spp, 16))')
+    parser.add_argument('--passes', type=int, help='number of passes (default: min(spp, 16); with a stratified '
+                                                   "sampler such as hazy plots' multijitter, passes of 16 samples)")
     parser.add_argument('--variant', default=DEFAULT_VARIANT, help=f'Mitsuba variant (default {DEFAULT_VARIANT})')
     parser.add_argument('--resolution', metavar='WxH',
                         help='film size (sets the scene parameters $resx, $resy if it has them)')

@@ -54,9 +54,9 @@ __all__ = ['CLUSTER', 'EXACT_MAX', 'LIST_MAX', 'DIRECTION_WEIGHT', 'node_cones',
 EXACT_MAX = 512
 #: A camera ray's list (:mod:`.frustum`) of at most this many fixtures is chosen from exactly; a
 #: longer one takes the walk. The walk's estimated node weights are most of the noise at 3000
-#: fixtures (hazy random rig, lists of 838 on average, 120 x 90, 8 spp): exact lists up to 4096
-#: instead of 512 took quadvolpath's relative RMSE 0.222 -> 0.129 for 2.3x the time per sample,
-#: equal-time RMSE against volpath 0.298 -> 0.262.
+#: fixtures (bench_haze's hazy random rig, lists of 838 on average, 120 x 90, 8 spp): exact
+#: lists up to 4096 instead of 512 took quadvolpath's relative RMSE 0.222 -> 0.129 for 2.1x the
+#: time per sample (4.48 -> 9.28 of volpath's), the equal-time ratio to volpath 0.298 -> 0.248.
 LIST_MAX = 4096
 #: The walk stops at a node of at most this many fixtures and chooses among them exactly. With
 #: the stratified candidates' two passes over the cluster: 3000 fixtures of the hazy random rig,

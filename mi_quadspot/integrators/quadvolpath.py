@@ -6,8 +6,9 @@ segment of a camera or path ray (from a vertex to the next surface or out of the
 
 1. fixtures of the scene's ``quadspot``/``quadrig`` emitters are chosen from a range of the
    beams' table (:class:`.segments.BeamTable`): on a camera ray, the fixtures its cell of the
-   image plane can meet (:mod:`.frustum`, a list of up to :data:`.beamtree.LIST_MAX`); elsewhere one walk of the beams' light tree to a
-   cluster (:mod:`.beamtree`; the whole table up to 512 fixtures). In that range each fixture
+   image plane can meet (:mod:`.frustum`, lists of up to :data:`.beamtree.LIST_MAX`); elsewhere
+   one walk of the beams' light tree to a cluster (:mod:`.beamtree`; the whole table up to 512
+   fixtures). In that range each fixture
    has its exact pmf ``P_k`` (which follows its axis ``I / r^2`` integrated over the segment
    clipped to its cone): ``candidates`` of them for each of the ``M = beam_samples`` estimates
    of step 2, stratified (systematic sampling over the running sum of the weights, two passes:
