@@ -200,6 +200,15 @@ def default_passes(scene, spp):
     return max(1, spp // STRATIFIED_PASS_SPP)
 
 
+def _rendered_count(sampler, count):
+    """The samples per pixel that ``sampler`` renders when asked for ``count``: a stratified one
+    may raise it to its grid. Asked of a copy (Mitsuba's Python integrators set the count on a
+    fork of the sensor's sampler, its C++ ones on the sampler itself)."""
+    probe = sampler.clone()
+    probe.set_sample_count(count)
+    return probe.sample_count()
+
+
 def render_passes(scene, spp, passes, on_pass=None):
     """Render ``spp`` samples per pixel in ``passes`` passes (seeds 0, 1, ...) and average them.
 
@@ -238,7 +247,7 @@ def render_passes(scene, spp, passes, on_pass=None):
             try:
                 image = mi.render(scene, spp=count, seed=index)
                 dr.eval(image)
-                count = sampler.sample_count()  # what it rendered: a stratified one may raise it
+                count = _rendered_count(sampler, count)
                 value = np.array(image, dtype=np.float64) * count
             except KeyboardInterrupt:
                 state['stop'] = True

@@ -20,13 +20,16 @@ def test_render_passes_checks_the_wavefront(variant_llvm):
 
 
 @pytest.mark.parametrize('sampler', ['independent', 'multijitter'])
-def test_render_passes_counts_the_samples_the_sampler_rendered(variant_llvm, sampler):
+@pytest.mark.parametrize('integrator', ['path', 'prb'])
+def test_render_passes_counts_the_samples_the_sampler_rendered(variant_llvm, sampler, integrator):
     """Reference: Mitsuba's own sampler plugins. 100 spp in 16 passes are passes of 7 and 6
     samples; ``independent`` renders them as asked, ``multijitter`` (the hazy stage plots'
-    sampler) raises a count to its grid of strata, and the count done is what it rendered."""
+    sampler) raises a count to its grid of strata, and the count done is what it rendered,
+    with a C++ integrator (``path``) and a Python one (``prb``, which renders with a fork of
+    the sensor's sampler)."""
     import mitsuba as mi
     import numpy as np
-    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': 'path'},
+    scene = mi.load_dict({'type': 'scene', 'integrator': {'type': integrator},
                           'light': {'type': 'constant'},
                           'sensor': {'type': 'perspective', 'sampler': {'type': sampler, 'sample_count': 4},
                                      'film': {'type': 'hdrfilm', 'width': 8, 'height': 6}}})
