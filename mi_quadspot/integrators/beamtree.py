@@ -242,6 +242,16 @@ class BeamTree:
             walking = self._inner(node, walking)
         return node, dr.select(active, pmf, 0.0)
 
+    @dr.syntax
+    def _total(self, first, end, o, d, t_lo, t_hi, active):
+        """``W``: the sum of the segment weights of ``order[first:end]`` (the first pass)."""
+        k = mi.UInt32(first)
+        total = mi.Float(0.0)
+        while active & (k < end):
+            total += self.table.segment_weight(dr.gather(mi.UInt32, self.order, k, active), o, d, t_lo, t_hi, active)
+            k += 1
+        return total
+
     def sample(self, o, d, t_lo, t_hi, xi, active=True, draws=2):
         """``draws`` fixtures for the segment from ``xi`` in [0, 1): a list of ``(index, pmf)``,
         pmf 0 where the walk found no cone that meets the segment (:meth:`sample_strata` without
@@ -272,14 +282,10 @@ class BeamTree:
         rng.seed(mi.UInt64(dr.reinterpret_array(mi.UInt32, mi.Float(xi))), dr.arange(mi.UInt64, dr.width(xi)))
         first, end, pmf = self._range(o, d, t_lo, t_hi, rng, active)
         active &= pmf > 0
-        k = mi.UInt32(first)
-        total = mi.Float(0.0)
         # (The second pass computes the weights again: a dr.Local of ``cluster`` entries could keep
         # them, but Dr.Jit 1.5.0's LLVM backend can crash on local arrays over 128 bytes, drjit
         # issue #532.)
-        while active & (k < end):
-            total += self.table.segment_weight(dr.gather(mi.UInt32, self.order, k, active), o, d, t_lo, t_hi, active)
-            k += 1
+        total = self._total(first, end, o, d, t_lo, t_hi, active)
         active &= total > 0
         u = rng.next_float32()
         tau_draw = [rng.next_float32() * total for _ in range(draws)]
@@ -353,10 +359,6 @@ class BeamTree:
         end = first + dr.gather(mi.UInt32, self.count, node, active)
         first = dr.select(listed, cell_first, first)
         end = dr.select(listed, cell_end, end)
-        k = mi.UInt32(first)
-        total = mi.Float(0.0)
-        while active & (k < end):
-            total += self.table.segment_weight(dr.gather(mi.UInt32, self.order, k, active), o, d, t_lo, t_hi, active)
-            k += 1
+        total = self._total(first, end, o, d, t_lo, t_hi, active)
         w = self.table.segment_weight(j, o, d, t_lo, t_hi, active)
         return dr.select(active & (total > 0), pmf * w / dr.select(total > 0, total, 1.0), 0.0)

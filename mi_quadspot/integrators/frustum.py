@@ -18,8 +18,8 @@ octagon around it (circumradius ``r / cos(pi / 8)``), so each piece is a frustum
 octagonal pyramid. Clipped to the half-space just in front of
 ``O`` (rays through the grid go forward), its shadow on the plane lies in the polygon of its
 projected corners and edge crossings (the projection of a convex set in front of ``O`` is
-convex) and so in their bounds along u, v and the :data:`OBLIQUE` directions (a 16-sided
-k-DOP); a cell is marked unless one of these directions separates it (widened by
+convex) and so in their bounds along the :data:`DIRECTIONS` (u, v and six oblique ones: a
+16-sided k-DOP); a cell is marked unless one of these directions separates it (widened by
 :data:`CELL_MARGIN`) from those bounds. A cone within 1e-4 of the
 scene's size of ``O`` (the camera in a beam) or of :data:`WIDE_DEGREES` or more puts the fixture
 in every cell. Lanes whose ray does not pass through ``O``, leaves the grid
@@ -34,7 +34,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-__all__ = ['CELLS_X', 'PIECES', 'OBLIQUE', 'WIDE_DEGREES', 'camera_view', 'cell_lists', 'CameraCells']
+__all__ = ['CELLS_X', 'PIECES', 'DIRECTIONS', 'WIDE_DEGREES', 'camera_view', 'cell_lists', 'CameraCells']
 
 #: Cells across the image plane (the rows follow its aspect ratio).
 CELLS_X = 32
@@ -43,12 +43,12 @@ PIECES = 8
 #: A cone this wide or wider (half angle, degrees) is in every cell.
 WIDE_DEGREES = 75.0
 #: Directions on the image plane (radians from its u axis) along which each piece's polygon is
-#: bounded besides u and v (a 16-sided k-DOP: a thin beam seen at a slant no longer marks the
-#: whole box around it).
-OBLIQUE = tuple(k * math.pi / 8 for k in (1, 2, 3, 5, 6, 7))
+#: bounded: u, v and six oblique ones (a 16-sided k-DOP: a thin beam seen at a slant does not
+#: mark the whole box around it).
+DIRECTIONS = tuple(k * math.pi / 8 for k in range(8))
 #: The plane extent beyond the film's corners that is still looked up (a filter's margin).
 MARGIN = 1.25
-#: Each piece's box on the plane widened by this fraction of a cell: the lookup's float32
+#: Each piece's bounds on the plane widened by this fraction of a cell: the lookup's float32
 #: rounding of a direction's cell coordinates is below 1e-5 cells.
 CELL_MARGIN = 0.01
 
@@ -175,20 +175,14 @@ def _cells_of(p, a, c, view, box, shape, pieces):
     valid = np.concatenate([corners[..., 2] >= near, crossing], axis=2)
     z = np.where(valid, np.maximum(points[..., 2], near), 1.0)
     uv = points[..., :2] / z[..., None]
-    lo_uv = np.where(valid[..., None], uv, np.inf).min(axis=2)
-    hi_uv = np.where(valid[..., None], uv, -np.inf).max(axis=2)
-    seen = np.any(valid, axis=2)
-    lo = np.floor((np.where(seen[..., None], lo_uv, 0.0) / ext * 0.5 + 0.5) * (nx, ny) - CELL_MARGIN)
-    hi = np.floor((np.where(seen[..., None], hi_uv, 0.0) / ext * 0.5 + 0.5) * (nx, ny) + CELL_MARGIN)
-    in_x = (np.arange(nx) >= lo[..., :1]) & (np.arange(nx) <= hi[..., :1]) & seen[..., None]  # (n, pieces, nx)
-    in_y = (np.arange(ny) >= lo[..., 1:]) & (np.arange(ny) <= hi[..., 1:])
-    inside = in_y[..., :, None] & in_x[..., None, :]  # (n, pieces, ny, nx): the box of each piece's polygon
-    # The polygon's extent along the oblique directions too (a k-DOP): a cell outside it along one
-    # of them is off the polygon (a separating axis), so it is not marked.
+    # Each piece's polygon bounded along DIRECTIONS (a 16-sided k-DOP): a cell that one of them
+    # separates from those bounds (a separating axis) is off the polygon, so it is not marked; a
+    # piece with no point in front of O (bounds inf, -inf) marks none.
     half = ext / (nx, ny) * (1.0 + 2.0 * CELL_MARGIN)  # a cell's half size on the plane, widened
     centre_u = ((np.arange(nx) + 0.5) / nx * 2.0 - 1.0) * ext[0]
     centre_v = ((np.arange(ny) + 0.5) / ny * 2.0 - 1.0) * ext[1]
-    for angle in OBLIQUE:
+    inside = np.ones(uv.shape[:2] + (ny, nx), dtype=bool)  # (n, pieces, ny, nx)
+    for angle in DIRECTIONS:
         n_uv = np.array([math.cos(angle), math.sin(angle)])
         along = uv @ n_uv  # (n, pieces, points)
         p_lo = np.where(valid, along, np.inf).min(axis=2)[..., None, None]
