@@ -52,12 +52,11 @@ REF_FACTOR = 16
 #: short of its mean and is a noisy figure (squared relative error over four seeds at 80 x 60, mean
 #: +- standard error: 300 fixtures 0.84 +- 0.09; 2-5 degree beams 609 +- 480, quadvolpath 1.24 +- 0.05).
 ERROR_SEEDS = 8
-#: The pixel sampler of the hazy rig's scenes: Mitsuba's default ``independent`` (the main table),
-#: or for the stratified rows the one hazy stage plots use (``stage.scene.HAZE_SAMPLER``).
-SAMPLER = 'independent'
 
 
-def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **options):
+def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, sampler='independent', **options):
+    """The hazy random rig; ``sampler``: the pixel sampler's type (Mitsuba's default ``independent``
+    for the main table, ``stage.scene.HAZE_SAMPLER`` for the stratified rows)."""
     import mitsuba as mi
     from mi_quadspot.emitters.quadrig import attach_scene, rig_dict
     T = mi.ScalarTransform4f()
@@ -67,7 +66,7 @@ def hazy_rig(count, res, spp, integrator, kinds=None, haze=True, floor=True, **o
                         'to_world': T.look_at(origin=[0, -17, 4], target=[0, 0, 2.5], up=[0, 0, 1]),
                         'film': {'type': 'hdrfilm', 'width': res[0], 'height': res[1],
                                  'rfilter': {'type': 'box'}, 'pixel_format': 'rgb'},
-                        'sampler': {'type': SAMPLER, 'sample_count': spp}},
+                        'sampler': {'type': sampler, 'sample_count': spp}},
              'floor': {'type': 'rectangle', 'to_world': T.scale([10, 10, 1]), 'bsdf': {'type': 'diffuse'}},
              'rig': rig_dict(rig_rows(count, kinds=kinds))}
     if not floor:
@@ -157,7 +156,7 @@ def compare(name, make, spp_q, spp_v, reps, log, save=None, floor=False):
     row = dict(name=name, spp_q=spp_q, spp_v=spp_v, rmse_q=e_q, rmse_v=e_v, spread_q=spread_q, spread_v=spread_v,
                time_ratio=t_ratio,
                per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference_image.mean()),
-               mean_v=float(image_v.mean()), rmse_ref=e_ref, sampler=SAMPLER)
+               mean_v=float(image_v.mean()), rmse_ref=e_ref)
     if floor:
         row['floor'], row['floor_share'], row['floor_spread'] = pixel_floor(q, spp_q)
         row['floor_bound'] = row['floor'] / e_v
@@ -189,15 +188,14 @@ def run(args, log):
     narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
     rows.append(compare('narrow beams (2-5 degrees), 60 fixtures',
                         lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log, floor=True))
-    # The same rows with the stratified pixel sampler of hazy stage plots (stage.scene.HAZE_SAMPLER).
-    global SAMPLER
+    # The same rows with the stratified pixel sampler of hazy stage plots.
     from mi_quadspot.stage.scene import HAZE_SAMPLER
-    SAMPLER = HAZE_SAMPLER
-    stratified = [compare(f'random rig, {count} fixtures', lambda i, s, c=count: hazy_rig(c, res, s, i),
+    stratified = [compare(f'random rig, {count} fixtures',
+                          lambda i, s, c=count: hazy_rig(c, res, s, i, sampler=HAZE_SAMPLER),
                           spp, spp, reps, log) for count in (60, 300)]
     stratified.append(compare('narrow beams (2-5 degrees), 60 fixtures',
-                              lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log))
-    SAMPLER = 'independent'
+                              lambda i, s: hazy_rig(60, res, s, i, kinds=narrow, sampler=HAZE_SAMPLER),
+                              spp, spp, reps, log))
     theatre_res = (80, 50) if args.quick else (160, 100)
     rows.append(compare('theatre (scene_objects.mvr), 72 beams', lambda i, s: theatre(theatre_res, s, i),
                         8 if args.quick else 36, 64 if args.quick else 256, max(2, reps - 2), log,
@@ -563,7 +561,8 @@ def write(rows, stratified, no_haze, mem, cycles, res, spp, args, path):
     lines += [f"| {r['name']} | {r['floor']:.4f} (±{r['floor_spread']:.0%}) | {r['floor_share']:.0%} | "
               f"{r['floor_bound']:.3f} |" for r in floors]
     if stratified:
-        lines += ['', f"With the stratified pixel sampler of hazy stage plots (`{stratified[0]['sampler']}`, "
+        from mi_quadspot.stage.scene import HAZE_SAMPLER
+        lines += ['', f"With the stratified pixel sampler of hazy stage plots (`{HAZE_SAMPLER}`, "
                   "stage.scene.HAZE_SAMPLER) for both integrators and the reference, the same seeds:", '',
                   *_HEADER] + [_row_line(r) for r in stratified]
     lines += ['', f"Without haze (random rig of 60 fixtures over the floor, no medium, {spp} spp): time "
