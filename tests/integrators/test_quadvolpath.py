@@ -7,7 +7,8 @@ References, each independent of the code under test:
   (``references.Reference``: eqs. 3, 8, 12, 15);
 - Mitsuba's own ``volpath`` on the same scene (a rig and separate quadspots, an area light, HG
   phase, albedo 0.8, a floor inside the medium; homogeneous and grid media): totals and block
-  means agree within 4.5 standard errors (per-seed spread);
+  means agree within 4.5 standard errors (per-seed spread); and quadvolpath with the hazy stage
+  plots' stratified pixel sampler against itself with Mitsuba's ``independent``;
 - the segment selection: sampled frequencies against the evaluated pmf (chi-square), the pmf
   summing to 1 over the table, and a positive pmf for every fixture whose cone (tested point
   by point, ``(x - p) . a >= cos |x - p|``) reaches the segment.
@@ -176,32 +177,47 @@ def _renders(scene, seeds, offset):
     return images
 
 
-@pytest.mark.parametrize('grid, max_depth, area, sampler',
-                         [(False, 4, True, 'independent'), (True, 4, True, 'independent'),
-                          (False, 2, False, 'independent'), (False, 2, False, HAZE_SAMPLER)],
-                         ids=['homogeneous', 'grid', 'beams-single-scattering', 'beams-stage-sampler'])
-def test_matches_volpath(variant_llvm, grid, max_depth, area, sampler):
+def _blocks(images):
+    """(seeds, 5, channels): the means of 2 x 2 blocks of each render, and its total as a fifth."""
+    s, h, w, c = images.shape
+    b = images.reshape(s, 2, h // 2, 2, w // 2, c).mean(axis=(2, 4)).reshape(s, 4, c)
+    return np.concatenate([b, images.mean(axis=(1, 2))[:, None]], axis=1)
+
+
+def _z(ours, theirs):
+    """Per block and channel, the difference of the two sets' means over their combined standard error."""
+    a, b = _blocks(ours), _blocks(theirs)
+    se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
+    return np.abs(a.mean(axis=0) - b.mean(axis=0)) / se
+
+
+@pytest.mark.parametrize('grid, max_depth, area', [(False, 4, True), (True, 4, True), (False, 2, False)],
+                         ids=['homogeneous', 'grid', 'beams-single-scattering'])
+def test_matches_volpath(variant_llvm, grid, max_depth, area):
     """Mean image of quadvolpath (8 x 48 spp) against Mitsuba's volpath (8 x 192 spp), max_depth 4
     with the area light: the total and the means of 2 x 2 blocks, per channel, within 4.5
     combined standard errors.
     Also the beams alone at max_depth 2, where quadvolpath crosses the camera's segments without
     collisions (weight T: the floor behind the haze always reached) and equi-angular sampling
-    alone counts the haze. And the beams with the stratified pixel sampler of hazy stage plots
-    (``stage.scene.HAZE_SAMPLER``, quadvolpath only; volpath keeps ``independent``): its
-    correlated positions and dimensions change no mean."""
-    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area, sampler=sampler),
-                    8, 100)
+    alone counts the haze."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': max_depth}, 48, grid, area=area), 8, 100)
     theirs = _renders(_stage({'type': 'volpath', 'max_depth': max_depth}, 192, grid, area=area), 8, 0)
-
-    def blocks(images):  # (seeds, 2, 2, channels) block means, and the total as a fifth block
-        s, h, w, c = images.shape
-        b = images.reshape(s, 2, h // 2, 2, w // 2, c).mean(axis=(2, 4)).reshape(s, 4, c)
-        return np.concatenate([b, images.mean(axis=(1, 2))[:, None]], axis=1)
-    a, b = blocks(ours), blocks(theirs)
-    se = np.sqrt(a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b))
-    z = np.abs(a.mean(axis=0) - b.mean(axis=0)) / se
+    z = _z(ours, theirs)
     assert np.all(z < 4.5), z
-    assert np.all(a.mean(axis=0) > 0)
+    assert np.all(_blocks(ours).mean(axis=0) > 0)
+
+
+def test_stage_sampler_changes_no_mean(variant_llvm):
+    """The stratified pixel sampler of hazy stage plots (``stage.scene.HAZE_SAMPLER``): its correlated
+    positions and dimensions change no mean. Reference: quadvolpath with Mitsuba's ``independent``
+    sampler on the same beams in single scattering (checked against volpath above); the total and
+    block means within 4.5 combined standard errors (8 x 48 spp each: measured, the largest z is
+    1.4, and a 2% bias of either would put it at 13)."""
+    ours = _renders(_stage({'type': 'quadvolpath', 'max_depth': 2}, 48, False, area=False, sampler=HAZE_SAMPLER),
+                    8, 100)
+    theirs = _renders(_stage({'type': 'quadvolpath', 'max_depth': 2}, 48, False, area=False), 8, 0)
+    z = _z(ours, theirs)
+    assert np.all(z < 4.5), z
 
 
 def _check_segment_pmf(table, cones, segments, n, lost=False):
