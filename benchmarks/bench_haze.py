@@ -132,16 +132,22 @@ def rel_rmse_of_many(images, ref):
     return math.sqrt(max(float(mse.mean()), 0.0)) / float(np.mean(image_ref)), spread
 
 
-def compare(name, make, spp_q, spp_v, reps, log, save=None, floor=False):
+def compare(name, make, spp_q, spp_v, reps, log, save=None, floor=False, lamps_off=False):
     """RMSE of both against a quadvolpath reference (its variance subtracted); interleaved times; the
     equal-time ratio; ``floor``: also quadvolpath's pixel floor (:func:`pixel_floor`, box filter
     scenes) and the equal-time ratio an estimator exact along each ray would reach at volpath's
-    time per sample (the floor over volpath's RMSE)."""
+    time per sample (the floor over volpath's RMSE); ``lamps_off``: also quadvolpath with
+    ``lamp_share = 0`` (every position uniform, Mitsuba's render), interleaved with the others
+    (``make`` then takes the integrator's options)."""
     t0 = time.time()
     q, v = make('quadvolpath', spp_q), make('volpath', spp_v)
     ref = reference(make('quadvolpath', spp_q * REF_FACTOR), spp_q * REF_FACTOR)
     reference_image = ref[0]
-    times = interleave({'q': lambda: render(q, spp_q, seed=1)[1], 'v': lambda: render(v, spp_v, seed=2)[1]}, reps)
+    runs = {'q': lambda: render(q, spp_q, seed=1)[1], 'v': lambda: render(v, spp_v, seed=2)[1]}
+    if lamps_off:
+        q0 = make('quadvolpath', spp_q, lamp_share=0.0)
+        runs['q0'] = lambda: render(q0, spp_q, seed=1)[1]
+    times = interleave(runs, reps)
     images_q = [render(q, spp_q, seed=3 + 2 * k)[0] for k in range(ERROR_SEEDS)]
     images_v = [render(v, spp_v, seed=4 + 2 * k)[0] for k in range(ERROR_SEEDS)]
     (e_q, spread_q), (e_v, spread_v) = rel_rmse_of_many(images_q, ref), rel_rmse_of_many(images_v, ref)
@@ -157,15 +163,23 @@ def compare(name, make, spp_q, spp_v, reps, log, save=None, floor=False):
                time_ratio=t_ratio,
                per_sample=per_sample, equal_time=equal_time, mean_ref=float(reference_image.mean()),
                mean_v=float(image_v.mean()), rmse_ref=e_ref)
+    if lamps_off:
+        e_0, spread_0 = rel_rmse_of_many([render(q0, spp_q, seed=3 + 2 * k)[0] for k in range(ERROR_SEEDS)], ref)
+        t_0 = ratio(times, 'q', 'q0')
+        row['off'] = dict(rmse=e_0, spread=spread_0, time=t_0, equal_time=(e_q / e_0) * math.sqrt(t_0['median']),
+                          equal_time_v=(e_0 / e_v) * math.sqrt(ratio(times, 'q0', 'v')['median']))
     if floor:
         row['floor'], row['floor_share'], row['floor_spread'] = pixel_floor(q, spp_q)
         row['floor_bound'] = row['floor'] / e_v
     row['seconds'] = time.time() - t0
+    off = row.get('off')
     log(f"{name}: rmse quadvolpath {e_q:.4f} (+-{spread_q:.0%} in its square, {spp_q} spp) volpath {e_v:.4f} "
         f"(+-{spread_v:.0%}, {spp_v} spp), reference's own "
         f"{e_ref:.4f}; time q/v "
         f"{fmt_ratio(t_ratio)}; per sample {fmt_ratio(per_sample)}; equal-time rmse ratio {equal_time:.3f} "
-        f"{pixel_floor_text(row)}[{row['seconds']:.0f} s]")
+        + (f"; lamp_share 0: rmse {off['rmse']:.4f} (+-{off['spread']:.0%}), time q / it {fmt_ratio(off['time'])}, "
+           f"equal-time q / it {off['equal_time']:.3f}, it / volpath {off['equal_time_v']:.3f} " if off else '')
+        + f"{pixel_floor_text(row)}[{row['seconds']:.0f} s]")
     return row
 
 
@@ -183,11 +197,12 @@ def run(args, log):
     rows = []
     counts = [10, 60, 300] + ([3000] if args.full else [])
     for count in counts:
-        rows.append(compare(f'random rig, {count} fixtures', lambda i, s, c=count: hazy_rig(c, res, s, i),
-                            spp, spp, reps, log, floor=count <= 300))
+        rows.append(compare(f'random rig, {count} fixtures', lambda i, s, c=count, **o: hazy_rig(c, res, s, i, **o),
+                            spp, spp, reps, log, floor=count <= 300, lamps_off=True))
     narrow = [dict(profile='soft', field_angle=a) for a in (2.0, 3.0, 4.0, 5.0)]
     rows.append(compare('narrow beams (2-5 degrees), 60 fixtures',
-                        lambda i, s: hazy_rig(60, res, s, i, kinds=narrow), spp, spp, reps, log, floor=True))
+                        lambda i, s, **o: hazy_rig(60, res, s, i, kinds=narrow, **o), spp, spp, reps, log, floor=True,
+                        lamps_off=True))
     # The same rows with the stratified pixel sampler of hazy stage plots.
     from mi_quadspot.stage.scene import HAZE_SAMPLER
     stratified = [compare(f'random rig, {count} fixtures',
@@ -552,14 +567,24 @@ def write(rows, stratified, no_haze, mem, cycles, res, spp, args, path):
              '', *_HEADER]
     lines += [_row_line(r) for r in rows]
     floors = [r for r in rows if 'floor' in r]
-    lines += ['', "The pixel floor (`pixel_floor`): the relative RMSE at the same samples of an estimator "
-              "exact along each camera ray, the noise of the pixel integral alone (32 positions per pixel, 16 "
+    lines += ['', "The pixel floor of uniform positions (`pixel_floor`): the relative RMSE at the same samples of "
+              "an estimator exact along each camera ray whose positions are uniform over each pixel (as Mitsuba "
+              "draws them, lamp_share 0), the noise of the pixel integral alone (32 positions per pixel, 16 "
               "quadvolpath estimates each); in brackets its standard error over the pixels, relative; its share "
               "of quadvolpath's noise; and the floor over volpath's RMSE, the equal-time ratio such an estimator "
               "would reach at volpath's time per sample:", '',
               "| scene | pixel floor | share of quadvolpath's noise | floor / volpath |", '|---|---|---|---|']
     lines += [f"| {r['name']} | {r['floor']:.4f} (±{r['floor_spread']:.0%}) | {r['floor_share']:.0%} | "
               f"{r['floor_bound']:.3f} |" for r in floors]
+    offs = [r for r in rows if 'off' in r]
+    lines += ['', "Lamp samples (integrators.lamps: a quarter of the samples of each pixel that holds a lamp's "
+              "image drawn around it, `lamp_share` 0.25) against uniform positions (`lamp_share` 0, Mitsuba's own "
+              "render), the same run and reference, times interleaved:", '',
+              '| scene | rel. RMSE lamp_share 0.25 / 0 | time 0.25 / 0 | equal-time RMSE 0.25 / 0 | '
+              'equal-time RMSE against volpath, lamp_share 0 |', '|---|---|---|---|---|']
+    lines += [f"| {r['name']} | {r['rmse_q']:.4f} (±{r['spread_q']:.0%}) / {r['off']['rmse']:.4f} "
+              f"(±{r['off']['spread']:.0%}) | {fmt_ratio(r['off']['time'])} | {r['off']['equal_time']:.3f} | "
+              f"{r['off']['equal_time_v']:.3f} |" for r in offs]
     if stratified:
         from mi_quadspot.stage.scene import HAZE_SAMPLER
         lines += ['', f"With the stratified pixel sampler of hazy stage plots (`{HAZE_SAMPLER}`, "

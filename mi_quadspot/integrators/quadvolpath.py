@@ -40,18 +40,30 @@ keeps ``volpath``'s treatment: next-event estimation from every vertex, MIS with
 sampling; at medium vertices a next event that picks a beam emitter adds nothing (steps 2 and
 3 count the beams there), at surface vertices the beams are sampled as ``volpath`` does.
 
+The image: :meth:`QuadVolpath.render` is Mitsuba's wavefront ``SamplingIntegrator.render`` (the
+same samples in the same order: with ``lamp_share = 0`` the same image), except in the pixels
+that hold a lamp's image in haze. A point light's glow there grows as ``1 / s`` toward the lamp's
+image, so uniform positions over the pixel leave an error with no finite variance, however
+exact each ray's estimate; a share ``lamp_share`` of those pixels' samples is drawn around the
+lamp's image instead (:mod:`.lamps`) and each of their samples is weighed by the mixture's
+density.
+
 Primal only: a derivative (``render_forward``/``render_backward``, i.e. ``dr.backward`` or
 ``dr.forward`` through ``mi.render(scene, params)``) raises ``NotImplementedError``, naming
 ``prbvolpath``. JIT variants only, not polarized (a clear error elsewhere).
 """
 
+import math
+
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
-from . import equiangular
+from . import equiangular, frustum, lamps
+from .beamtree import Recent
 from .segments import BeamTable
 
-__all__ = ['QuadVolpath', 'BEAM_SAMPLES', 'CANDIDATES']
+__all__ = ['QuadVolpath', 'BEAM_SAMPLES', 'CANDIDATES', 'LAMP_SHARE']
 
 #: Equi-angular estimates per medium segment (step 2), each with its own candidates from the
 #: walk's cluster, weighed ``M p_ea / (M p_ea + q)`` (the balance heuristic with sample counts,
@@ -61,6 +73,13 @@ BEAM_SAMPLES = 1
 #: (120 x 90, 8 spp, equal-time RMSE against 8): 300 fixtures 1.16x with 4, 0.88x with 16, 0.89x
 #: with 32; 2-5 degree beams (the floor's noise) 0.97x, 1.04x, 1.16x.
 CANDIDATES = 16
+#: Share of the samples of a pixel that holds a lamp's image drawn around that image
+#: (:mod:`.lamps`; the rest uniform over the pixel, as Mitsuba draws them).
+LAMP_SHARE = 0.25
+#: The slot of a pixel that holds no lamp's image.
+_NO_LAMP = 0xFFFFFFFF
+#: The lamps' pixels built lately (:meth:`QuadVolpath._lamp_pixels`), by what they depend on.
+_LAMP_PIXELS = Recent()
 
 
 def _channel(spectrum, channel):
@@ -99,6 +118,144 @@ class QuadVolpath:
         self.m_hide_emitters = bool(props.get('hide_emitters', False))
         self.m_candidates = _int_property(props, 'candidates', CANDIDATES, 1)
         self.m_beam_samples = _int_property(props, 'beam_samples', BEAM_SAMPLES, 1)
+        self.m_lamp_share = props.get('lamp_share', LAMP_SHARE)
+        if not isinstance(self.m_lamp_share, (int, float)) or not 0.0 <= self.m_lamp_share < 1.0:
+            raise ValueError(f"quadvolpath: lamp_share = {self.m_lamp_share!r} is not allowed: it must be a "
+                             f"number in [0, 1) (0: every sample uniform over its pixel, as Mitsuba draws them)")
+        self.m_samples_per_pass = _int_property(props, 'samples_per_pass', 0, 0)
+
+    # -- the image: Mitsuba's wavefront render, with positions drawn around the lamps' images ----
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        """``SamplingIntegrator.render`` of a JIT variant, step for step, except where a pixel
+        holds one lamp's image (:func:`.lamps.lamp_pixels`): there the first
+        ``round(lamp_share spp)`` samples of each pass are drawn around it
+        (:func:`.lamps.square_to_lamp`), and each sample of the pixel is weighed by
+        ``1 / p``, ``p`` the mixture's density (1 for a uniform position): the value and alpha
+        (unbiased under a box filter, whose weight stays 1), and under a wider filter its weight
+        too (the ratio that Mitsuba's splatting already is)."""
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        film, sampler = sensor.film(), sensor.sampler()
+        if spp:
+            sampler.set_sample_count(spp)
+        spp = sampler.sample_count()
+        per_pass = spp if self.m_samples_per_pass == 0 else min(self.m_samples_per_pass, spp)
+        if spp % per_pass:
+            raise ValueError(f"quadvolpath: sample_count ({spp}) must be a multiple of samples_per_pass ({per_pass})")
+        border = film.rfilter().border_size() if film.sample_border() else 0
+        size = mi.ScalarVector2u(film.crop_size()) + 2 * border
+        film.prepare(self.aov_names())
+        wavefront = int(size.x) * int(size.y) * per_pass
+        sampler.set_samples_per_wavefront(per_pass)
+        sampler.seed(seed, wavefront)
+        block = film.create_block()
+        block.set_offset(film.crop_offset())
+        block.set_coalesce(block.coalesce() and per_pass >= 4)
+        idx = dr.arange(mi.UInt32, wavefront)
+        pixel = idx // dr.opaque(mi.UInt32, per_pass)
+        rank = idx - pixel * per_pass  # the sample's number in its pixel's pass
+        origin = mi.ScalarVector2i(film.crop_offset()) - int(border)
+        row = pixel // int(size.x)
+        pos = mi.Vector2f(mi.Vector2i(pixel - row * int(size.x), row) + origin)
+        lamp = self._lamp_pixels(scene, sensor, film, size, origin, per_pass)
+        scale = dr.rcp(mi.ScalarVector2f(film.crop_size()))
+        offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+        medium = sensor.get_medium()
+        alpha_film = mi.has_flag(film.flags(), mi.FilmFlags.Alpha)
+        with dr.suspend_grad():
+            for _ in range(spp // per_pass):
+                sample = sampler.next_2d()
+                if lamp is not None:
+                    slot = dr.gather(mi.UInt32, lamp['slot'], pixel)
+                    near = slot != _NO_LAMP
+                    c = dr.gather(mi.Point2f, lamp['c'], slot, near) - pos
+                    start = slot * (lamps.BINS + 1)
+                    drawn = near & (rank < lamp['count'])
+                    around, pdf_around = lamps.square_to_lamp(sample, c, lamp['cdf'], start, drawn)
+                    local = dr.select(drawn, around, sample)
+                    pdf_around = dr.select(drawn, pdf_around,
+                                           lamps.square_to_lamp_pdf(local, c, lamp['cdf'], start, near & ~drawn))
+                    share = lamp['count'] / per_pass
+                    density = dr.select(near, (1.0 - share) + share * pdf_around, 1.0)
+                    sample_pos = pos + local
+                    # (a draw whose chord rounded to nothing, on a corner's line, counts 0)
+                    weight = dr.select(drawn & (pdf_around <= 0.0), 0.0, dr.rcp(density))
+                else:
+                    sample_pos, weight = pos + sample, mi.Float(1.0)
+                aperture = sampler.next_2d() if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+                time = mi.Float(sensor.shutter_open())
+                if sensor.shutter_open_time() > 0.0:
+                    time += sampler.next_1d() * sensor.shutter_open_time()
+                wavelength_sample = sampler.next_1d() if mi.is_spectral else mi.Float(0.0)
+                ray, ray_weight = sensor.sample_ray_differential(time, wavelength_sample,
+                                                                 dr.fma(sample_pos, scale, offset), aperture)
+                if ray.has_differentials:
+                    ray.scale_differential(1.0 / math.sqrt(spp))
+                L, valid, _ = self.sample(scene, sampler, ray, medium, mi.Bool(True))
+                value = mi.unpolarized_spectrum(ray_weight * L) * weight
+                alpha = dr.select(valid, weight, 0.0)
+                filter_weight = mi.Float(1.0) if lamp is None or self._box(film) else weight
+                if mi.has_flag(film.flags(), mi.FilmFlags.Special):
+                    block.put(sample_pos, film.prepare_sample(value, ray.wavelengths, block.channel_count(),
+                                                              filter_weight, alpha, valid))
+                else:
+                    block.put(sample_pos, ray.wavelengths, value, alpha if alpha_film else 1.0, filter_weight)
+                if spp // per_pass > 1:
+                    sampler.advance()
+                    sampler.schedule_state()
+                    dr.eval(block.tensor())
+            film.put_block(block)
+            result = None
+            if develop:
+                result = film.develop()
+                dr.schedule(result)
+            else:
+                film.schedule_storage()
+            if evaluate:
+                dr.eval()
+        return result
+
+    @staticmethod
+    def _box(film):
+        return film.rfilter().radius() <= 0.5 and not film.sample_border()
+
+    def _lamp_pixels(self, scene, sensor, film, size, origin, per_pass):
+        """The lamps' pixels (:mod:`.lamps`) as kernel inputs: ``slot`` per pixel
+        (:data:`_NO_LAMP`: none), each slot's lamp image ``c`` (raster) and angular table ``cdf``
+        (running sums, slot-major), and ``count``, the samples of a pass drawn around it; None
+        where no sample is (``lamp_share`` 0, one sample a pass, no medium, no beam emitter, a
+        sensor other than a pinhole)."""
+        if self.m_lamp_share == 0.0 or per_pass < 2 or not self._has_media(scene, sensor.get_medium()):
+            return None
+        view = frustum.camera_view(sensor)
+        if view is None:
+            return None  # not a pinhole: a lamp's image is no point (thin lens), or no image (meters)
+        table = BeamTable(scene)
+        if table.count == 0:
+            return None
+        n = table.count
+        position, axis = (np.array(getattr(table, key), dtype=np.float64).reshape(3, -1).T[:n]
+                          for key in ('position', 'axis'))
+        cos_cutoff, weight = (np.array(getattr(table, key), dtype=np.float64)[:n] for key in ('cos_cutoff', 'weight'))
+
+        def build():
+            pixel, lamp, c = lamps.lamp_pixels(sensor, position, size, origin)
+            cdf = lamps.angular_pmf(sensor, c, position[lamp], axis[lamp], cos_cutoff[lamp], weight[lamp],
+                                    film.crop_offset(), film.crop_size())
+            slot = np.full(int(size.x) * int(size.y), _NO_LAMP, dtype=np.uint32)
+            slot[pixel] = np.arange(len(pixel), dtype=np.uint32)
+            # Two slots at least, none in view included: a moved camera renders with the same kernel.
+            return (slot, np.concatenate([c, np.zeros((2, 2))]),
+                    np.concatenate([cdf, lamps.running_sum(np.ones((2, lamps.BINS)))]))
+        key = [position, axis, cos_cutoff, weight, view['origin'], view['frame'], view['extent'], list(size),
+               list(origin), list(film.crop_offset()), list(film.crop_size())]
+        slot, c, cdf = _LAMP_PIXELS.get(key, build)
+        out = {'slot': mi.UInt32(slot), 'c': mi.Point2f(c[:, 0], c[:, 1]), 'cdf': mi.Float(cdf.ravel())}
+        for value in out.values():
+            dr.make_opaque(value)
+        # Fixed counts per pixel (Veach 1997, eq. 9.12): at least one.
+        out['count'] = max(1, round(self.m_lamp_share * per_pass))
+        return out
 
     # -- derivatives: not offered ------------------------------------------------
     def render_forward(self, *args, **kwargs):
