@@ -129,8 +129,8 @@ def lamp_pixels(sensor, positions, size, origin):
     """``(pixel, lamp, c)``: the pixels of a ``size`` (width, height) grid, its first pixel's corner
     at the point ``origin`` of the film's raster, that hold a lamp's image, the lamp of each (an
     index into ``positions``, (N, 3) world points) and its image's position on the film's raster
-    (K, 2; a crop window's offset in), NumPy. A lamp
-    behind the sensor or off the grid has none; of several images in one pixel, the first lamp's."""
+    (K, 2; a crop window's offset in), NumPy. A lamp behind the sensor or off the grid has
+    none; a pixel that holds more than :data:`ALONE` images is left out."""
     width, height = int(size[0]), int(size[1])
     none = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 2))
     if len(positions) == 0:
