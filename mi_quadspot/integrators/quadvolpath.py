@@ -61,7 +61,7 @@ import numpy as np
 
 from . import equiangular, frustum, lamps
 from .beamtree import Recent
-from .segments import BeamTable
+from .segments import BeamTable, beam_columns
 
 __all__ = ['QuadVolpath', 'BEAM_SAMPLES', 'CANDIDATES', 'LAMP_SHARE']
 
@@ -128,7 +128,7 @@ class QuadVolpath:
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         """``SamplingIntegrator.render`` of a JIT variant, step for step, except where a pixel
         holds one lamp's image (:func:`.lamps.lamp_pixels`): there the first
-        ``round(lamp_share spp)`` samples of each pass are drawn around it
+        ``max(1, round(lamp_share n))`` samples of each pass of ``n`` are drawn around it
         (:func:`.lamps.square_to_lamp`), and each sample of the pixel is weighed by
         ``1 / p``, ``p`` the mixture's density (1 for a uniform position): the value and alpha
         (unbiased under a box filter, whose weight stays 1), and under a wider filter its weight
@@ -230,13 +230,10 @@ class QuadVolpath:
         view = frustum.camera_view(sensor)
         if view is None:
             return None  # not a pinhole: a lamp's image is no point (thin lens), or no image (meters)
-        table = BeamTable(scene)
-        if table.count == 0:
+        column = beam_columns(scene)
+        if len(column['weight']) == 0:
             return None
-        n = table.count
-        position, axis = (np.array(getattr(table, key), dtype=np.float64).reshape(3, -1).T[:n]
-                          for key in ('position', 'axis'))
-        cos_cutoff, weight = (np.array(getattr(table, key), dtype=np.float64)[:n] for key in ('cos_cutoff', 'weight'))
+        position, axis, cos_cutoff, weight = (column[key] for key in ('position', 'axis', 'cos_cutoff', 'weight'))
 
         def build():
             pixel, lamp, c = lamps.lamp_pixels(sensor, position, size, origin)

@@ -26,7 +26,7 @@ import numpy as np
 from . import beams, cones, equiangular, frustum
 from .beamtree import CLUSTER, EXACT_MAX, BeamTree, Recent
 
-__all__ = ['BeamTable']
+__all__ = ['BeamTable', 'beam_columns']
 
 
 def _opaque(cls, columns):
@@ -65,6 +65,22 @@ def _camera_cells(scene, sensor, column):
     return view, box, lists
 
 
+def beam_columns(scene, emitters=None):
+    """Every fixture of the scene's beam emitters (``emitters``: :func:`.beams.beam_emitters`'s, by
+    default the scene's) as NumPy float64 columns (:func:`.beams.beam_cones`), one after the other:
+    ``position`` (N, 3), ``axis`` (N, 3), ``cos_cutoff`` widened (:func:`.cones.widen`), ``weight``
+    not below 0, and ``sizes``, the fixtures per emitter."""
+    rows = [beams.beam_cones(e) for e in (beams.beam_emitters(scene) if emitters is None else emitters)]
+    if not rows:
+        return {'position': np.zeros((0, 3)), 'axis': np.zeros((0, 3)), 'cos_cutoff': np.zeros(0),
+                'weight': np.zeros(0), 'sizes': []}
+    column = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
+    column['cos_cutoff'] = cones.widen(column['cos_cutoff'])
+    column['weight'] = np.maximum(column['weight'], 0.0)
+    column['sizes'] = [len(r['weight']) for r in rows]
+    return column
+
+
 class BeamTable:
     """Every fixture of every ``quadspot`` and ``quadrig`` of ``scene``, in one table.
 
@@ -78,16 +94,13 @@ class BeamTable:
 
     def __init__(self, scene, cluster=None, sensor=None):
         self.emitters = beams.beam_emitters(scene)
-        rows = [beams.beam_cones(e) for e in self.emitters]
-        sizes = [len(r['weight']) for r in rows]
+        column = beam_columns(scene, self.emitters)
+        sizes = column['sizes']
         self.count = int(sum(sizes))
         if self.count == 0:
             return
-        column = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
         self.position = _opaque(mi.Point3f, column['position'])
         self.axis = _opaque(mi.Vector3f, column['axis'])
-        column['cos_cutoff'] = cones.widen(column['cos_cutoff'])
-        column['weight'] = np.maximum(column['weight'], 0.0)
         self.cos_cutoff = _opaque(mi.Float, column['cos_cutoff'])
         self.weight = _opaque(mi.Float, column['weight'])
         self.owner = _opaque(mi.UInt32, np.repeat(np.arange(len(sizes)), sizes).astype(np.uint32))

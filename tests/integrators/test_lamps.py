@@ -116,17 +116,21 @@ def _hazy(integrator, spp, sampler='independent', film=None, width=24, height=18
         **spots})
 
 
+def _positions(scene):
+    """The lamps' world positions, (N, 3), as the render reads them (the beam table's columns)."""
+    from mi_quadspot.integrators.segments import beam_columns
+    return beam_columns(scene)['position']
+
+
 def test_lamp_image_is_on_the_ray_through_it(variant_llvm):
     """Reference: Mitsuba's camera ray through the reported image point (raster over the crop
     window's film) passes through the lamp, to 1e-4 of its distance."""
     from mi_quadspot.integrators import lamps
-    from mi_quadspot.integrators.segments import BeamTable
     film = {'type': 'hdrfilm', 'width': 40, 'height': 30, 'crop_offset_x': 5, 'crop_offset_y': 3,
             'crop_width': 30, 'crop_height': 24}
     scene = _hazy({'type': 'quadvolpath'}, 4, film=film)
     sensor = scene.sensors()[0]
-    table = BeamTable(scene)
-    position = np.array(table.position, dtype=np.float64).reshape(3, -1).T[:table.count]
+    position = _positions(scene)
     pixel, lamp, c = lamps.lamp_pixels(sensor, position, (30, 24), (5, 3))
     assert len(pixel) == 3
     assert np.all(pixel == np.floor(c[:, 1] - 3) * 30 + np.floor(c[:, 0] - 5))
@@ -168,14 +172,11 @@ def test_lamp_samples_change_no_mean(variant_llvm, rfilter):
     per channel, within 4.5 combined standard errors (16 renders of 32 spp each). Under the
     Gaussian filter the weights are a ratio, as Mitsuba's splatting is."""
     from mi_quadspot.integrators import lamps
-    from mi_quadspot.integrators.segments import BeamTable
     film = {'type': 'hdrfilm', 'width': 24, 'height': 18, 'rfilter': {'type': rfilter}}
     means = {}
     for share in (0.25, 0.0):
         scene = _hazy({'type': 'quadvolpath', 'max_depth': 2, 'lamp_share': share}, 32, film=film)
-        table = BeamTable(scene)
-        position = np.array(table.position, dtype=np.float64).reshape(3, -1).T[:table.count]
-        pixel, _, _ = lamps.lamp_pixels(scene.sensors()[0], position, (24, 18), (0, 0))
+        pixel, _, _ = lamps.lamp_pixels(scene.sensors()[0], _positions(scene), (24, 18), (0, 0))
         assert len(pixel) == 3
         images = np.array([np.array(mi.render(scene, seed=s)) for s in range(16)]).reshape(16, 24 * 18, -1)
         assert np.all(np.isfinite(images)) and np.all(images >= 0), 'NaN or negative pixel'
@@ -191,3 +192,4 @@ def test_lamp_share_refused_outside_its_range(variant_llvm):
     for bad in (1.0, -0.1, 'half'):
         with pytest.raises(Exception, match=r"lamp_share = .* \[0, 1\)"):
             mi.load_dict({'type': 'quadvolpath', 'lamp_share': bad})
+
