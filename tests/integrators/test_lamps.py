@@ -10,10 +10,14 @@ independent references:
 - the angular table's arc length of a half circle in a cone against counting its points
   (``(w . a) >= cos`` on 20001 angles);
 - a lamp's image: the sensor's ray through it passes through the lamp (``Sensor.sample_ray``);
+- the render's weights against a glow known in closed form on the image (``1 + a(phi) / s`` around
+  each lamp's image, its pixel integral by quadrature): a 2% bias fails;
 - the render: with ``lamp_share = 0`` it is Mitsuba's ``SamplingIntegrator.render`` bit for bit
   (box and Gaussian filters, a crop window with the filter's border, independent and
   multijitter samplers, two passes); with lamp samples, the mean over the pixels that hold a lamp's image,
-  and over the image, equals the one of uniform positions (Mitsuba's) within 4.5 standard errors.
+  and over the image, equals the one of uniform positions (Mitsuba's) within 4.5 standard errors
+  (that comparison of whole renders is noisy: 12-17% standard error on the lamps' pixels, so it
+  catches gross errors only; the known glow above is the precise check).
 """
 
 import math
@@ -193,3 +197,62 @@ def test_lamp_share_refused_outside_its_range(variant_llvm):
         with pytest.raises(Exception, match=r"lamp_share = .* \[0, 1\)"):
             mi.load_dict({'type': 'quadvolpath', 'lamp_share': bad})
 
+
+def test_lamp_pixels_integrate_a_known_glow(variant_llvm, monkeypatch):
+    """The render's weights against an integral in closed form. The integrator's per-ray value is
+    replaced by a glow known on the image: in each pixel that holds lamp image ``c_k``,
+    ``1 + a_k(phi) / s`` (``s``, ``phi``: raster distance and angle from ``c_k``), with ``a_k`` a
+    different angular table per lamp (``angular_pmf`` replaced by it, so the render's slots and
+    tables are the ones used). The pixel's integral is ``1 + integral of a_k(phi) s_1(phi) d phi``
+    (``s_1``: the chord to the pixel's edge), here by 4096 midpoints in ``phi``. Each lamp pixel's
+    mean over 128 renders of 256 spp is within 4.5 standard errors of it; the standard error is
+    below 0.4% of the value, so a 2% bias of the estimate fails (measured: z 7.3 to 7.7), and so
+    does a density 10% off in the warp and its pdf (the mean 3% low, z 8 to 16)."""
+    from mi_quadspot.integrators import lamps, quadvolpath
+    scene = _hazy({'type': 'quadvolpath', 'max_depth': 2}, 256)
+    sensor = scene.sensors()[0]
+    position = _positions(scene)
+    pixel, _, c = lamps.lamp_pixels(sensor, position, (24, 18), (0, 0))
+    assert len(pixel) == 3
+    centre = (np.arange(lamps.BINS) + 0.5) / lamps.BINS
+    pmf = np.array([1.0 + 0.8 * np.cos(2 * math.pi * centre + k) for k in range(len(pixel))])
+    pmf /= pmf.sum(axis=1, keepdims=True)
+    monkeypatch.setattr(lamps, 'angular_pmf', lambda *args, **kwargs: lamps.running_sum(pmf))
+    monkeypatch.setattr(quadvolpath, '_LAMP_PIXELS', quadvolpath.Recent())
+    slot_of = np.full(24 * 18, len(pixel), dtype=np.uint32)
+    slot_of[pixel] = np.arange(len(pixel))
+    table = mi.Float(np.concatenate([pmf * lamps.BINS, np.zeros((1, lamps.BINS))]).ravel())
+    cx, cy = mi.Float(np.append(c[:, 0], 0.0)), mi.Float(np.append(c[:, 1], 0.0))
+
+    def glow(scene_, sampler, ray, medium=None, active=True):
+        it = dr.zeros(mi.Interaction3f, dr.width(ray.d))
+        it.p = ray.o + ray.d
+        uv = sensor.sample_direction(it, mi.Point2f(0.5, 0.5))[0].uv
+        x, y = dr.clip(dr.floor(uv.x), 0, 23), dr.clip(dr.floor(uv.y), 0, 17)  # (a ray on the film's edge)
+        slot = dr.gather(mi.UInt32, mi.UInt32(slot_of), mi.UInt32(y) * 24 + mi.UInt32(x))
+        dx, dy = uv.x - dr.gather(mi.Float, cx, slot), uv.y - dr.gather(mi.Float, cy, slot)
+        u = dr.atan2(dy, dx) * (0.5 / math.pi)
+        b = mi.UInt32(dr.clip((u - dr.floor(u)) * lamps.BINS, 0, lamps.BINS - 1))
+        a = dr.gather(mi.Float, table, slot * lamps.BINS + b)
+        return mi.Spectrum(1.0 + a / dr.maximum(dr.sqrt(dx * dx + dy * dy), 1e-12)), mi.Bool(True), []
+
+    integrator = scene.integrator()
+    integrator.sample = glow
+    try:
+        images = np.array([np.array(mi.render(scene, seed=s))[..., 0].ravel()[pixel] for s in range(128)])
+    finally:
+        del integrator.sample  # (the closure holds the sensor: left on the plugin, the process ends in a crash)
+    phi = (np.arange(4096) + 0.5) / 4096 * 2 * math.pi
+    expected = []
+    for k, (p, (x, y)) in enumerate(zip(pixel, c)):
+        x0, y0 = p % 24, p // 24
+        with np.errstate(divide='ignore'):
+            chords = ([(edge - x) / np.cos(phi) for edge in (x0, x0 + 1)]
+                      + [(edge - y) / np.sin(phi) for edge in (y0, y0 + 1)])
+        s1 = np.min(np.where(np.array(chords) > 0, chords, np.inf), axis=0)
+        a = pmf[k][np.minimum((phi / (2 * math.pi) * lamps.BINS).astype(int), lamps.BINS - 1)] * lamps.BINS
+        expected.append(1.0 + np.mean(a * s1) * 2 * math.pi)
+    expected = np.array(expected)
+    mean, se = images.mean(axis=0), images.std(axis=0, ddof=1) / math.sqrt(len(images))
+    assert np.all(np.isfinite(images)) and np.all(se < 0.004 * expected), (se / expected)
+    assert np.all(np.abs(mean - expected) < 4.5 * se), (mean, expected, se)
